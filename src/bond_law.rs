@@ -1,0 +1,306 @@
+//! The small-strain bond law: forces and moments from displacements and rotations, and the bond
+//! stiffness matrix that the exact solver assembles.
+//!
+//! For a bond from ball i to ball j with unit normal n, the contact point sits at R_i from i along n.
+//! Its relative displacement (rotations included) is
+//!   delta = u_j - u_i + R_i n x theta_i + R_j n x theta_j,
+//! the relative rotation is omega = theta_j - theta_i, and
+//!   F_i = Kc delta,  Kc = KN n n^T + KS (I - n n^T)                 (force on i; F_j = -F_i)
+//!   M_i^spring = Kr omega,  Kr = KB (I - n n^T) + KT n n^T          (spring moment on i)
+//!   M_i = R_i n x F_i + M_i^spring,  M_j = (-R_j n) x F_j - M_i^spring.
+//! These are -dU/dq of U = delta.Kc.delta/2 + omega.Kr.omega/2, so the stiffness matrix is
+//! B^T Kc B + C^T Kr C with delta = B q, omega = C q.
+
+use crate::model::{Bond, Model};
+use serde::{Deserialize, Serialize};
+
+/// What a bond exerts on its particle i (the one with the lower id). On j: the opposite force
+/// and the moments of the law above.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct BondForce {
+    /// Force on particle i (N). Tension pulls i toward j.
+    pub force_on_i_n: [f64; 3],
+    /// Spring moment (bending + twisting) on particle i (N m); zero for central bonds.
+    pub moment_on_i_nm: [f64; 3],
+}
+
+impl BondForce {
+    /// Normal force, tension positive (N).
+    pub fn normal_n(&self, n: [f64; 3]) -> f64 {
+        dot(self.force_on_i_n, n)
+    }
+    /// Shear force vector (N).
+    pub fn shear_n(&self, n: [f64; 3]) -> [f64; 3] {
+        let fn_ = self.normal_n(n);
+        sub(self.force_on_i_n, scale(n, fn_))
+    }
+    /// Twisting moment about n (N m).
+    pub fn twist_nm(&self, n: [f64; 3]) -> f64 {
+        dot(self.moment_on_i_nm, n)
+    }
+    /// Bending moment vector, normal to n (N m).
+    pub fn bending_nm(&self, n: [f64; 3]) -> [f64; 3] {
+        sub(self.moment_on_i_nm, scale(n, self.twist_nm(n)))
+    }
+}
+
+pub fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+pub fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+pub fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+pub fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+pub fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+
+/// Kc v (or Kr v with the roles of the two constants given): k_par n (n.v) + k_perp (v - n (n.v)).
+fn split_apply(n: [f64; 3], k_par: f64, k_perp: f64, v: [f64; 3]) -> [f64; 3] {
+    let vn = dot(n, v);
+    let perp = sub(v, scale(n, vn));
+    add(scale(n, k_par * vn), scale(perp, k_perp))
+}
+
+/// Small-strain force and moment of one bond. `rot` is None for the central model.
+pub fn bond_force(
+    model: &Model,
+    b: &Bond,
+    disp: &[[f64; 3]],
+    rot: Option<&[[f64; 3]]>,
+) -> BondForce {
+    let n = model.bond_normal(b);
+    let k = &b.stiffness;
+    let mut delta = sub(disp[b.j], disp[b.i]);
+    let mut omega = [0.0; 3];
+    if let Some(rot) = rot {
+        let (ri, rj) = (model.particles[b.i].radius_m, model.particles[b.j].radius_m);
+        delta = add(
+            delta,
+            add(scale(cross(n, rot[b.i]), ri), scale(cross(n, rot[b.j]), rj)),
+        );
+        omega = sub(rot[b.j], rot[b.i]);
+    }
+    BondForce {
+        force_on_i_n: split_apply(n, k.kn_n_per_m, k.ks_n_per_m, delta),
+        moment_on_i_nm: if rot.is_some() {
+            split_apply(n, k.kt_nm_per_rad, k.kb_nm_per_rad, omega)
+        } else {
+            [0.0; 3]
+        },
+    }
+}
+
+/// Small-strain forces of all bonds.
+pub fn bond_forces(model: &Model, disp: &[[f64; 3]], rot: Option<&[[f64; 3]]>) -> Vec<BondForce> {
+    use rayon::prelude::*;
+    model
+        .bonds
+        .par_iter()
+        .map(|b| bond_force(model, b, disp, rot))
+        .collect()
+}
+
+/// Net force and moment on every particle from its bonds (N, N m).
+pub fn particle_loads(model: &Model, forces: &[BondForce]) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    let mut f = vec![[0.0; 3]; model.particles.len()];
+    let mut m = vec![[0.0; 3]; model.particles.len()];
+    for (b, bf) in model.bonds.iter().zip(forces) {
+        let n = model.bond_normal(b);
+        f[b.i] = add(f[b.i], bf.force_on_i_n);
+        f[b.j] = sub(f[b.j], bf.force_on_i_n);
+        let (ri, rj) = (model.particles[b.i].radius_m, model.particles[b.j].radius_m);
+        let mi = add(cross(scale(n, ri), bf.force_on_i_n), bf.moment_on_i_nm);
+        let mj = sub(
+            cross(scale(n, -rj), scale(bf.force_on_i_n, -1.0)),
+            bf.moment_on_i_nm,
+        );
+        m[b.i] = add(m[b.i], mi);
+        m[b.j] = add(m[b.j], mj);
+    }
+    (f, m)
+}
+
+/// The bond's stiffness matrix in the DOFs (u_i, theta_i, u_j, theta_j): 12 x 12 for 6 DOF per
+/// ball, the leading 6 x 6 of (u_i, u_j) for central bonds (returned in a 12 x 12 with the
+/// layout [u_i, u_j, 0...] when `dofs == 3`).
+pub fn bond_stiffness_matrix(model: &Model, b: &Bond, dofs: usize) -> [[f64; 12]; 12] {
+    let n = model.bond_normal(b);
+    let k = &b.stiffness;
+    let mut out = [[0.0; 12]; 12];
+    let kc = split_matrix(n, k.kn_n_per_m, k.ks_n_per_m);
+    if dofs == 3 {
+        // delta = u_j - u_i: B = [-I, I].
+        for r in 0..3 {
+            for c in 0..3 {
+                out[r][c] = kc[r][c];
+                out[r][c + 3] = -kc[r][c];
+                out[r + 3][c] = -kc[r][c];
+                out[r + 3][c + 3] = kc[r][c];
+            }
+        }
+        return out;
+    }
+    let (ri, rj) = (model.particles[b.i].radius_m, model.particles[b.j].radius_m);
+    // B (3 x 12) = [-I, Ri [n]x, I, Rj [n]x]; C (3 x 12) = [0, -I, 0, I].
+    let nx = skew(n);
+    let mut bm = [[0.0; 12]; 3];
+    let mut cm = [[0.0; 12]; 3];
+    for r in 0..3 {
+        bm[r][r] = -1.0;
+        bm[r][6 + r] = 1.0;
+        cm[r][3 + r] = -1.0;
+        cm[r][9 + r] = 1.0;
+        for c in 0..3 {
+            bm[r][3 + c] = ri * nx[r][c];
+            bm[r][9 + c] = rj * nx[r][c];
+        }
+    }
+    let kr = split_matrix(n, k.kt_nm_per_rad, k.kb_nm_per_rad);
+    for r in 0..12 {
+        for c in 0..12 {
+            let mut s = 0.0;
+            for a in 0..3 {
+                for bb in 0..3 {
+                    s += bm[a][r] * kc[a][bb] * bm[bb][c] + cm[a][r] * kr[a][bb] * cm[bb][c];
+                }
+            }
+            out[r][c] = s;
+        }
+    }
+    out
+}
+
+fn split_matrix(n: [f64; 3], k_par: f64, k_perp: f64) -> [[f64; 3]; 3] {
+    let mut m = [[0.0; 3]; 3];
+    for r in 0..3 {
+        for c in 0..3 {
+            let nn = n[r] * n[c];
+            m[r][c] = k_par * nn + k_perp * (if r == c { 1.0 } else { 0.0 } - nn);
+        }
+    }
+    m
+}
+
+/// [n]x: the matrix with [n]x v = n x v.
+fn skew(n: [f64; 3]) -> [[f64; 3]; 3] {
+    [[0.0, -n[2], n[1]], [n[2], 0.0, -n[0]], [-n[1], n[0], 0.0]]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bond::BondStiffness;
+    use crate::lattice::BondKind;
+    use crate::model::Particle;
+    use crate::scene::Scene;
+
+    /// Two balls of radius 0.5 at (0,0,0) and (1,0,0) with KN=1, KS=2, KB=3, KT=4.
+    fn pair() -> Model {
+        let s = Scene::from_toml(
+            "[lattice]\nnx=3\nny=1\nnz=1\nspacing_m=1.0\n[material]\nyoungs_modulus_pa=1.0\n\
+             [bond]\nmodel=\"parallel-bond\"\nalpha=1.0\n[load]\ntotal_force_n=1.0\n",
+            "pair",
+        )
+        .unwrap();
+        let mut m = Model::from_scene(&s).unwrap();
+        let p = |x: f64| Particle {
+            position_m: [x, 0.0, 0.0],
+            radius_m: 0.5,
+            mass_kg: 1.0,
+            inertia_kg_m2: 0.1,
+            grid: [0, 0, 0],
+        };
+        m.particles = vec![p(0.0), p(1.0)];
+        m.bonds = vec![Bond {
+            i: 0,
+            j: 1,
+            kind: BondKind::Axis,
+            stiffness: BondStiffness {
+                kn_n_per_m: 1.0,
+                ks_n_per_m: 2.0,
+                kb_nm_per_rad: 3.0,
+                kt_nm_per_rad: 4.0,
+            },
+            rest_length_m: 1.0,
+        }];
+        m
+    }
+
+    fn force(m: &Model, q: [f64; 12]) -> BondForce {
+        let disp = [[q[0], q[1], q[2]], [q[6], q[7], q[8]]];
+        let rot = [[q[3], q[4], q[5]], [q[9], q[10], q[11]]];
+        bond_force(m, &m.bonds[0], &disp, Some(&rot))
+    }
+
+    #[test]
+    fn hand_derived_forces_for_each_dof() {
+        let m = pair();
+        let unit = |k: usize| {
+            let mut q = [0.0; 12];
+            q[k] = 1.0;
+            q
+        };
+        // u_jx = 1: stretch, tension KN pulls i toward j.
+        assert_eq!(force(&m, unit(6)).force_on_i_n, [1.0, 0.0, 0.0]);
+        // u_jy = 1: shear KS on i along +y.
+        assert_eq!(force(&m, unit(7)).force_on_i_n, [0.0, 2.0, 0.0]);
+        // theta_iz = 1: contact point of i moves by R n x theta... n x z = -y: delta = -0.5 y.
+        assert_eq!(force(&m, unit(5)).force_on_i_n, [0.0, -1.0, 0.0]);
+        // theta_jz = 1: delta = R_j n x theta_j = 0.5 (x cross z) = -0.5 y.
+        assert_eq!(force(&m, unit(11)).force_on_i_n, [0.0, -1.0, 0.0]);
+        // theta_jy = 1: bending KB; theta_jx = 1: twisting KT.
+        assert_eq!(force(&m, unit(10)).moment_on_i_nm, [0.0, 3.0, 0.0]);
+        assert_eq!(force(&m, unit(9)).moment_on_i_nm, [4.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn rigid_motion_gives_no_force() {
+        let m = pair();
+        // translation
+        let f = force(
+            &m,
+            [0.3, -0.2, 0.7, 0.0, 0.0, 0.0, 0.3, -0.2, 0.7, 0.0, 0.0, 0.0],
+        );
+        assert_eq!(f, BondForce::default());
+        // small rigid rotation theta about the origin: u = theta x x.
+        let th = [1e-6, -2e-6, 3e-6];
+        let uj = cross(th, [1.0, 0.0, 0.0]);
+        let f = force(
+            &m,
+            [
+                0.0, 0.0, 0.0, th[0], th[1], th[2], uj[0], uj[1], uj[2], th[0], th[1], th[2],
+            ],
+        );
+        for c in 0..3 {
+            assert!(f.force_on_i_n[c].abs() < 1e-20 && f.moment_on_i_nm[c].abs() < 1e-20);
+        }
+    }
+
+    #[test]
+    fn matrix_is_the_derivative_of_the_forces() {
+        let m = pair();
+        let k = bond_stiffness_matrix(&m, &m.bonds[0], 6);
+        for c in 0..12 {
+            let mut q = [0.0; 12];
+            q[c] = 1.0;
+            let bf = force(&m, q);
+            let (f, mo) = particle_loads(&m, &[bf]);
+            let gen = [f[0], mo[0], f[1], mo[1]].concat();
+            for r in 0..12 {
+                // generalised force = -K q
+                assert!((gen[r] + k[r][c]).abs() < 1e-12, "K[{r}][{c}]");
+                assert!((k[r][c] - k[c][r]).abs() < 1e-12);
+            }
+        }
+    }
+}

@@ -1,0 +1,35 @@
+//! The command line: one file per subcommand.
+
+mod run;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "bbr-dem",
+    version,
+    about = "Bonded-particle DEM of the Bending Beam Rheometer test, cross-checked against YADE and LIGGGHTS",
+    long_about = "Builds the paper's bonded-particle beam from a scene file (TOML), solves it with the native \
+                  engines or runs it on YADE / LIGGGHTS, and measures midspan deflection, sigma11 and S (Eq. 14) \
+                  against beam theory."
+)]
+pub struct Cli {
+    /// Worker threads (default: all cores).
+    #[arg(long, global = true)]
+    pub threads: Option<usize>,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand)]
+pub enum Command {
+    /// Solve one scene on one engine; write result.json, particles.csv, bonds.csv, beam.vtk.
+    Run(run::RunArgs),
+}
+
+/// Runs a command; the returned code is the process exit status.
+pub fn dispatch(cli: Cli) -> crate::Result<i32> {
+    match cli.command {
+        Command::Run(a) => run::main(a),
+    }
+}

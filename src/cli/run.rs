@@ -1,0 +1,111 @@
+//! `bbr-dem run SCENE`: one scene, one engine, the result files and a summary.
+
+use crate::engine::{self, RunOptions};
+use crate::error::{Error, Result};
+use crate::measure::Measures;
+use crate::model::Model;
+use crate::output::{self, ResultFile};
+use crate::result::Timer;
+use crate::scene::Scene;
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct RunArgs {
+    /// Scene file (TOML), e.g. compare/scenes/paper.toml.
+    pub scene: PathBuf,
+    /// Engine: native-implicit (exact small-strain solve), native-explicit, yade, liggghts.
+    #[arg(long, default_value = "native-implicit")]
+    pub engine: String,
+    /// Output directory (created).
+    #[arg(long, default_value = "out/run")]
+    pub out: PathBuf,
+    /// Multiply the scene's load by this factor (e.g. 1e-3 for the linear regime).
+    #[arg(long, default_value_t = 1.0)]
+    pub load_scale: f64,
+    /// Keep an external engine's run directory (it is always kept on failure).
+    #[arg(long)]
+    pub keep: bool,
+    /// Wall-clock limit for the engine (s).
+    #[arg(long, default_value_t = 3600.0)]
+    pub time_limit: f64,
+    /// MPI ranks for LIGGGHTS (runs under mpirun when > 1).
+    #[arg(long, default_value_t = 1)]
+    pub mpi: usize,
+    /// Skip particles.csv, bonds.csv and beam.vtk (result.json only).
+    #[arg(long)]
+    pub no_fields: bool,
+    /// Print result.json to stdout instead of the summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn main(a: RunArgs) -> Result<i32> {
+    if !a.load_scale.is_finite() || a.load_scale <= 0.0 {
+        return Err(Error::input(
+            "--load-scale",
+            "load_scale",
+            format!("{} is out of range (accepted: > 0)", a.load_scale),
+        ));
+    }
+    if !a.time_limit.is_finite() || a.time_limit <= 0.0 {
+        return Err(Error::input(
+            "--time-limit",
+            "time_limit",
+            format!("{} is out of range (accepted: > 0 s)", a.time_limit),
+        ));
+    }
+    if a.mpi == 0 {
+        return Err(Error::input(
+            "--mpi",
+            "mpi",
+            "0 is out of range (accepted: >= 1)",
+        ));
+    }
+    let mut timer = Timer::start();
+    let scene = Scene::load(&a.scene)?;
+    timer.lap("read scene");
+    let mut model = Model::from_scene(&scene)?;
+    if a.load_scale != 1.0 {
+        model = model.with_load_scale(a.load_scale);
+    }
+    timer.lap("build model");
+    let eng = engine::by_name(&a.engine)?;
+    let opts = RunOptions {
+        keep: a.keep,
+        run_dir: None,
+        time_limit_s: a.time_limit,
+        progress: true,
+        mpi_ranks: a.mpi,
+    };
+    let result = engine::run(eng.as_ref(), &model, &opts)?;
+    let mut after = Timer::start();
+    let measures = Measures::of(&model, &result);
+    after.lap("measure");
+    let mut phases = timer.into_phases();
+    phases.extend(after.into_phases());
+    let mut file = ResultFile::new(&model, &result, &measures, &phases);
+    let mut write = Timer::start();
+    std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
+    if a.no_fields {
+        output::write_json(&a.out.join("result.json"), &file)?;
+    } else {
+        output::write_run(&a.out, &model, &result, &file)?;
+    }
+    write.lap("write output");
+    for (k, v) in write.into_phases() {
+        file.timings_s.insert(k, v.into());
+        file.wall_time_s += v;
+    }
+    output::write_json(&a.out.join("result.json"), &file)?;
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&file).unwrap_or_default()
+        );
+    } else {
+        print!("{}", file.summary());
+        println!("  files in {}", a.out.display());
+    }
+    Ok(0)
+}

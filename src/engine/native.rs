@@ -1,0 +1,21 @@
+//! The native engines: the exact small-strain solve.
+
+use super::{Engine, RunOptions};
+use crate::error::Result;
+use crate::model::Model;
+use crate::result::RunResult;
+
+/// Exact static solve with a sparse Cholesky factorization (small strain).
+pub struct Implicit;
+
+impl Engine for Implicit {
+    fn name(&self) -> &'static str {
+        "native-implicit"
+    }
+    fn supports(&self, _model: &Model) -> std::result::Result<(), String> {
+        Ok(())
+    }
+    fn run(&self, model: &Model, _opts: &RunOptions) -> Result<RunResult> {
+        crate::solver::implicit::solve(model)
+    }
+}

@@ -1,0 +1,21 @@
+#![allow(clippy::needless_range_loop)] // index loops read closer to the formulas they implement
+//! bbr-dem: bonded-particle DEM of the Bending Beam Rheometer test (see README.md).
+//!
+//! Flow: scene (TOML) -> [`model::Model`] -> engine -> [`result::RunResult`] ->
+//! [`measure::Measures`] -> report. Units are SI throughout.
+
+pub mod bond;
+pub mod bond_law;
+pub mod cli;
+pub mod engine;
+pub mod error;
+pub mod lattice;
+pub mod measure;
+pub mod model;
+pub mod output;
+pub mod result;
+pub mod scene;
+pub mod solver;
+pub mod theory;
+
+pub use error::{Error, Result};

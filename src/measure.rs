@@ -1,0 +1,132 @@
+//! Measures read off any engine's raw answer by one piece of code: midspan deflection, sigma11 per
+//! layer at the midspan section, S by Eq. 14, support reactions, profiles for the plots, and a
+//! per-ball stress for the field output.
+
+use crate::bond_law::{self, BondForce};
+use crate::model::Model;
+use crate::result::RunResult;
+use crate::theory::Theory;
+use serde::Serialize;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Measures {
+    /// Mean downward displacement of the bottom-layer balls of the middle column(s) (m).
+    pub deflection_m: f64,
+    /// Per layer, bottom layer first (Pa, tension positive).
+    pub sigma11_layers_pa: Vec<f64>,
+    pub sigma11_bottom_pa: f64,
+    pub sigma11_top_pa: f64,
+    /// Eq. 14 with the measured deflection (Pa).
+    pub stiffness_eq14_pa: f64,
+    /// Vertical support reactions, upward positive (N): left row, right row.
+    pub reaction_left_n: f64,
+    pub reaction_right_n: f64,
+    /// Mean downward displacement of the bottom layer, per column: (x in m, deflection in m).
+    pub deflection_profile: Vec<(f64, f64)>,
+    /// Layer heights above the beam's mid-plane (m), matching `sigma11_layers_pa`.
+    pub layer_z_m: Vec<f64>,
+}
+
+impl Measures {
+    pub fn of(model: &Model, result: &RunResult) -> Measures {
+        let u = &result.displacement_m;
+        let deflection_m = -model
+            .groups
+            .deflection
+            .iter()
+            .map(|&p| u[p][2])
+            .sum::<f64>()
+            / model.groups.deflection.len() as f64;
+        let sigma11_layers_pa = sigma11_layers(model, &result.bond_forces);
+        let theory = Theory::of(model);
+        let (fsum, _) = bond_law::particle_loads(model, &result.bond_forces);
+        let nx = model.lattice.nx;
+        let (mut left, mut right) = (0.0, 0.0);
+        for &p in &model.groups.supports {
+            // The support holds the ball: reaction = -(bond forces on it), no external load there.
+            let r = -fsum[p][2];
+            if model.particles[p].grid[0] == 0 {
+                left += r;
+            } else if model.particles[p].grid[0] == nx - 1 {
+                right += r;
+            }
+        }
+        let d = model.lattice.spacing_m;
+        let mut sum = vec![0.0; nx];
+        let mut count = vec![0usize; nx];
+        for (p, part) in model.particles.iter().enumerate() {
+            if part.grid[2] == 0 {
+                sum[part.grid[0]] -= u[p][2];
+                count[part.grid[0]] += 1;
+            }
+        }
+        let deflection_profile = (0..nx)
+            .map(|ix| ((ix as f64 + 0.5) * d, sum[ix] / count[ix].max(1) as f64))
+            .collect();
+        let nz = model.lattice.nz;
+        let layer_z_m = (0..nz)
+            .map(|k| (k as f64 - (nz as f64 - 1.0) / 2.0) * d)
+            .collect();
+        Measures {
+            deflection_m,
+            sigma11_bottom_pa: sigma11_layers_pa[0],
+            sigma11_top_pa: sigma11_layers_pa[nz - 1],
+            sigma11_layers_pa,
+            stiffness_eq14_pa: theory.stiffness_eq14_pa(deflection_m),
+            reaction_left_n: left,
+            reaction_right_n: right,
+            deflection_profile,
+            layer_z_m,
+        }
+    }
+}
+
+/// sigma11 per layer at midspan: x-force the left part exerts across the plane through each layer's
+/// bonds, over the layer's area ny d^2 (tension positive).
+pub fn sigma11_layers(model: &Model, forces: &[BondForce]) -> Vec<f64> {
+    let nz = model.lattice.nz;
+    let d = model.lattice.spacing_m;
+    let area = model.lattice.ny as f64 * d * d;
+    let mut layer = vec![0.0; nz];
+    for s in &model.groups.section {
+        let b = &model.bonds[s.bond];
+        // The force on the left ball points right (+x) when the bond is in tension.
+        let f_left_x = if s.left == b.i {
+            forces[s.bond].force_on_i_n[0]
+        } else {
+            -forces[s.bond].force_on_i_n[0]
+        };
+        for (k, w) in s.shares {
+            layer[k] += w * f_left_x;
+        }
+    }
+    layer.iter().map(|f| f / area).collect()
+}
+
+/// Per-ball stress tensor (Pa) from its bonds: sigma = (1/V) sum sym(l_c (x) f_c), with l_c the
+/// half bond vector and V = d^3 the ball's lattice cell. Order: xx, yy, zz, xy, yz, xz.
+pub fn ball_stress(model: &Model, forces: &[BondForce]) -> Vec<[f64; 6]> {
+    let d = model.lattice.spacing_m;
+    let v = d * d * d;
+    let mut s = vec![[0.0; 6]; model.particles.len()];
+    for (b, f) in model.bonds.iter().zip(forces) {
+        let n = model.bond_normal(b);
+        let l = 0.5 * b.rest_length_m;
+        let fi = f.force_on_i_n;
+        // (l n) (x) F_i, the same for both balls (branch and force both flip for j).
+        let t = [
+            l * n[0] * fi[0],
+            l * n[1] * fi[1],
+            l * n[2] * fi[2],
+            0.5 * l * (n[0] * fi[1] + n[1] * fi[0]),
+            0.5 * l * (n[1] * fi[2] + n[2] * fi[1]),
+            0.5 * l * (n[0] * fi[2] + n[2] * fi[0]),
+        ];
+        for p in [b.i, b.j] {
+            for k in 0..6 {
+                s[p][k] += t[k] / v;
+            }
+        }
+    }
+    s
+}

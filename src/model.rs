@@ -1,0 +1,421 @@
+//! The engine-neutral beam: particles, bonds with their stiffness, fixed DOFs, loads and the
+//! groups the measures read. Every engine receives exactly this, so "the same bonded beam" holds
+//! by construction.
+//!
+//! Conventions (fixed so that every engine gets the same problem):
+//! - supports: u_z = 0 on the bottom-layer balls of the first and last columns (ix = 0, nx-1);
+//!   rigid-body motion removed by u_x = u_y = 0 at ball (0,0,0) and u_y = 0 at ball (nx-1,0,0);
+//! - load: the total force split equally over the top-layer balls of the middle column(s), two
+//!   columns when nx is even, one when odd, pointing down (-z);
+//! - deflection: mean downward displacement of the bottom-layer balls of the middle column(s);
+//! - sigma11 per layer: x-force of the bonds crossing the midspan plane (a bond between two layers
+//!   counts half to each) over ny*d^2; for odd nx, the mean over the two planes beside the middle
+//!   column.
+
+use crate::bond::{self, BondStiffness, Homogenised};
+use crate::error::{Error, Result};
+use crate::lattice::{self, BondKind, Grid};
+use crate::scene::{BondSpec, LatticeSpec, Scene};
+use serde::Serialize;
+use std::f64::consts::PI;
+
+/// Degrees of freedom of a particle, in storage order.
+pub const DOF_NAMES: [&str; 6] = ["ux", "uy", "uz", "rx", "ry", "rz"];
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BondModel {
+    /// 6 DOF per ball; normal, shear, bending and twisting springs (the paper's model).
+    ParallelBond,
+    /// 3 DOF per ball; normal springs only.
+    Central,
+}
+
+impl BondModel {
+    pub fn dofs_per_particle(self) -> usize {
+        match self {
+            BondModel::ParallelBond => 6,
+            BondModel::Central => 3,
+        }
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            BondModel::ParallelBond => "parallel-bond",
+            BondModel::Central => "central",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Particle {
+    pub position_m: [f64; 3],
+    pub radius_m: f64,
+    pub mass_kg: f64,
+    /// Moment of inertia of the ball about its centre (kg m^2).
+    pub inertia_kg_m2: f64,
+    /// Lattice index (ix, iy, iz).
+    pub grid: [usize; 3],
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Bond {
+    pub i: usize,
+    pub j: usize,
+    pub kind: BondKind,
+    pub stiffness: BondStiffness,
+    /// Initial centre distance (m).
+    pub rest_length_m: f64,
+}
+
+/// A bond that crosses a midspan plane, with its share of each layer's force.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SectionBond {
+    pub bond: usize,
+    /// Particle on the side x < midspan; its bond force's x-component is the layer's traction.
+    pub left: usize,
+    /// (layer, weight) pairs; weights of one bond sum to the plane weight (1, or 1/2 for odd nx).
+    pub shares: [(usize, f64); 2],
+}
+
+/// Beam dimensions as the theory uses them.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Beam {
+    /// Distance between the support columns, (nx - 1) d (m).
+    pub span_m: f64,
+    /// Modelled width b = ny d (m).
+    pub width_m: f64,
+    /// Modelled height h = nz d (m).
+    pub height_m: f64,
+    /// Overall length nx d (m).
+    pub length_m: f64,
+    /// Number of ball layers through the height, n = nz.
+    pub layers: usize,
+    pub spacing_m: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Groups {
+    /// Balls with u_z = 0 (left support row, then right).
+    pub supports: Vec<usize>,
+    /// Balls carrying the load.
+    pub load: Vec<usize>,
+    /// Balls whose mean downward displacement is the midspan deflection.
+    pub deflection: Vec<usize>,
+    /// Bonds crossing the midspan plane(s).
+    pub section: Vec<SectionBond>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Model {
+    pub name: String,
+    pub bond_model: BondModel,
+    pub spec: BondSpec,
+    pub lattice: LatticeSpec,
+    pub youngs_modulus_pa: f64,
+    pub density_kg_m3: f64,
+    pub particles: Vec<Particle>,
+    pub bonds: Vec<Bond>,
+    /// Per particle, which of ux, uy, uz, rx, ry, rz are held at zero.
+    pub fixed: Vec<[bool; 6]>,
+    /// External forces (N): (particle, force vector).
+    pub loads: Vec<(usize, [f64; 3])>,
+    pub total_load_n: f64,
+    pub groups: Groups,
+    pub beam: Beam,
+    pub homogenised: Homogenised,
+}
+
+impl Model {
+    /// Builds the beam of a scene.
+    pub fn from_scene(scene: &Scene) -> Result<Model> {
+        let spec = scene.lattice;
+        let g = Grid::of(&spec);
+        let d = spec.spacing_m;
+        let r = spec.ball_radius_m();
+        let rho = scene.material.density_kg_m3;
+        let mass = rho * 4.0 / 3.0 * PI * r.powi(3);
+        let particles: Vec<Particle> = lattice::positions(&spec)
+            .into_iter()
+            .enumerate()
+            .map(|(id, x)| Particle {
+                position_m: x,
+                radius_m: r,
+                mass_kg: mass,
+                inertia_kg_m2: 0.4 * mass * r * r,
+                grid: g.index(id),
+            })
+            .collect();
+
+        let (bond_model, diagonals) = match scene.bond {
+            BondSpec::ParallelBond { .. } => (BondModel::ParallelBond, false),
+            BondSpec::Central { diagonals, .. } => (BondModel::Central, diagonals),
+        };
+        let e = scene.material.youngs_modulus_pa;
+        let bonds = lattice::pairs(&spec, diagonals)
+            .into_iter()
+            .map(|p| {
+                let (a, b) = (&particles[p.i], &particles[p.j]);
+                let stiffness = match scene.bond {
+                    BondSpec::ParallelBond {
+                        alpha,
+                        parallel_radius,
+                        parallel_shear_ratio,
+                    } => bond::parallel_bond_model_stiffness(
+                        e,
+                        alpha,
+                        a.radius_m,
+                        b.radius_m,
+                        parallel_radius,
+                        parallel_shear_ratio,
+                    ),
+                    BondSpec::Central { diagonal_ratio, .. } => {
+                        let (k_axis, k_diag) = bond::central_springs(e, d, diagonal_ratio);
+                        BondStiffness {
+                            kn_n_per_m: if p.kind == BondKind::Axis {
+                                k_axis
+                            } else {
+                                k_diag
+                            },
+                            ..Default::default()
+                        }
+                    }
+                };
+                Bond {
+                    i: p.i,
+                    j: p.j,
+                    kind: p.kind,
+                    stiffness,
+                    rest_length_m: distance(a.position_m, b.position_m),
+                }
+            })
+            .collect();
+
+        let (nx, ny, nz) = (spec.nx, spec.ny, spec.nz);
+        let mut fixed = vec![[false; 6]; g.len()];
+        let mut supports = Vec::with_capacity(2 * ny);
+        for ix in [0, nx - 1] {
+            for iy in 0..ny {
+                let id = g.id(ix, iy, 0);
+                fixed[id][2] = true;
+                supports.push(id);
+            }
+        }
+        fixed[g.id(0, 0, 0)][0] = true;
+        fixed[g.id(0, 0, 0)][1] = true;
+        fixed[g.id(nx - 1, 0, 0)][1] = true;
+
+        let middle: Vec<usize> = if nx.is_multiple_of(2) {
+            vec![nx / 2 - 1, nx / 2]
+        } else {
+            vec![nx / 2]
+        };
+        let load: Vec<usize> = middle
+            .iter()
+            .flat_map(|&ix| (0..ny).map(move |iy| (ix, iy)))
+            .map(|(ix, iy)| g.id(ix, iy, nz - 1))
+            .collect();
+        let deflection: Vec<usize> = middle
+            .iter()
+            .flat_map(|&ix| (0..ny).map(move |iy| g.id(ix, iy, 0)))
+            .collect();
+        let p = scene.load.total_force_n;
+        let per_ball = p / load.len() as f64;
+        let loads = load.iter().map(|&id| (id, [0.0, 0.0, -per_ball])).collect();
+
+        let mut model = Model {
+            name: scene.name.clone(),
+            bond_model,
+            spec: scene.bond,
+            lattice: spec,
+            youngs_modulus_pa: e,
+            density_kg_m3: rho,
+            particles,
+            bonds,
+            fixed,
+            loads,
+            total_load_n: p,
+            groups: Groups {
+                supports,
+                load,
+                deflection,
+                section: Vec::new(),
+            },
+            beam: Beam {
+                span_m: (nx - 1) as f64 * d,
+                width_m: ny as f64 * d,
+                height_m: nz as f64 * d,
+                length_m: nx as f64 * d,
+                layers: nz,
+                spacing_m: d,
+            },
+            homogenised: bond::homogenised(&scene.bond, &scene.material, d),
+        };
+        model.groups.section = section_bonds(&model);
+        if model.groups.section.is_empty() {
+            return Err(Error::input(
+                &scene.name,
+                "lattice.nx",
+                "no bond crosses the midspan plane (accepted: nx >= 3)",
+            ));
+        }
+        Ok(model)
+    }
+
+    pub fn dofs_per_particle(&self) -> usize {
+        self.bond_model.dofs_per_particle()
+    }
+
+    /// Total DOFs before constraints.
+    pub fn dofs(&self) -> usize {
+        self.particles.len() * self.dofs_per_particle()
+    }
+
+    pub fn fixed_dofs(&self) -> usize {
+        let n = self.dofs_per_particle();
+        self.fixed
+            .iter()
+            .map(|f| f[..n].iter().filter(|&&b| b).count())
+            .sum()
+    }
+
+    pub fn free_dofs(&self) -> usize {
+        self.dofs() - self.fixed_dofs()
+    }
+
+    /// The same beam with every load multiplied by `s` (linear-regime comparisons).
+    pub fn with_load_scale(&self, s: f64) -> Model {
+        let mut m = self.clone();
+        for (_, f) in &mut m.loads {
+            for c in f.iter_mut() {
+                *c *= s;
+            }
+        }
+        m.total_load_n *= s;
+        m
+    }
+
+    /// Unit vector from particle i to particle j of bond b, in the initial configuration.
+    pub fn bond_normal(&self, b: &Bond) -> [f64; 3] {
+        let (xi, xj) = (
+            self.particles[b.i].position_m,
+            self.particles[b.j].position_m,
+        );
+        let l = b.rest_length_m;
+        [
+            (xj[0] - xi[0]) / l,
+            (xj[1] - xi[1]) / l,
+            (xj[2] - xi[2]) / l,
+        ]
+    }
+
+    /// Names a particle for error messages: id and lattice index.
+    pub fn describe_particle(&self, id: usize) -> String {
+        let [ix, iy, iz] = self.particles[id].grid;
+        format!("particle {id} (ix={ix}, iy={iy}, iz={iz})")
+    }
+}
+
+pub fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2) + (b[2] - a[2]).powi(2)).sqrt()
+}
+
+/// Bonds crossing the midspan plane, or the two planes beside the middle column for odd nx.
+fn section_bonds(m: &Model) -> Vec<SectionBond> {
+    let nx = m.lattice.nx;
+    // Column pairs (left, right) whose gap is a measuring plane, with that plane's weight.
+    let planes: Vec<(usize, f64)> = if nx.is_multiple_of(2) {
+        vec![(nx / 2 - 1, 1.0)]
+    } else {
+        vec![(nx / 2 - 1, 0.5), (nx / 2, 0.5)]
+    };
+    let mut out = Vec::new();
+    for (k, b) in m.bonds.iter().enumerate() {
+        let (gi, gj) = (m.particles[b.i].grid, m.particles[b.j].grid);
+        for &(left_col, w) in &planes {
+            let (left, right) = if gi[0] == left_col && gj[0] == left_col + 1 {
+                (b.i, b.j)
+            } else if gj[0] == left_col && gi[0] == left_col + 1 {
+                (b.j, b.i)
+            } else {
+                continue;
+            };
+            let (zl, zr) = (m.particles[left].grid[2], m.particles[right].grid[2]);
+            let shares = if zl == zr {
+                [(zl, w), (zl, 0.0)]
+            } else {
+                [(zl, 0.5 * w), (zr, 0.5 * w)]
+            };
+            out.push(SectionBond {
+                bond: k,
+                left,
+                shares,
+            });
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Scene;
+
+    pub(crate) fn scene(model: &str, nx: usize, ny: usize, nz: usize) -> Scene {
+        let bond = if model == "central" {
+            "model = \"central\"".to_string()
+        } else {
+            "model = \"parallel-bond\"\nalpha = 1.0".to_string()
+        };
+        Scene::from_toml(
+            &format!(
+                "[lattice]\nnx = {nx}\nny = {ny}\nnz = {nz}\nspacing_m = 0.001\n[material]\nyoungs_modulus_pa = 1e8\n\
+                 [bond]\n{bond}\n[load]\ntotal_force_n = 1.0\n"
+            ),
+            "test",
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn loads_sum_to_the_total_and_sit_on_top_midspan() {
+        for nx in [10, 11] {
+            let m = Model::from_scene(&scene("central", nx, 3, 4)).unwrap();
+            let total: f64 = m.loads.iter().map(|(_, f)| f[2]).sum();
+            assert!((total + 1.0).abs() < 1e-15);
+            let cols: std::collections::BTreeSet<usize> = m
+                .groups
+                .load
+                .iter()
+                .map(|&p| m.particles[p].grid[0])
+                .collect();
+            assert_eq!(cols.len(), if nx.is_multiple_of(2) { 2 } else { 1 });
+            assert!(m.groups.load.iter().all(|&p| m.particles[p].grid[2] == 3));
+        }
+    }
+
+    #[test]
+    fn section_weights_cover_each_layer_once() {
+        // Every layer's axis bonds carry weight ny in total whatever the parity of nx.
+        for nx in [8, 9] {
+            for model in ["central", "parallel-bond"] {
+                let m = Model::from_scene(&scene(model, nx, 3, 4)).unwrap();
+                let mut axis = [0.0; 4];
+                for s in &m.groups.section {
+                    if m.bonds[s.bond].kind == BondKind::Axis {
+                        for (layer, w) in s.shares {
+                            axis[layer] += w;
+                        }
+                    }
+                }
+                assert_eq!(axis, [3.0; 4], "{model} nx={nx}");
+            }
+        }
+    }
+
+    #[test]
+    fn constraints_are_the_documented_ones() {
+        let m = Model::from_scene(&scene("parallel-bond", 6, 2, 3)).unwrap();
+        assert_eq!(m.fixed_dofs(), 2 * 2 + 3);
+        assert_eq!(m.dofs(), 6 * 36);
+    }
+}

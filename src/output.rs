@@ -1,0 +1,341 @@
+//! Files of one run: result.json (measures, theory, errors, timings), particles.csv, bonds.csv and
+//! beam.vtk (balls with displacement, rotation and stress, for ParaView).
+
+use crate::error::{Error, Result};
+use crate::measure::{self, Measures};
+use crate::model::Model;
+use crate::result::{Convergence, Kinematics, RunResult};
+use crate::theory::{relative_error, Theory};
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::Path;
+
+/// Relative errors, (measured - expected) / expected.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Errors {
+    pub deflection_vs_euler_bernoulli: f64,
+    pub deflection_vs_timoshenko: f64,
+    pub deflection_vs_timoshenko_discrete: f64,
+    pub sigma11_bottom_vs_eq8: f64,
+    pub sigma11_bottom_vs_eq8_discrete: f64,
+    /// Top layer against -Eq. 8 * n/(n+1).
+    pub sigma11_top_vs_eq8_discrete: f64,
+    /// Eq. 14 stiffness against the homogenised E_x.
+    pub stiffness_eq14_vs_e_x: f64,
+    /// (R_left + R_right - P) / P.
+    pub reactions_vs_load: f64,
+}
+
+/// The content of result.json.
+#[derive(Debug, Clone, Serialize)]
+pub struct ResultFile {
+    pub scene: String,
+    pub engine: String,
+    pub model: String,
+    pub kinematics: Kinematics,
+    pub particles: usize,
+    pub bonds: usize,
+    pub dofs: usize,
+    pub free_dofs: usize,
+    pub load_n: f64,
+    pub youngs_modulus_pa: f64,
+    pub deflection_m: f64,
+    pub sigma11_layers_pa: Vec<f64>,
+    pub sigma11_bottom_pa: f64,
+    pub sigma11_top_pa: f64,
+    pub eq8_pa: f64,
+    pub stiffness_eq14_pa: f64,
+    pub reaction_left_n: f64,
+    pub reaction_right_n: f64,
+    pub theory: Theory,
+    pub errors: Errors,
+    pub convergence: Convergence,
+    pub timings_s: serde_json::Map<String, serde_json::Value>,
+    pub wall_time_s: f64,
+    pub info: serde_json::Map<String, serde_json::Value>,
+    pub deflection_profile: Vec<(f64, f64)>,
+}
+
+impl ResultFile {
+    pub fn new(
+        model: &Model,
+        result: &RunResult,
+        measures: &Measures,
+        extra_timings: &[(String, f64)],
+    ) -> Self {
+        let theory = Theory::of(model);
+        let errors = Errors {
+            deflection_vs_euler_bernoulli: relative_error(
+                measures.deflection_m,
+                theory.euler_bernoulli_m,
+            ),
+            deflection_vs_timoshenko: relative_error(measures.deflection_m, theory.timoshenko_m),
+            deflection_vs_timoshenko_discrete: relative_error(
+                measures.deflection_m,
+                theory.timoshenko_discrete_m,
+            ),
+            sigma11_bottom_vs_eq8: relative_error(measures.sigma11_bottom_pa, theory.eq8_pa),
+            sigma11_bottom_vs_eq8_discrete: relative_error(
+                measures.sigma11_bottom_pa,
+                theory.eq8_discrete_pa,
+            ),
+            sigma11_top_vs_eq8_discrete: relative_error(
+                measures.sigma11_top_pa,
+                -theory.eq8_discrete_pa,
+            ),
+            stiffness_eq14_vs_e_x: relative_error(measures.stiffness_eq14_pa, theory.e_x_pa),
+            reactions_vs_load: relative_error(
+                measures.reaction_left_n + measures.reaction_right_n,
+                model.total_load_n,
+            ),
+        };
+        let mut timings = serde_json::Map::new();
+        let mut wall = 0.0;
+        for (phase, t) in extra_timings.iter().chain(&result.timings_s) {
+            let prev = timings.get(phase).and_then(|v| v.as_f64()).unwrap_or(0.0);
+            timings.insert(phase.clone(), (prev + t).into());
+            wall += t;
+        }
+        ResultFile {
+            scene: model.name.clone(),
+            engine: result.engine.clone(),
+            model: model.bond_model.name().into(),
+            kinematics: result.kinematics,
+            particles: model.particles.len(),
+            bonds: model.bonds.len(),
+            dofs: model.dofs(),
+            free_dofs: model.free_dofs(),
+            load_n: model.total_load_n,
+            youngs_modulus_pa: model.youngs_modulus_pa,
+            deflection_m: measures.deflection_m,
+            sigma11_layers_pa: measures.sigma11_layers_pa.clone(),
+            sigma11_bottom_pa: measures.sigma11_bottom_pa,
+            sigma11_top_pa: measures.sigma11_top_pa,
+            eq8_pa: theory.eq8_pa,
+            stiffness_eq14_pa: measures.stiffness_eq14_pa,
+            reaction_left_n: measures.reaction_left_n,
+            reaction_right_n: measures.reaction_right_n,
+            theory,
+            errors,
+            convergence: result.convergence.clone(),
+            timings_s: timings,
+            wall_time_s: wall,
+            info: result.info.clone(),
+            deflection_profile: measures.deflection_profile.clone(),
+        }
+    }
+
+    /// A few lines for the terminal.
+    pub fn summary(&self) -> String {
+        let t = &self.theory;
+        let e = &self.errors;
+        let pct = |x: f64| format!("{:+.3} %", 100.0 * x);
+        let mut s = String::new();
+        s += &format!(
+            "{} | engine {} | model {} ({:?})\n",
+            self.scene, self.engine, self.model, self.kinematics
+        );
+        s += &format!(
+            "  balls {} | bonds {} | DOFs {} ({} free) | load {:.6} N\n",
+            self.particles, self.bonds, self.dofs, self.free_dofs, self.load_n
+        );
+        s += &format!(
+            "  midspan deflection   {:.6e} m   vs Timoshenko (discrete I) {:.6e} m: {}   (EB {:.6e}: {}, Timoshenko {:.6e}: {})\n",
+            self.deflection_m,
+            t.timoshenko_discrete_m,
+            pct(e.deflection_vs_timoshenko_discrete),
+            t.euler_bernoulli_m,
+            pct(e.deflection_vs_euler_bernoulli),
+            t.timoshenko_m,
+            pct(e.deflection_vs_timoshenko)
+        );
+        s += &format!(
+            "  sigma11 bottom layer {:.6e} Pa  vs Eq. 8 {:.6e} Pa: {}   vs Eq. 8 x n/(n+1) = {:.6e} Pa: {}\n",
+            self.sigma11_bottom_pa,
+            t.eq8_pa,
+            pct(e.sigma11_bottom_vs_eq8),
+            t.eq8_discrete_pa,
+            pct(e.sigma11_bottom_vs_eq8_discrete)
+        );
+        s += &format!(
+            "  sigma11 top layer    {:.6e} Pa  vs -Eq. 8 x n/(n+1): {}\n",
+            self.sigma11_top_pa,
+            pct(e.sigma11_top_vs_eq8_discrete)
+        );
+        s += &format!(
+            "  S (Eq. 14)           {:.6e} Pa  vs homogenised E_x {:.6e} Pa: {}   (G = {:.6e} Pa)\n",
+            self.stiffness_eq14_pa,
+            t.e_x_pa,
+            pct(e.stiffness_eq14_vs_e_x),
+            t.g_pa
+        );
+        s += &format!(
+            "  reactions {:.6e} + {:.6e} N = load {}\n",
+            self.reaction_left_n,
+            self.reaction_right_n,
+            pct(e.reactions_vs_load)
+        );
+        if let Some(r) = self.convergence.residual {
+            s += &format!(
+                "  residual {:.3e}{}\n",
+                r,
+                self.convergence
+                    .steps
+                    .map(|n| format!(" after {n} steps"))
+                    .unwrap_or_default()
+            );
+        }
+        let phases: Vec<String> = self
+            .timings_s
+            .iter()
+            .map(|(k, v)| format!("{k} {:.3}", v.as_f64().unwrap_or(0.0)))
+            .collect();
+        s += &format!(
+            "  wall time {:.3} s: {}\n",
+            self.wall_time_s,
+            phases.join(", ")
+        );
+        s
+    }
+}
+
+fn create(path: &Path) -> Result<std::io::BufWriter<std::fs::File>> {
+    let f = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
+    Ok(std::io::BufWriter::new(f))
+}
+
+pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let mut w = create(path)?;
+    serde_json::to_writer_pretty(&mut w, value)
+        .map_err(|e| Error::Other(format!("{}: {e}", path.display())))?;
+    writeln!(w).map_err(|e| Error::io(path, e))?;
+    w.flush().map_err(|e| Error::io(path, e))
+}
+
+/// id, x_m, y_m, z_m, ux_m, uy_m, uz_m[, rx_rad, ry_rad, rz_rad]
+pub fn write_particles_csv(path: &Path, model: &Model, result: &RunResult) -> Result<()> {
+    let io = |e: csv::Error| Error::Other(format!("{}: {e}", path.display()));
+    let mut w = csv::Writer::from_path(path).map_err(io)?;
+    let mut header = vec!["id", "x_m", "y_m", "z_m", "ux_m", "uy_m", "uz_m"];
+    if result.rotation_rad.is_some() {
+        header.extend(["rx_rad", "ry_rad", "rz_rad"]);
+    }
+    w.write_record(&header).map_err(io)?;
+    for (p, part) in model.particles.iter().enumerate() {
+        let x = part.position_m;
+        let u = result.displacement_m[p];
+        let mut rec = vec![p.to_string()];
+        rec.extend(x.iter().chain(&u).map(|v| format!("{v:e}")));
+        if let Some(rot) = &result.rotation_rad {
+            rec.extend(rot[p].iter().map(|v| format!("{v:e}")));
+        }
+        w.write_record(&rec).map_err(io)?;
+    }
+    w.flush().map_err(|e| Error::io(path, e))
+}
+
+/// i, j, kind, normal_n (tension +), shear_n, bending_nm, twist_nm (magnitudes, initial frame),
+/// and the force on i as a vector.
+pub fn write_bonds_csv(path: &Path, model: &Model, result: &RunResult) -> Result<()> {
+    let io = |e: csv::Error| Error::Other(format!("{}: {e}", path.display()));
+    let mut w = csv::Writer::from_path(path).map_err(io)?;
+    w.write_record([
+        "i",
+        "j",
+        "kind",
+        "normal_n",
+        "shear_n",
+        "bending_nm",
+        "twist_nm",
+        "fx_on_i_n",
+        "fy_on_i_n",
+        "fz_on_i_n",
+    ])
+    .map_err(io)?;
+    for (b, f) in model.bonds.iter().zip(&result.bond_forces) {
+        let n = model.bond_normal(b);
+        let norm = |v: [f64; 3]| crate::bond_law::dot(v, v).sqrt();
+        let kind = match b.kind {
+            crate::lattice::BondKind::Axis => "axis",
+            crate::lattice::BondKind::FaceDiagonal => "diagonal",
+        };
+        w.write_record([
+            b.i.to_string(),
+            b.j.to_string(),
+            kind.to_string(),
+            format!("{:e}", f.normal_n(n)),
+            format!("{:e}", norm(f.shear_n(n))),
+            format!("{:e}", norm(f.bending_nm(n))),
+            format!("{:e}", f.twist_nm(n)),
+            format!("{:e}", f.force_on_i_n[0]),
+            format!("{:e}", f.force_on_i_n[1]),
+            format!("{:e}", f.force_on_i_n[2]),
+        ])
+        .map_err(io)?;
+    }
+    w.flush().map_err(|e| Error::io(path, e))
+}
+
+/// Legacy VTK polydata of the balls: radius, displacement, rotation, per-ball stress tensor,
+/// sigma11 and |u|; open in ParaView and glyph by radius (the paper's Figs. 8-9).
+pub fn write_vtk(path: &Path, model: &Model, result: &RunResult) -> Result<()> {
+    let mut w = create(path)?;
+    let stress = measure::ball_stress(model, &result.bond_forces);
+    let n = model.particles.len();
+    let mut out = String::with_capacity(n * 200);
+    out += "# vtk DataFile Version 3.0\n";
+    out += &format!(
+        "bbr-dem {} {}\nASCII\nDATASET POLYDATA\n",
+        model.name, result.engine
+    );
+    out += &format!("POINTS {n} double\n");
+    for p in &model.particles {
+        let x = p.position_m;
+        out += &format!("{:e} {:e} {:e}\n", x[0], x[1], x[2]);
+    }
+    out += &format!("VERTICES {n} {}\n", 2 * n);
+    for p in 0..n {
+        out += &format!("1 {p}\n");
+    }
+    out += &format!("POINT_DATA {n}\nSCALARS radius_m double 1\nLOOKUP_TABLE default\n");
+    for p in &model.particles {
+        out += &format!("{:e}\n", p.radius_m);
+    }
+    out += "SCALARS sigma11_pa double 1\nLOOKUP_TABLE default\n";
+    for s in &stress {
+        out += &format!("{:e}\n", s[0]);
+    }
+    out += "SCALARS displacement_magnitude_m double 1\nLOOKUP_TABLE default\n";
+    for u in &result.displacement_m {
+        out += &format!("{:e}\n", crate::bond_law::dot(*u, *u).sqrt());
+    }
+    out += "VECTORS displacement_m double\n";
+    for u in &result.displacement_m {
+        out += &format!("{:e} {:e} {:e}\n", u[0], u[1], u[2]);
+    }
+    if let Some(rot) = &result.rotation_rad {
+        out += "VECTORS rotation_rad double\n";
+        for r in rot {
+            out += &format!("{:e} {:e} {:e}\n", r[0], r[1], r[2]);
+        }
+    }
+    out += "TENSORS stress_pa double\n";
+    for s in &stress {
+        out += &format!(
+            "{:e} {:e} {:e}\n{:e} {:e} {:e}\n{:e} {:e} {:e}\n",
+            s[0], s[3], s[5], s[3], s[1], s[4], s[5], s[4], s[2]
+        );
+    }
+    w.write_all(out.as_bytes())
+        .map_err(|e| Error::io(path, e))?;
+    w.flush().map_err(|e| Error::io(path, e))
+}
+
+/// Writes result.json, particles.csv, bonds.csv and beam.vtk into `dir`.
+pub fn write_run(dir: &Path, model: &Model, result: &RunResult, file: &ResultFile) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    write_json(&dir.join("result.json"), file)?;
+    write_particles_csv(&dir.join("particles.csv"), model, result)?;
+    write_bonds_csv(&dir.join("bonds.csv"), model, result)?;
+    write_vtk(&dir.join("beam.vtk"), model, result)
+}

@@ -1,0 +1,104 @@
+//! What an engine returns: the raw answer (displacements, rotations, bond forces) and how it was
+//! reached. Measures are computed from this by the same Rust code for every engine.
+
+use crate::bond_law::BondForce;
+use serde::{Deserialize, Serialize};
+
+/// Which kinematics produced the answer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Kinematics {
+    /// Small strain: answer linear in the load (exact static solve).
+    Linear,
+    /// Current bond direction and length (explicit DEM, YADE, LIGGGHTS).
+    GeometricallyExact,
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct Convergence {
+    /// Whether the engine's own criterion was met.
+    pub converged: bool,
+    /// Time steps or iterations taken (None for a direct solve).
+    pub steps: Option<u64>,
+    /// Final residual: |unbalanced force on free DOFs| / |load| (dimensionless).
+    pub residual: Option<f64>,
+    /// (step, midspan deflection in m) samples.
+    pub history: Vec<(u64, f64)>,
+    /// What the criterion was, in words.
+    pub criterion: String,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunResult {
+    pub engine: String,
+    pub kinematics: Kinematics,
+    /// Per particle (m).
+    pub displacement_m: Vec<[f64; 3]>,
+    /// Per particle (rad), for models with rotational DOFs.
+    pub rotation_rad: Option<Vec<[f64; 3]>>,
+    /// Per bond, in the model's bond order.
+    pub bond_forces: Vec<BondForce>,
+    pub convergence: Convergence,
+    /// (phase, wall seconds), in the order the phases ran.
+    pub timings_s: Vec<(String, f64)>,
+    /// Engine settings and statistics worth reporting (time step, damping, factor size, ...).
+    pub info: serde_json::Map<String, serde_json::Value>,
+}
+
+impl RunResult {
+    pub fn total_time_s(&self) -> f64 {
+        self.timings_s.iter().map(|(_, t)| t).sum()
+    }
+
+    /// Every number finite? Engines call this before returning; a NaN never reaches a report.
+    pub fn first_non_finite(&self) -> Option<String> {
+        for (p, u) in self.displacement_m.iter().enumerate() {
+            if u.iter().any(|v| !v.is_finite()) {
+                return Some(format!("displacement of particle {p}"));
+            }
+        }
+        if let Some(rot) = &self.rotation_rad {
+            for (p, r) in rot.iter().enumerate() {
+                if r.iter().any(|v| !v.is_finite()) {
+                    return Some(format!("rotation of particle {p}"));
+                }
+            }
+        }
+        for (b, f) in self.bond_forces.iter().enumerate() {
+            if f.force_on_i_n
+                .iter()
+                .chain(&f.moment_on_i_nm)
+                .any(|v| !v.is_finite())
+            {
+                return Some(format!("force of bond {b}"));
+            }
+        }
+        None
+    }
+}
+
+/// Wall-clock phases.
+#[derive(Default)]
+pub struct Timer {
+    phases: Vec<(String, f64)>,
+    last: Option<std::time::Instant>,
+}
+
+impl Timer {
+    pub fn start() -> Self {
+        Timer {
+            phases: Vec::new(),
+            last: Some(std::time::Instant::now()),
+        }
+    }
+    /// Ends the current phase under `name` and starts the next.
+    pub fn lap(&mut self, name: &str) {
+        let now = std::time::Instant::now();
+        let t = self.last.map(|l| (now - l).as_secs_f64()).unwrap_or(0.0);
+        self.phases.push((name.to_string(), t));
+        self.last = Some(now);
+    }
+    pub fn into_phases(self) -> Vec<(String, f64)> {
+        self.phases
+    }
+}

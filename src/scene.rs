@@ -1,0 +1,593 @@
+//! The scene file: what the user describes (beam, packing, material, bond model, load), read from
+//! TOML and validated into typed values. Every rejection names the field and the accepted range.
+//!
+//! ```toml
+//! name = "paper"
+//! [lattice]               # either counts + spacing ...
+//! nx = 204
+//! ny = 25
+//! nz = 13
+//! spacing_m = 0.0005
+//! # ... or sizes + ball radius (length_m, width_m, height_m, ball_radius_m)
+//! [material]
+//! youngs_modulus_pa = 192.8e6
+//! density_kg_m3 = 1030.0      # optional; only the explicit solver's time scale depends on it
+//! [bond]
+//! model = "parallel-bond"     # or "central"
+//! alpha = 1.0941
+//! [load]
+//! total_force_n = 0.98
+//! ```
+
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Density of asphalt binder used when a scene gives none (kg/m^3). Statics do not depend on it;
+/// it only sets the explicit solver's time scale, and the result records the value used.
+pub const DEFAULT_DENSITY_KG_M3: f64 = 1030.0;
+
+/// Largest particle count a scene may ask for (memory guard for the direct solver).
+pub const MAX_PARTICLES: usize = 5_000_000;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Scene {
+    pub name: String,
+    pub lattice: LatticeSpec,
+    pub material: Material,
+    pub bond: BondSpec,
+    pub load: Load,
+}
+
+/// Simple cubic packing of equal balls touching their axis neighbours.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LatticeSpec {
+    pub nx: usize,
+    pub ny: usize,
+    pub nz: usize,
+    /// Centre-to-centre distance of axis neighbours, d = 2R (m).
+    pub spacing_m: f64,
+}
+
+impl LatticeSpec {
+    pub fn ball_radius_m(&self) -> f64 {
+        0.5 * self.spacing_m
+    }
+    pub fn particle_count(&self) -> usize {
+        self.nx * self.ny * self.nz
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Material {
+    /// The macroscopic modulus E the bond stiffness is derived from (Pa).
+    pub youngs_modulus_pa: f64,
+    pub density_kg_m3: f64,
+}
+
+/// How the parallel-bond radius of Eqs. 6-7 is read (see DESIGN.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ParallelRadius {
+    /// Reading (i), the default: Rbar = min(Ra, Rb), i.e. lambda = 1 (PFC's usual multiplier, or
+    /// Table 1's 2.5e-4 m taken as the radius itself).
+    BallRadius,
+    /// Reading (ii): Eq. 6 literally with Table 1's lambda = 2.5e-4 as a multiplier,
+    /// Rbar = 2.5e-4 * min(Ra, Rb): a parallel bond that carries almost nothing.
+    LiteralEq6,
+}
+
+impl ParallelRadius {
+    /// The multiplier lambda of Eq. 6.
+    pub fn lambda(self) -> f64 {
+        match self {
+            ParallelRadius::BallRadius => 1.0,
+            ParallelRadius::LiteralEq6 => 2.5e-4,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "model", rename_all = "kebab-case")]
+pub enum BondSpec {
+    /// The paper's model: contact bond + parallel bond, stiffness split by alpha (Eqs. 1-7).
+    ParallelBond {
+        alpha: f64,
+        parallel_radius: ParallelRadius,
+        /// kbar_s / kbar_n of the parallel bond; Eq. 5 (3D) gives 3*phi^2/4, 0.75 for phi = 1.
+        parallel_shear_ratio: f64,
+    },
+    /// Nearest + face-diagonal central springs: the model LIGGGHTS can also run.
+    Central {
+        /// k_diagonal / k_axis; 1 gives an isotropic lattice with Poisson ratio 1/4.
+        diagonal_ratio: f64,
+        /// Without the face diagonals the lattice is a mechanism (kept to test that refusal).
+        diagonals: bool,
+    },
+}
+
+impl BondSpec {
+    pub fn model_name(&self) -> &'static str {
+        match self {
+            BondSpec::ParallelBond { .. } => "parallel-bond",
+            BondSpec::Central { .. } => "central",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Load {
+    /// Total downward force at midspan, split equally over the load balls (N).
+    pub total_force_n: f64,
+}
+
+// ---- raw, as written in the file -------------------------------------------------------------
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScene {
+    name: Option<String>,
+    description: Option<String>,
+    lattice: Option<RawLattice>,
+    material: Option<RawMaterial>,
+    bond: Option<RawBond>,
+    load: Option<RawLoad>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLattice {
+    packing: Option<String>,
+    nx: Option<i64>,
+    ny: Option<i64>,
+    nz: Option<i64>,
+    spacing_m: Option<f64>,
+    length_m: Option<f64>,
+    width_m: Option<f64>,
+    height_m: Option<f64>,
+    ball_radius_m: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMaterial {
+    youngs_modulus_pa: Option<f64>,
+    density_kg_m3: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawBond {
+    model: Option<String>,
+    alpha: Option<f64>,
+    parallel_radius: Option<String>,
+    parallel_shear_ratio: Option<f64>,
+    diagonal_ratio: Option<f64>,
+    diagonals: Option<bool>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLoad {
+    total_force_n: Option<f64>,
+}
+
+/// Checks a real number against an interval and names the field when it fails.
+pub(crate) struct Check<'a> {
+    pub file: &'a str,
+}
+
+impl Check<'_> {
+    pub fn err(&self, field: &str, message: impl Into<String>) -> Error {
+        Error::input(self.file, field, message)
+    }
+
+    pub fn required<T>(&self, v: Option<T>, field: &str, accepted: &str) -> Result<T> {
+        v.ok_or_else(|| self.err(field, format!("missing (accepted: {accepted})")))
+    }
+
+    /// lo < v <= hi (open below), finite.
+    pub fn positive(&self, v: f64, field: &str, hi: f64, unit: &str) -> Result<f64> {
+        if !v.is_finite() || v <= 0.0 || v > hi {
+            return Err(self.err(
+                field,
+                format!("{v} is out of range (accepted: 0 < {field} <= {hi:e} {unit})"),
+            ));
+        }
+        Ok(v)
+    }
+
+    /// lo <= v <= hi, finite.
+    pub fn within(&self, v: f64, field: &str, lo: f64, hi: f64) -> Result<f64> {
+        if !v.is_finite() || v < lo || v > hi {
+            return Err(self.err(
+                field,
+                format!("{v} is out of range (accepted: {lo} <= {field} <= {hi})"),
+            ));
+        }
+        Ok(v)
+    }
+
+    pub fn count(&self, v: i64, field: &str, lo: i64) -> Result<usize> {
+        if v < lo || v > MAX_PARTICLES as i64 {
+            return Err(self.err(
+                field,
+                format!(
+                    "{v} is out of range (accepted: integer {lo} <= {field} <= {MAX_PARTICLES})"
+                ),
+            ));
+        }
+        Ok(v as usize)
+    }
+}
+
+/// Turns a toml/serde message into a field-named error. The field is read off the text at the
+/// error's position (`table.key`), falling back to the name serde quotes in backticks.
+pub(crate) fn toml_error(file: &str, text: &str, e: toml::de::Error) -> Error {
+    let msg = e.message().trim().to_string();
+    let from_span = e.span().and_then(|s| field_at(text, s.start));
+    let field = from_span
+        .or_else(|| msg.split('`').nth(1).map(str::to_string))
+        .unwrap_or_else(|| "(syntax)".to_string());
+    let line = e
+        .span()
+        .map(|s| {
+            format!(
+                " (line {})",
+                text[..s.start.min(text.len())].lines().count().max(1)
+            )
+        })
+        .unwrap_or_default();
+    Error::input(file, field, format!("{msg}{line}"))
+}
+
+/// `table.key` of the `key = value` line holding byte `pos`, if that line is one.
+fn field_at(text: &str, pos: usize) -> Option<String> {
+    let pos = pos.min(text.len());
+    let line_start = text[..pos].rfind('\n').map(|i| i + 1).unwrap_or(0);
+    let line_end = text[pos..]
+        .find('\n')
+        .map(|i| pos + i)
+        .unwrap_or(text.len());
+    let line = &text[line_start..line_end];
+    let key = line.split('=').next()?.trim();
+    if key.is_empty() || key.starts_with('[') || !line.contains('=') {
+        return None;
+    }
+    let table = text[..line_start].lines().rev().find_map(|l| {
+        let l = l.trim();
+        (l.starts_with('[') && l.ends_with(']'))
+            .then(|| l.trim_matches(|c| c == '[' || c == ']').trim().to_string())
+    });
+    Some(match table {
+        Some(t) => format!("{t}.{key}"),
+        None => key.to_string(),
+    })
+}
+
+impl Scene {
+    pub fn load(path: &Path) -> Result<Scene> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Scene::from_toml(&text, &path.display().to_string())
+    }
+
+    /// Parses and validates a scene; `file` names it in error messages.
+    pub fn from_toml(text: &str, file: &str) -> Result<Scene> {
+        let raw: RawScene = toml::from_str(text).map_err(|e| toml_error(file, text, e))?;
+        let c = Check { file };
+        let _ = raw.description;
+        let name = raw.name.unwrap_or_else(|| {
+            Path::new(file)
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "scene".into())
+        });
+        let lattice =
+            validate_lattice(&c, c.required(raw.lattice, "lattice", "a [lattice] table")?)?;
+        let material = validate_material(
+            &c,
+            c.required(raw.material, "material", "a [material] table")?,
+        )?;
+        let bond = validate_bond(&c, c.required(raw.bond, "bond", "a [bond] table")?)?;
+        let load = c.required(raw.load, "load", "a [load] table")?;
+        let total = c.required(load.total_force_n, "load.total_force_n", "0 < N <= 1e6")?;
+        let load = Load {
+            total_force_n: c.positive(total, "load.total_force_n", 1e6, "N")?,
+        };
+        Ok(Scene {
+            name,
+            lattice,
+            material,
+            bond,
+            load,
+        })
+    }
+}
+
+fn validate_lattice(c: &Check, l: RawLattice) -> Result<LatticeSpec> {
+    if let Some(p) = &l.packing {
+        if p != "simple-cubic" {
+            return Err(c.err(
+                "lattice.packing",
+                format!("unknown packing \"{p}\" (accepted: \"simple-cubic\")"),
+            ));
+        }
+    }
+    let by_count = l.nx.is_some() || l.ny.is_some() || l.nz.is_some() || l.spacing_m.is_some();
+    let by_size = l.length_m.is_some()
+        || l.width_m.is_some()
+        || l.height_m.is_some()
+        || l.ball_radius_m.is_some();
+    let spec = match (by_count, by_size) {
+        (true, true) => {
+            return Err(c.err(
+                "lattice",
+                "give either nx, ny, nz, spacing_m or length_m, width_m, height_m, ball_radius_m, not both",
+            ))
+        }
+        (false, false) => {
+            return Err(c.err(
+                "lattice",
+                "missing size (accepted: nx, ny, nz, spacing_m or length_m, width_m, height_m, ball_radius_m)",
+            ))
+        }
+        (true, false) => {
+            let nx = c.count(c.required(l.nx, "lattice.nx", "integer >= 3")?, "lattice.nx", 3)?;
+            let ny = c.count(c.required(l.ny, "lattice.ny", "integer >= 1")?, "lattice.ny", 1)?;
+            let nz = c.count(c.required(l.nz, "lattice.nz", "integer >= 1")?, "lattice.nz", 1)?;
+            let d = c.required(l.spacing_m, "lattice.spacing_m", "0 < m <= 1")?;
+            let spacing_m = c.positive(d, "lattice.spacing_m", 1.0, "m")?;
+            LatticeSpec { nx, ny, nz, spacing_m }
+        }
+        (false, true) => {
+            let r = c.required(l.ball_radius_m, "lattice.ball_radius_m", "0 < m <= 0.5")?;
+            let r = c.positive(r, "lattice.ball_radius_m", 0.5, "m")?;
+            let d = 2.0 * r;
+            let mut counts = [0usize; 3];
+            for (k, (field, v, lo)) in [
+                ("lattice.length_m", l.length_m, 3),
+                ("lattice.width_m", l.width_m, 1),
+                ("lattice.height_m", l.height_m, 1),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                let v = c.positive(c.required(v, field, "0 < m <= 100")?, field, 100.0, "m")?;
+                let n = v / d;
+                let rounded = n.round();
+                if (n - rounded).abs() > 1e-6 * n.max(1.0) {
+                    return Err(c.err(
+                        field,
+                        format!(
+                            "{v} m is not a whole number of ball diameters (2*ball_radius_m = {d} m): {n:.6} balls; \
+                             sizes must divide evenly"
+                        ),
+                    ));
+                }
+                counts[k] = c.count(rounded as i64, field, lo)?;
+            }
+            LatticeSpec {
+                nx: counts[0],
+                ny: counts[1],
+                nz: counts[2],
+                spacing_m: d,
+            }
+        }
+    };
+    let n = spec.nx as u128 * spec.ny as u128 * spec.nz as u128;
+    if n > MAX_PARTICLES as u128 {
+        return Err(c.err(
+            "lattice",
+            format!("{n} particles is too many (accepted: nx*ny*nz <= {MAX_PARTICLES})"),
+        ));
+    }
+    Ok(spec)
+}
+
+fn validate_material(c: &Check, m: RawMaterial) -> Result<Material> {
+    let e = c.required(
+        m.youngs_modulus_pa,
+        "material.youngs_modulus_pa",
+        "0 < Pa <= 1e13",
+    )?;
+    let youngs_modulus_pa = c.positive(e, "material.youngs_modulus_pa", 1e13, "Pa")?;
+    let density_kg_m3 = match m.density_kg_m3 {
+        Some(rho) => c.positive(rho, "material.density_kg_m3", 1e5, "kg/m^3")?,
+        None => DEFAULT_DENSITY_KG_M3,
+    };
+    Ok(Material {
+        youngs_modulus_pa,
+        density_kg_m3,
+    })
+}
+
+fn validate_bond(c: &Check, b: RawBond) -> Result<BondSpec> {
+    let model = c.required(b.model, "bond.model", "\"parallel-bond\" or \"central\"")?;
+    match model.as_str() {
+        "parallel-bond" => {
+            for (field, given) in [
+                ("bond.diagonal_ratio", b.diagonal_ratio.is_some()),
+                ("bond.diagonals", b.diagonals.is_some()),
+            ] {
+                if given {
+                    return Err(c.err(field, "applies only to model = \"central\""));
+                }
+            }
+            let alpha = c.required(b.alpha, "bond.alpha", "0 <= alpha <= 100")?;
+            let alpha = c.within(alpha, "bond.alpha", 0.0, 100.0)?;
+            let parallel_radius = match b.parallel_radius.as_deref() {
+                None | Some("ball-radius") => ParallelRadius::BallRadius,
+                Some("literal-eq6") => ParallelRadius::LiteralEq6,
+                Some(other) => return Err(c.err(
+                    "bond.parallel_radius",
+                    format!(
+                        "unknown reading \"{other}\" (accepted: \"ball-radius\", \"literal-eq6\")"
+                    ),
+                )),
+            };
+            let parallel_shear_ratio = match b.parallel_shear_ratio {
+                Some(r) => c.within(r, "bond.parallel_shear_ratio", 0.0, 10.0)?,
+                None => 0.75,
+            };
+            Ok(BondSpec::ParallelBond {
+                alpha,
+                parallel_radius,
+                parallel_shear_ratio,
+            })
+        }
+        "central" => {
+            for (field, given) in [
+                ("bond.alpha", b.alpha.is_some()),
+                ("bond.parallel_radius", b.parallel_radius.is_some()),
+                (
+                    "bond.parallel_shear_ratio",
+                    b.parallel_shear_ratio.is_some(),
+                ),
+            ] {
+                if given {
+                    return Err(c.err(field, "applies only to model = \"parallel-bond\""));
+                }
+            }
+            let diagonal_ratio = match b.diagonal_ratio {
+                Some(r) => c.positive(r, "bond.diagonal_ratio", 1e6, "(dimensionless)")?,
+                None => 1.0,
+            };
+            Ok(BondSpec::Central {
+                diagonal_ratio,
+                diagonals: b.diagonals.unwrap_or(true),
+            })
+        }
+        other => Err(c.err(
+            "bond.model",
+            format!("unknown model \"{other}\" (accepted: \"parallel-bond\", \"central\")"),
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+        [lattice]
+        nx = 10
+        ny = 3
+        nz = 3
+        spacing_m = 0.001
+        [material]
+        youngs_modulus_pa = 1e8
+        [bond]
+        model = "central"
+        [load]
+        total_force_n = 1.0
+    "#;
+
+    fn field_of(text: &str) -> String {
+        Scene::from_toml(text, "t.toml")
+            .expect_err("scene should be rejected")
+            .field()
+            .expect("an input error names a field")
+            .to_string()
+    }
+
+    #[test]
+    fn good_scene_parses() {
+        let s = Scene::from_toml(GOOD, "t.toml").unwrap();
+        assert_eq!(s.lattice.particle_count(), 90);
+        assert_eq!(s.material.density_kg_m3, DEFAULT_DENSITY_KG_M3);
+    }
+
+    #[test]
+    fn sizes_give_the_paper_counts() {
+        let text = GOOD.replace(
+            "nx = 10\n        ny = 3\n        nz = 3\n        spacing_m = 0.001",
+            "length_m = 0.102\n width_m = 0.0125\n height_m = 0.0065\n ball_radius_m = 0.00025",
+        );
+        let s = Scene::from_toml(&text, "t.toml").unwrap();
+        assert_eq!((s.lattice.nx, s.lattice.ny, s.lattice.nz), (204, 25, 13));
+        assert_eq!(s.lattice.particle_count(), 66_300);
+    }
+
+    #[test]
+    fn each_bad_value_names_its_field() {
+        let cases = [
+            (
+                GOOD.replace("spacing_m = 0.001", "spacing_m = 0.0"),
+                "lattice.spacing_m",
+            ),
+            (
+                GOOD.replace("spacing_m = 0.001", "spacing_m = -1.0"),
+                "lattice.spacing_m",
+            ),
+            (
+                GOOD.replace("spacing_m = 0.001", "spacing_m = nan"),
+                "lattice.spacing_m",
+            ),
+            (GOOD.replace("nx = 10", "nx = 0"), "lattice.nx"),
+            (GOOD.replace("nx = 10", "nx = -4"), "lattice.nx"),
+            (GOOD.replace("nx = 10\n", ""), "lattice.nx"),
+            (
+                GOOD.replace("youngs_modulus_pa = 1e8", "youngs_modulus_pa = -1e8"),
+                "material.youngs_modulus_pa",
+            ),
+            (
+                GOOD.replace("youngs_modulus_pa = 1e8", "youngs_modulus_pa = inf"),
+                "material.youngs_modulus_pa",
+            ),
+            (
+                GOOD.replace("youngs_modulus_pa = 1e8", ""),
+                "material.youngs_modulus_pa",
+            ),
+            (
+                GOOD.replace("total_force_n = 1.0", "total_force_n = 0.0"),
+                "load.total_force_n",
+            ),
+            (
+                GOOD.replace("model = \"central\"", "model = \"bogus\""),
+                "bond.model",
+            ),
+            (
+                GOOD.replace("model = \"central\"", "model = \"parallel-bond\""),
+                "bond.alpha",
+            ),
+            (
+                GOOD.replace("model = \"central\"", "model = \"central\"\nalpha = 1.0"),
+                "bond.alpha",
+            ),
+            (
+                GOOD.replace("[load]", "[load]\nmagnitude = 3"),
+                "load.magnitude",
+            ),
+            (GOOD.replace("nx = 10", "nx = 10\nnq = 3"), "lattice.nq"),
+            (
+                GOOD.replace("spacing_m = 0.001", "spacing_m = \"big\""),
+                "lattice.spacing_m",
+            ),
+        ];
+        for (text, field) in cases {
+            let got = Scene::from_toml(&text, "t.toml").expect_err(field);
+            let msg = got.to_string();
+            assert_eq!(got.field(), Some(field), "{msg}");
+            assert!(msg.contains("t.toml"), "{msg}");
+        }
+        let without_load = GOOD.split("[load]").next().unwrap_or_default();
+        assert_eq!(field_of(without_load), "load");
+    }
+
+    #[test]
+    fn sizes_that_do_not_divide_are_rejected() {
+        let text = GOOD.replace(
+            "nx = 10\n        ny = 3\n        nz = 3\n        spacing_m = 0.001",
+            "length_m = 0.1021\n width_m = 0.0125\n height_m = 0.0065\n ball_radius_m = 0.00025",
+        );
+        let err = Scene::from_toml(&text, "t.toml").unwrap_err();
+        assert_eq!(err.field(), Some("lattice.length_m"));
+        assert!(err.to_string().contains("whole number"));
+    }
+
+    #[test]
+    fn mixing_counts_and_sizes_is_rejected() {
+        let text = GOOD.replace("nx = 10", "nx = 10\nlength_m = 0.01");
+        assert_eq!(field_of(&text), "lattice");
+    }
+}

@@ -1,0 +1,204 @@
+//! Rigid-body modes the supports leave free, found before any factorization so that an
+//! unsupported scene is refused with the modes named.
+
+use crate::error::{Error, Result};
+use crate::model::Model;
+use nalgebra::{Matrix6, SymmetricEigen};
+
+const MODE_NAMES: [&str; 6] = [
+    "translation along x",
+    "translation along y",
+    "translation along z",
+    "rotation about x",
+    "rotation about y",
+    "rotation about z",
+];
+
+/// Connected components of the bond graph (particle lists).
+pub fn components(model: &Model) -> Vec<Vec<usize>> {
+    let n = model.particles.len();
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn find(parent: &mut [usize], mut a: usize) -> usize {
+        while parent[a] != a {
+            parent[a] = parent[parent[a]];
+            a = parent[a];
+        }
+        a
+    }
+    for b in &model.bonds {
+        let (ra, rb) = (find(&mut parent, b.i), find(&mut parent, b.j));
+        if ra != rb {
+            parent[ra.max(rb)] = ra.min(rb);
+        }
+    }
+    let mut by_root: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
+    for p in 0..n {
+        let r = find(&mut parent, p);
+        by_root.entry(r).or_default().push(p);
+    }
+    by_root.into_values().collect()
+}
+
+/// Refuses a model whose supports leave a rigid-body mode of some component free.
+pub fn check_rigid_modes(model: &Model) -> Result<()> {
+    let ndof = model.dofs_per_particle();
+    for comp in components(model) {
+        let free = free_rigid_modes(model, &comp, ndof);
+        if !free.is_empty() {
+            let what = if comp.len() == model.particles.len() {
+                "the beam".to_string()
+            } else {
+                format!(
+                    "a group of {} particle(s) not bonded to the rest, starting at {}",
+                    comp.len(),
+                    model.describe_particle(comp[0])
+                )
+            };
+            return Err(Error::Singular(format!(
+                "{what} can move as a rigid body; free rigid-body modes: {}. Supports must hold every mode \
+                 (the convention: u_z = 0 under both end columns, u_x = u_y = 0 at ball (0,0,0), u_y = 0 at \
+                 ball (nx-1,0,0))",
+                free.join("; ")
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Descriptions of the rigid modes of `comp` that no fixed DOF resists.
+fn free_rigid_modes(model: &Model, comp: &[usize], ndof: usize) -> Vec<String> {
+    let mut c = [0.0; 3];
+    for &p in comp {
+        for k in 0..3 {
+            c[k] += model.particles[p].position_m[k] / comp.len() as f64;
+        }
+    }
+    let scale = model.lattice.spacing_m.max(1e-300);
+    // Mode k evaluated at DOF (p, a): translations e_k; rotations e_k x (x - c) (and theta = e_k
+    // times a length scale, so that both kinds weigh alike).
+    let value = |mode: usize, p: usize, a: usize| -> f64 {
+        let x = model.particles[p].position_m;
+        let r = [
+            (x[0] - c[0]) / scale,
+            (x[1] - c[1]) / scale,
+            (x[2] - c[2]) / scale,
+        ];
+        if mode < 3 {
+            return if a == mode { 1.0 } else { 0.0 };
+        }
+        let e = mode - 3;
+        if a < 3 {
+            let mut ev = [0.0; 3];
+            ev[e] = 1.0;
+            let u = crate::bond_law::cross(ev, r);
+            u[a]
+        } else if a - 3 == e {
+            1.0
+        } else {
+            0.0
+        }
+    };
+    let mut all = Matrix6::<f64>::zeros();
+    let mut held = Matrix6::<f64>::zeros();
+    for &p in comp {
+        for a in 0..ndof {
+            let v: [f64; 6] = std::array::from_fn(|m| value(m, p, a));
+            for r in 0..6 {
+                for s in 0..6 {
+                    all[(r, s)] += v[r] * v[s];
+                    if model.fixed[p][a] {
+                        held[(r, s)] += v[r] * v[s];
+                    }
+                }
+            }
+        }
+    }
+    // Work in the span of the modes that exist for this component (a lone ball of the central
+    // model has no rotation mode), orthonormalised by `all`.
+    let eig = SymmetricEigen::new(all);
+    let top = eig.eigenvalues.max();
+    let mut basis = Vec::new();
+    for k in 0..6 {
+        let l = eig.eigenvalues[k];
+        if l > 1e-10 * top {
+            basis.push(eig.eigenvectors.column(k) / l.sqrt());
+        }
+    }
+    let m = basis.len();
+    let mut reduced = nalgebra::DMatrix::<f64>::zeros(m, m);
+    for r in 0..m {
+        for s in 0..m {
+            reduced[(r, s)] = (basis[r].transpose() * held * basis[s])[(0, 0)];
+        }
+    }
+    let red = SymmetricEigen::new(reduced);
+    let mut out = Vec::new();
+    for k in 0..m {
+        if red.eigenvalues[k] < 1e-9 {
+            let w = red.eigenvectors.column(k);
+            let mut coeff = nalgebra::Vector6::<f64>::zeros();
+            for r in 0..m {
+                coeff += basis[r] * w[r];
+            }
+            let norm = coeff.amax();
+            let parts: Vec<String> = (0..6)
+                .filter(|&i| coeff[i].abs() > 1e-6 * norm)
+                .map(|i| {
+                    let f = coeff[i] / norm;
+                    if (f - 1.0).abs() < 1e-9 {
+                        MODE_NAMES[i].to_string()
+                    } else {
+                        format!("{f:.3} x {}", MODE_NAMES[i])
+                    }
+                })
+                .collect();
+            out.push(parts.join(" + "));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Scene;
+
+    fn model(text_extra: &str) -> Model {
+        let s = Scene::from_toml(
+            &format!(
+                "[lattice]\nnx=6\nny=2\nnz=2\nspacing_m=0.001\n[material]\nyoungs_modulus_pa=1e8\n\
+                 [bond]\n{text_extra}\n[load]\ntotal_force_n=1.0\n"
+            ),
+            "t",
+        )
+        .unwrap();
+        Model::from_scene(&s).unwrap()
+    }
+
+    #[test]
+    fn the_convention_holds_every_mode() {
+        check_rigid_modes(&model("model=\"central\"")).unwrap();
+        check_rigid_modes(&model("model=\"parallel-bond\"\nalpha=1.0")).unwrap();
+    }
+
+    #[test]
+    fn removing_the_x_pin_frees_translation_along_x() {
+        let mut m = model("model=\"central\"");
+        m.fixed[0][0] = false;
+        let err = check_rigid_modes(&m).unwrap_err().to_string();
+        assert!(err.contains("translation along x"), "{err}");
+    }
+
+    #[test]
+    fn removing_one_y_pin_frees_rotation_about_z() {
+        let mut m = model("model=\"parallel-bond\"\nalpha=1.0");
+        let last = m
+            .particles
+            .iter()
+            .position(|p| p.grid == [5, 0, 0])
+            .unwrap();
+        m.fixed[last][1] = false;
+        let err = check_rigid_modes(&m).unwrap_err().to_string();
+        assert!(err.contains("rotation about z"), "{err}");
+    }
+}
