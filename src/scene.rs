@@ -418,12 +418,14 @@ fn validate_bond(c: &Check, b: RawBond) -> Result<BondSpec> {
             let parallel_radius = match b.parallel_radius.as_deref() {
                 None | Some("ball-radius") => ParallelRadius::BallRadius,
                 Some("literal-eq6") => ParallelRadius::LiteralEq6,
-                Some(other) => return Err(c.err(
-                    "bond.parallel_radius",
-                    format!(
+                Some(other) => {
+                    return Err(c.err(
+                        "bond.parallel_radius",
+                        format!(
                         "unknown reading \"{other}\" (accepted: \"ball-radius\", \"literal-eq6\")"
                     ),
-                )),
+                    ))
+                }
             };
             let parallel_shear_ratio = match b.parallel_shear_ratio {
                 Some(r) => c.within(r, "bond.parallel_shear_ratio", 0.0, 10.0)?,

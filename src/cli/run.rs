@@ -32,6 +32,9 @@ pub struct RunArgs {
     /// MPI ranks for LIGGGHTS (runs under mpirun when > 1).
     #[arg(long, default_value_t = 1)]
     pub mpi: usize,
+    /// Engine setting, repeatable: --set key=value (each engine lists the keys it accepts).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub settings: Vec<String>,
     /// Skip particles.csv, bonds.csv and beam.vtk (result.json only).
     #[arg(long)]
     pub no_fields: bool,
@@ -77,6 +80,7 @@ pub fn main(a: RunArgs) -> Result<i32> {
         time_limit_s: a.time_limit,
         progress: true,
         mpi_ranks: a.mpi,
+        settings: engine::parse_settings(&a.settings)?,
     };
     let result = engine::run(eng.as_ref(), &model, &opts)?;
     let mut after = Timer::start();

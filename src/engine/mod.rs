@@ -6,6 +6,7 @@ pub mod native;
 use crate::error::{Error, Result};
 use crate::model::Model;
 use crate::result::RunResult;
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 /// Settings common to every engine run.
@@ -21,6 +22,8 @@ pub struct RunOptions {
     pub progress: bool,
     /// MPI ranks for engines that can use them (LIGGGHTS); 1 runs without mpirun.
     pub mpi_ranks: usize,
+    /// Engine-specific settings (`--set key=value`), read and validated by the engine.
+    pub settings: BTreeMap<String, String>,
 }
 
 impl Default for RunOptions {
@@ -31,6 +34,7 @@ impl Default for RunOptions {
             time_limit_s: 3600.0,
             progress: false,
             mpi_ranks: 1,
+            settings: BTreeMap::new(),
         }
     }
 }
@@ -67,4 +71,79 @@ pub fn run(engine: &dyn Engine, model: &Model, opts: &RunOptions) -> Result<RunR
         run_dir: None,
     })?;
     engine.run(model, opts)
+}
+
+impl RunOptions {
+    /// Refuses settings this engine does not know, naming the ones it does.
+    pub fn check_setting_keys(&self, engine: &str, known: &[&str]) -> Result<()> {
+        for key in self.settings.keys() {
+            if !known.contains(&key.as_str()) {
+                return Err(Error::input(
+                    "--set",
+                    key.clone(),
+                    format!(
+                        "unknown setting for {engine} (accepted: {})",
+                        known.join(", ")
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// A real-valued setting within [lo, hi], or `default` when not given.
+    pub fn setting_f64(&self, key: &str, default: f64, lo: f64, hi: f64) -> Result<f64> {
+        match self.settings.get(key) {
+            None => Ok(default),
+            Some(text) => {
+                let v: f64 = text.trim().parse().map_err(|_| {
+                    Error::input(
+                        "--set",
+                        key,
+                        format!("\"{text}\" is not a number (accepted: {lo} <= {key} <= {hi})"),
+                    )
+                })?;
+                if !v.is_finite() || v < lo || v > hi {
+                    return Err(Error::input(
+                        "--set",
+                        key,
+                        format!("{v} is out of range (accepted: {lo} <= {key} <= {hi})"),
+                    ));
+                }
+                Ok(v)
+            }
+        }
+    }
+
+    /// One of `accepted` words, or `default` when not given.
+    pub fn setting_choice(&self, key: &str, default: &str, accepted: &[&str]) -> Result<String> {
+        match self.settings.get(key) {
+            None => Ok(default.to_string()),
+            Some(v) if accepted.contains(&v.as_str()) => Ok(v.clone()),
+            Some(v) => Err(Error::input(
+                "--set",
+                key,
+                format!(
+                    "\"{v}\" is not accepted (accepted: {})",
+                    accepted.join(", ")
+                ),
+            )),
+        }
+    }
+}
+
+/// Parses `key=value` pairs given with `--set`.
+pub fn parse_settings(pairs: &[String]) -> Result<BTreeMap<String, String>> {
+    let mut out = BTreeMap::new();
+    for p in pairs {
+        let (k, v) = p.split_once('=').ok_or_else(|| {
+            Error::input(
+                "--set",
+                p.clone(),
+                "expected key=value (e.g. --set tolerance=1e-8)",
+            )
+        })?;
+        out.insert(k.trim().to_string(), v.trim().to_string());
+    }
+    Ok(out)
 }

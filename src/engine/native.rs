@@ -15,7 +15,8 @@ impl Engine for Implicit {
     fn supports(&self, _model: &Model) -> std::result::Result<(), String> {
         Ok(())
     }
-    fn run(&self, model: &Model, _opts: &RunOptions) -> Result<RunResult> {
+    fn run(&self, model: &Model, opts: &RunOptions) -> Result<RunResult> {
+        opts.check_setting_keys(self.name(), &[])?;
         crate::solver::implicit::solve(model)
     }
 }
