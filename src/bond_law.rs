@@ -151,33 +151,53 @@ pub fn bond_stiffness_matrix(model: &Model, b: &Bond, dofs: usize) -> [[f64; 12]
         return out;
     }
     let (ri, rj) = (model.particles[b.i].radius_m, model.particles[b.j].radius_m);
-    // B (3 x 12) = [-I, Ri [n]x, I, Rj [n]x]; C (3 x 12) = [0, -I, 0, I].
+    // With B = [-I, Ri N, I, Rj N] (N = [n]x, N^T = -N) and C = [0, -I, 0, I], the 3 x 3 blocks
+    // of B^T Kc B + C^T Kr C are built from P = Kc, Q = Kc N and S = N^T Kc N.
     let nx = skew(n);
-    let mut bm = [[0.0; 12]; 3];
-    let mut cm = [[0.0; 12]; 3];
-    for r in 0..3 {
-        bm[r][r] = -1.0;
-        bm[r][6 + r] = 1.0;
-        cm[r][3 + r] = -1.0;
-        cm[r][9 + r] = 1.0;
-        for c in 0..3 {
-            bm[r][3 + c] = ri * nx[r][c];
-            bm[r][9 + c] = rj * nx[r][c];
-        }
-    }
+    let p = kc;
+    let q = mul3(&p, &nx);
+    let s = mul3(&transpose3(&nx), &q);
     let kr = split_matrix(n, k.kt_nm_per_rad, k.kb_nm_per_rad);
-    for r in 0..12 {
-        for c in 0..12 {
-            let mut s = 0.0;
-            for a in 0..3 {
-                for bb in 0..3 {
-                    s += bm[a][r] * kc[a][bb] * bm[bb][c] + cm[a][r] * kr[a][bb] * cm[bb][c];
-                }
+    let qt = transpose3(&q);
+    // Upper blocks (row block, column block) -> 3 x 3 value; the lower ones are their transposes.
+    let blocks: [((usize, usize), Mat3); 10] = [
+        ((0, 0), p),
+        ((0, 1), scale3(&q, -ri)),
+        ((0, 2), scale3(&p, -1.0)),
+        ((0, 3), scale3(&q, -rj)),
+        ((1, 1), add3(&scale3(&s, ri * ri), &kr)),
+        ((1, 2), scale3(&qt, ri)),
+        ((1, 3), add3(&scale3(&s, ri * rj), &scale3(&kr, -1.0))),
+        ((2, 2), p),
+        ((2, 3), scale3(&q, rj)),
+        ((3, 3), add3(&scale3(&s, rj * rj), &kr)),
+    ];
+    for ((bi, bj), m) in blocks {
+        for r in 0..3 {
+            for c in 0..3 {
+                out[3 * bi + r][3 * bj + c] = m[r][c];
+                out[3 * bj + c][3 * bi + r] = m[r][c];
             }
-            out[r][c] = s;
         }
     }
     out
+}
+
+type Mat3 = [[f64; 3]; 3];
+
+fn mul3(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    std::array::from_fn(|r| {
+        std::array::from_fn(|c| a[r][0] * b[0][c] + a[r][1] * b[1][c] + a[r][2] * b[2][c])
+    })
+}
+fn transpose3(a: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    std::array::from_fn(|r| std::array::from_fn(|c| a[c][r]))
+}
+fn scale3(a: &[[f64; 3]; 3], s: f64) -> [[f64; 3]; 3] {
+    std::array::from_fn(|r| std::array::from_fn(|c| a[r][c] * s))
+}
+fn add3(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    std::array::from_fn(|r| std::array::from_fn(|c| a[r][c] + b[r][c]))
 }
 
 fn split_matrix(n: [f64; 3], k_par: f64, k_perp: f64) -> [[f64; 3]; 3] {

@@ -103,6 +103,9 @@ pub struct Groups {
     pub deflection: Vec<usize>,
     /// Bonds crossing the midspan plane(s).
     pub section: Vec<SectionBond>,
+    /// (particle, DOF) constraints that only remove rigid-body motion (x, y translation and
+    /// rotation about z); their reactions are zero under the vertical load.
+    pub pins: Vec<(usize, usize)>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -200,9 +203,14 @@ impl Model {
                 supports.push(id);
             }
         }
-        fixed[g.id(0, 0, 0)][0] = true;
-        fixed[g.id(0, 0, 0)][1] = true;
-        fixed[g.id(nx - 1, 0, 0)][1] = true;
+        let pins = vec![
+            (g.id(0, 0, 0), 0),
+            (g.id(0, 0, 0), 1),
+            (g.id(nx - 1, 0, 0), 1),
+        ];
+        for &(p, a) in &pins {
+            fixed[p][a] = true;
+        }
 
         let middle: Vec<usize> = if nx.is_multiple_of(2) {
             vec![nx / 2 - 1, nx / 2]
@@ -239,6 +247,7 @@ impl Model {
                 load,
                 deflection,
                 section: Vec::new(),
+                pins,
             },
             beam: Beam {
                 span_m: (nx - 1) as f64 * d,

@@ -35,6 +35,10 @@ pub struct RunArgs {
     /// Engine setting, repeatable: --set key=value (each engine lists the keys it accepts).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub settings: Vec<String>,
+    /// Solve the full model even when the scene's symmetry allows a half or quarter model with the
+    /// same answer.
+    #[arg(long)]
+    pub full_model: bool,
     /// Skip particles.csv, bonds.csv and beam.vtk (result.json only).
     #[arg(long)]
     pub no_fields: bool,
@@ -80,6 +84,7 @@ pub fn main(a: RunArgs) -> Result<i32> {
         time_limit_s: a.time_limit,
         progress: true,
         mpi_ranks: a.mpi,
+        full_model: a.full_model,
         settings: engine::parse_settings(&a.settings)?,
     };
     let result = engine::run(eng.as_ref(), &model, &opts)?;

@@ -22,6 +22,8 @@ pub struct RunOptions {
     pub progress: bool,
     /// MPI ranks for engines that can use them (LIGGGHTS); 1 runs without mpirun.
     pub mpi_ranks: usize,
+    /// Solve the full model even where a symmetry-reduced one gives the same answer.
+    pub full_model: bool,
     /// Engine-specific settings (`--set key=value`), read and validated by the engine.
     pub settings: BTreeMap<String, String>,
 }
@@ -34,6 +36,7 @@ impl Default for RunOptions {
             time_limit_s: 3600.0,
             progress: false,
             mpi_ranks: 1,
+            full_model: false,
             settings: BTreeMap::new(),
         }
     }

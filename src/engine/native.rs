@@ -17,6 +17,6 @@ impl Engine for Implicit {
     }
     fn run(&self, model: &Model, opts: &RunOptions) -> Result<RunResult> {
         opts.check_setting_keys(self.name(), &[])?;
-        crate::solver::implicit::solve(model)
+        crate::solver::implicit::solve_with(model, !opts.full_model)
     }
 }

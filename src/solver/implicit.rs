@@ -6,6 +6,7 @@
 //! stiffness, and a unit diagonal makes the singularity test a plain pivot threshold.
 
 use super::ordering::{nested_dissection, Graph};
+use super::symmetry::Reduction;
 use crate::bond_law::{self, bond_stiffness_matrix};
 use crate::error::{Error, Result};
 use crate::model::{Model, DOF_NAMES};
@@ -40,6 +41,8 @@ pub struct FactorStats {
 /// A factored stiffness matrix. Solves for any load on the same model and, because every bond
 /// stiffness scales with E, for any uniform stiffness scaling too (u scales by 1/s).
 pub struct Factored {
+    reduction: Reduction,
+    /// Per representative, the index of each DOF in the factored system (FIXED if held).
     dof_of: Vec<[usize; 6]>,
     scale: Vec<f64>,
     symbolic: SymbolicCholesky<usize>,
@@ -48,33 +51,72 @@ pub struct Factored {
     pub timings_s: Vec<(String, f64)>,
 }
 
+/// One bond of the full model seen from the representatives: its ends' representatives and the
+/// DOF signs that map them onto the bond's own ends.
+struct ReducedBond {
+    bond: usize,
+    rep: [usize; 2],
+    sign: [[f64; 6]; 2],
+}
+
 impl Factored {
-    /// Assembles and factors the constrained stiffness of `model`.
+    /// Assembles and factors the constrained stiffness of `model`, on its symmetry-reduced form
+    /// when `reduce` is true and the model is symmetric.
     pub fn new(model: &Model) -> Result<Factored> {
+        Factored::with_reduction(model, true)
+    }
+
+    pub fn with_reduction(model: &Model, reduce: bool) -> Result<Factored> {
         super::constraints::check_rigid_modes(model)?;
+        if reduce {
+            let reduction = Reduction::analyse(model);
+            if !reduction.is_identity() {
+                return Factored::build(model, reduction);
+            }
+            let mut f = Factored::build(model, Reduction::identity(model))?;
+            f.reduction.notes = reduction.notes;
+            return Ok(f);
+        }
+        Factored::build(model, Reduction::identity(model))
+    }
+
+    fn build(model: &Model, reduction: Reduction) -> Result<Factored> {
         let mut timer = Timer::start();
-        let graph = Graph::from_pairs(
-            model.particles.len(),
-            model.bonds.iter().map(|b| (b.i, b.j)),
-        );
-        let positions: Vec<[f64; 3]> = model.particles.iter().map(|p| p.position_m).collect();
-        let order = nested_dissection(&positions, &graph);
+        let nrep = reduction.representatives;
+        let bonds: Vec<ReducedBond> = model
+            .bonds
+            .iter()
+            .enumerate()
+            .map(|(k, b)| ReducedBond {
+                bond: k,
+                rep: [reduction.rep_of[b.i], reduction.rep_of[b.j]],
+                sign: [reduction.sign[b.i], reduction.sign[b.j]],
+            })
+            .collect();
+        let graph = Graph::from_pairs(nrep, bonds.iter().map(|b| (b.rep[0], b.rep[1])));
+        let order = nested_dissection(&graph)?;
         timer.lap("order");
 
         let ndof = model.dofs_per_particle();
-        let mut dof_of = vec![[FIXED; 6]; model.particles.len()];
+        let mut dof_of = vec![[FIXED; 6]; nrep];
         let mut n = 0;
-        for &p in &order {
+        for &r in &order {
             for a in 0..ndof {
-                if !model.fixed[p][a] {
-                    dof_of[p][a] = n;
+                if !reduction.fixed[r][a] {
+                    dof_of[r][a] = n;
                     n += 1;
                 }
             }
         }
-        let (col_ptr, row_idx, values, scale) = assemble(model, &graph, &order, &dof_of, n);
+        let mut self_loops: Vec<Vec<usize>> = vec![Vec::new(); nrep];
+        for (k, b) in bonds.iter().enumerate() {
+            if b.rep[0] == b.rep[1] {
+                self_loops[b.rep[0]].push(k);
+            }
+        }
+        let (col_ptr, row_idx, values, scale) =
+            assemble(model, &bonds, &graph, &self_loops, &order, &dof_of, n);
         timer.lap("assemble");
-
         let symbolic_mat = SymbolicSparseColMat::<usize>::new_checked(n, n, col_ptr, None, row_idx);
         // The matrix is already in elimination order; faer's Identity ordering expects the upper
         // triangle, so the order is passed as an explicit (identity) permutation instead.
@@ -125,6 +167,7 @@ impl Factored {
             supernodal,
         };
         let f = Factored {
+            reduction,
             dof_of,
             scale,
             symbolic,
@@ -143,10 +186,10 @@ impl Factored {
             return Ok(());
         }
         let mut by_dof: Vec<(usize, usize)> = Vec::new();
-        for (p, dofs) in self.dof_of.iter().enumerate() {
+        for (r, dofs) in self.dof_of.iter().enumerate() {
             for (a, &k) in dofs.iter().enumerate() {
                 if k != FIXED && collapsed.binary_search(&k).is_ok() {
-                    by_dof.push((p, a));
+                    by_dof.push((self.reduction.reps[r], a));
                 }
             }
         }
@@ -207,8 +250,13 @@ impl Factored {
         out
     }
 
+    /// The symmetry reduction this factorization was built on.
+    pub fn reduction(&self) -> &Reduction {
+        &self.reduction
+    }
+
     /// Solves K u = f for the model's loads scaled by `load_scale`, with every stiffness scaled
-    /// by `stiffness_scale`. Returns (displacements, rotations) per particle.
+    /// by `stiffness_scale`. Returns (displacements, rotations) per particle of the full model.
     pub fn solve(
         &self,
         model: &Model,
@@ -216,12 +264,14 @@ impl Factored {
         stiffness_scale: f64,
     ) -> (Vec<[f64; 3]>, Option<Vec<[f64; 3]>>) {
         let n = self.stats.free_dofs;
+        let red = &self.reduction;
         let mut rhs = vec![0.0f64; n];
         for &(p, f) in &model.loads {
+            let r = red.rep_of[p];
             for a in 0..3 {
-                let k = self.dof_of[p][a];
+                let k = self.dof_of[r][a];
                 if k != FIXED {
-                    rhs[k] += f[a] * load_scale * self.scale[k];
+                    rhs[k] += red.sign[p][a] * f[a] * load_scale * self.scale[k];
                 }
             }
         }
@@ -235,25 +285,93 @@ impl Factored {
             MemStack::new(&mut mem),
         );
         let ndof = model.dofs_per_particle();
-        let unscale = |k: usize| -> f64 {
+        let value = |p: usize, a: usize| -> f64 {
+            let k = self.dof_of[red.rep_of[p]][a];
             if k == FIXED {
                 0.0
             } else {
-                rhs[k] * self.scale[k] / stiffness_scale
+                red.sign[p][a] * rhs[k] * self.scale[k] / stiffness_scale
             }
         };
-        let disp: Vec<[f64; 3]> = self
-            .dof_of
-            .iter()
-            .map(|d| [unscale(d[0]), unscale(d[1]), unscale(d[2])])
+        let np = model.particles.len();
+        let mut disp: Vec<[f64; 3]> = (0..np)
+            .map(|p| [value(p, 0), value(p, 1), value(p, 2)])
             .collect();
-        let rot = (ndof == 6).then(|| {
-            self.dof_of
-                .iter()
-                .map(|d| [unscale(d[3]), unscale(d[4]), unscale(d[5])])
+        let mut rot: Option<Vec<[f64; 3]>> = (ndof == 6).then(|| {
+            (0..np)
+                .map(|p| [value(p, 3), value(p, 4), value(p, 5)])
                 .collect()
         });
+        if !red.dropped_pins.is_empty() {
+            restore_pins(model, &mut disp, rot.as_deref_mut());
+        }
         (disp, rot)
+    }
+}
+
+/// Adds the rigid motion that brings every fixed DOF of the full model back to zero. Only the
+/// dropped pins are off zero after a reduced solve; they are statically determinate, so the
+/// motion exists and leaves every force unchanged.
+fn restore_pins(model: &Model, disp: &mut [[f64; 3]], mut rot: Option<&mut [[f64; 3]]>) {
+    use nalgebra::{Matrix6, Vector6};
+    let ndof = model.dofs_per_particle();
+    let d = model.lattice.spacing_m;
+    let mut c = [0.0; 3];
+    for p in &model.particles {
+        for k in 0..3 {
+            c[k] += p.position_m[k] / model.particles.len() as f64;
+        }
+    }
+    // Rigid mode m at DOF (p, a); rotations scaled by d to weigh like translations.
+    let mode = |m: usize, p: usize, a: usize| -> f64 {
+        let x = model.particles[p].position_m;
+        let r = [(x[0] - c[0]) / d, (x[1] - c[1]) / d, (x[2] - c[2]) / d];
+        if m < 3 {
+            return if a == m { 1.0 } else { 0.0 };
+        }
+        let mut e = [0.0; 3];
+        e[m - 3] = 1.0;
+        if a < 3 {
+            bond_law::cross(e, r)[a]
+        } else if a - 3 == m - 3 {
+            1.0 / d
+        } else {
+            0.0
+        }
+    };
+    let mut ata = Matrix6::<f64>::zeros();
+    let mut atb = Vector6::<f64>::zeros();
+    for (p, fixed) in model.fixed.iter().enumerate() {
+        for a in 0..ndof {
+            if !fixed[a] {
+                continue;
+            }
+            let v: [f64; 6] = std::array::from_fn(|m| mode(m, p, a));
+            let u = if a < 3 {
+                disp[p][a]
+            } else {
+                rot.as_ref().map(|r| r[p][a - 3]).unwrap_or(0.0)
+            };
+            for i in 0..6 {
+                atb[i] -= v[i] * u;
+                for j in 0..6 {
+                    ata[(i, j)] += v[i] * v[j];
+                }
+            }
+        }
+    }
+    let Some(coef) = ata.cholesky().map(|ch| ch.solve(&atb)) else {
+        return;
+    };
+    for p in 0..model.particles.len() {
+        for a in 0..3 {
+            disp[p][a] += (0..6).map(|m| coef[m] * mode(m, p, a)).sum::<f64>();
+        }
+        if let Some(rot) = rot.as_deref_mut() {
+            for a in 0..3 {
+                rot[p][a] += (0..6).map(|m| coef[m] * mode(m, p, 3 + a)).sum::<f64>();
+            }
+        }
     }
 }
 
@@ -283,22 +401,25 @@ fn factor_flops(symbolic: &SymbolicCholesky<usize>) -> f64 {
     }
 }
 
-/// Lower triangle of D K D in CSC, columns in elimination order, plus D.
+/// Lower triangle of D K D in CSC, columns in elimination order, plus D. Rows and columns are
+/// the representatives' free DOFs; every bond of the full model adds T^T K_b T.
 fn assemble(
     model: &Model,
+    bonds: &[ReducedBond],
     graph: &Graph,
+    self_loops: &[Vec<usize>],
     order: &[usize],
     dof_of: &[[usize; 6]],
     n: usize,
 ) -> (Vec<usize>, Vec<usize>, Vec<f64>, Vec<f64>) {
     let ndof = model.dofs_per_particle();
-    let np = model.particles.len();
+    let np = order.len();
     let mut rank = vec![0usize; np];
     for (r, &p) in order.iter().enumerate() {
         rank[p] = r;
     }
     let free = |p: usize| -> Vec<usize> { (0..ndof).filter(|&a| dof_of[p][a] != FIXED).collect() };
-    // Lower neighbours of each particle, by rank.
+    // Lower neighbours of each representative, by rank.
     let lower: Vec<Vec<usize>> = (0..np)
         .into_par_iter()
         .map(|p| {
@@ -313,10 +434,10 @@ fn assemble(
         })
         .collect();
     let nfree: Vec<usize> = (0..np).map(|p| free(p).len()).collect();
-    // Column pointers, and where each particle's columns start in the value array.
+    // Column pointers, and where each representative's columns start in the value array.
     let mut col_ptr = Vec::with_capacity(n + 1);
     col_ptr.push(0usize);
-    let mut node_start = vec![0usize; np + 1];
+    let mut node_start = vec![0usize; np];
     for &p in order {
         node_start[p] = *col_ptr.last().unwrap_or(&0);
         let below: usize = lower[p].iter().map(|&q| nfree[q]).sum();
@@ -329,32 +450,29 @@ fn assemble(
     let mut row_idx = vec![0usize; nnz];
     let mut values = vec![0.0f64; nnz];
 
-    // Each particle owns a contiguous slice of both arrays: fill them in parallel.
+    // Each representative owns a contiguous slice of both arrays: fill them in parallel.
     let mut slices: Vec<(usize, &mut [usize], &mut [f64])> = Vec::with_capacity(np);
     {
         let mut rest_r: &mut [usize] = &mut row_idx;
         let mut rest_v: &mut [f64] = &mut values;
-        let mut offset = 0;
-        for &p in order {
-            let end = if let Some(&next) = order.get(rank[p] + 1) {
-                node_start[next]
-            } else {
-                nnz
-            };
-            let len = end - offset;
+        for (k, &p) in order.iter().enumerate() {
+            let end = order
+                .get(k + 1)
+                .map(|&next| node_start[next])
+                .unwrap_or(nnz);
+            let len = end - node_start[p];
             let (r, rr) = std::mem::take(&mut rest_r).split_at_mut(len);
             let (v, vv) = std::mem::take(&mut rest_v).split_at_mut(len);
             slices.push((p, r, v));
             rest_r = rr;
             rest_v = vv;
-            offset = end;
         }
     }
     slices.into_par_iter().for_each(|(p, rows, vals)| {
         let fp = free(p);
         let k = fp.len();
         let below: usize = lower[p].iter().map(|&q| nfree[q]).sum();
-        // Offset of column t inside this particle's slice, and of neighbour block q in a column.
+        // Offset of column t inside this slice, and of neighbour block q within a column.
         let col_off = |t: usize| -> usize { (0..t).map(|s| (k - s) + below).sum() };
         let mut block_off = Vec::with_capacity(lower[p].len());
         let mut acc = 0;
@@ -373,50 +491,54 @@ fn assemble(
                 }
             }
         }
-        for (q, bi) in graph.neighbours(p) {
-            let bond = &model.bonds[bi];
-            let kb = bond_stiffness_matrix(model, bond, ndof);
-            let local = |x: usize, a: usize| -> usize {
-                if x == bond.i {
-                    a
-                } else {
-                    ndof + a
-                }
-            };
-            // Diagonal block (p, p): rows a >= column a, within p's free DOFs.
+        // Adds sum over end pairs (row end, column end) of the signed bond matrix into the block
+        // of rows `row_free` (starting at `row_base(t)` in column t); the diagonal block keeps
+        // only its lower triangle.
+        let mut add_block = |rb: &ReducedBond,
+                             kb: &[[f64; 12]; 12],
+                             row_ends: &[usize],
+                             col_ends: &[usize],
+                             row_free: &[usize],
+                             row_base: &dyn Fn(usize) -> usize,
+                             diagonal: bool| {
             for t in 0..k {
-                let base = col_off(t);
                 let a = fp[t];
-                for (s, &b) in fp[t..].iter().enumerate() {
-                    vals[base + s] += kb[local(p, b)][local(p, a)];
+                let first = if diagonal { t } else { 0 };
+                for (s, &b) in row_free.iter().enumerate().skip(first) {
+                    let mut v = 0.0;
+                    for &er in row_ends {
+                        for &ec in col_ends {
+                            v += rb.sign[er][b] * rb.sign[ec][a] * kb[er * ndof + b][ec * ndof + a];
+                        }
+                    }
+                    vals[row_base(t) + s] += v;
                 }
             }
-            // Off-diagonal block (q, p) when q comes later.
+        };
+        // In column t the diagonal block's rows fp[t..] start at col_off(t).
+        let diag_base = |t: usize| col_off(t) - t;
+        for &e in &self_loops[p] {
+            let rb = &bonds[e];
+            let kb = bond_stiffness_matrix(model, &model.bonds[rb.bond], ndof);
+            add_block(rb, &kb, &[0, 1], &[0, 1], &fp, &diag_base, true);
+        }
+        for (q, e) in graph.neighbours(p) {
+            let rb = &bonds[e];
+            let kb = bond_stiffness_matrix(model, &model.bonds[rb.bond], ndof);
+            let ep = if rb.rep[0] == p { 0 } else { 1 };
+            add_block(rb, &kb, &[ep], &[ep], &fp, &diag_base, true);
             if rank[q] > rank[p] {
-                let qi = lower[p]
-                    .binary_search_by_key(&rank[q], |&x| rank[x])
-                    .unwrap_or(usize::MAX);
-                if qi == usize::MAX {
+                let Ok(qi) = lower[p].binary_search_by_key(&rank[q], |&x| rank[x]) else {
                     continue;
-                }
-                let fq = free(q);
-                for t in 0..k {
-                    let base = col_off(t) + (k - t) + block_off[qi];
-                    let a = fp[t];
-                    for (s, &b) in fq.iter().enumerate() {
-                        vals[base + s] += kb[local(q, b)][local(p, a)];
-                    }
-                }
+                };
+                let off_base = |t: usize| col_off(t) + (k - t) + block_off[qi];
+                add_block(rb, &kb, &[1 - ep], &[ep], &free(q), &off_base, false);
             }
         }
     });
 
     // Unit-diagonal scaling.
-    let mut diag = vec![0.0f64; n];
-    for c in 0..n {
-        // The first entry of every column is its diagonal.
-        diag[c] = values[col_ptr[c]];
-    }
+    let diag: Vec<f64> = (0..n).map(|c| values[col_ptr[c]]).collect();
     let scale: Vec<f64> = diag
         .iter()
         .map(|&d| if d > 0.0 { 1.0 / d.sqrt() } else { 1.0 })
@@ -429,9 +551,14 @@ fn assemble(
     (col_ptr, row_idx, values, scale)
 }
 
-/// The exact small-strain static answer of a model.
+/// The exact small-strain static answer of a model (symmetry-reduced where the model allows).
 pub fn solve(model: &Model) -> Result<RunResult> {
-    let factored = Factored::new(model)?;
+    solve_with(model, true)
+}
+
+/// As [`solve`]; `reduce = false` solves the full model whatever its symmetry.
+pub fn solve_with(model: &Model, reduce: bool) -> Result<RunResult> {
+    let factored = Factored::with_reduction(model, reduce)?;
     let mut timer = Timer::start();
     let (disp, rot) = factored.solve(model, 1.0, 1.0);
     timer.lap("solve");
@@ -445,7 +572,11 @@ pub fn solve(model: &Model) -> Result<RunResult> {
         "factor".into(),
         serde_json::to_value(factored.stats).unwrap_or_default(),
     );
-    info.insert("ordering".into(), "geometric nested dissection".into());
+    info.insert("ordering".into(), "METIS nested dissection".into());
+    info.insert(
+        "reduction".into(),
+        serde_json::to_value(factored.reduction()).unwrap_or_default(),
+    );
     info.insert("threads".into(), rayon::current_num_threads().into());
     let result = RunResult {
         engine: "native-implicit".into(),
@@ -504,4 +635,69 @@ pub fn relative_residual(
         .map(|(_, l)| bond_law::dot(*l, *l))
         .sum::<f64>();
     (sum / load.max(f64::MIN_POSITIVE)).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Scene;
+
+    fn model(bond: &str, nx: usize, ny: usize, nz: usize) -> Model {
+        let s = Scene::from_toml(
+            &format!(
+                "[lattice]\nnx={nx}\nny={ny}\nnz={nz}\nspacing_m=0.0005\n[material]\nyoungs_modulus_pa=2e8\n\
+                 [bond]\n{bond}\n[load]\ntotal_force_n=0.5\n"
+            ),
+            "t",
+        )
+        .unwrap();
+        Model::from_scene(&s).unwrap()
+    }
+
+    fn max_rel_diff(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
+        let scale = a.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        a.iter()
+            .flatten()
+            .zip(b.iter().flatten())
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+            / scale
+    }
+
+    #[test]
+    fn symmetry_reduced_answer_equals_the_full_model() {
+        for (bond, nx, ny, nz) in [
+            ("model=\"parallel-bond\"\nalpha=1.0941", 20, 5, 4),
+            ("model=\"parallel-bond\"\nalpha=0.5", 21, 4, 3),
+            ("model=\"central\"", 20, 4, 4),
+            ("model=\"central\"", 19, 5, 3),
+        ] {
+            let m = model(bond, nx, ny, nz);
+            let reduced = solve_with(&m, true).unwrap();
+            let full = solve_with(&m, false).unwrap();
+            let red_info = &reduced.info["reduction"];
+            assert_eq!(
+                red_info["planes"].as_array().map(|a| a.len()),
+                Some(2),
+                "{bond} {nx}"
+            );
+            let du = max_rel_diff(&reduced.displacement_m, &full.displacement_m);
+            assert!(
+                du < 1e-9,
+                "{bond} nx={nx} ny={ny}: displacement differs by {du:e}"
+            );
+            if let (Some(a), Some(b)) = (&reduced.rotation_rad, &full.rotation_rad) {
+                let dr = max_rel_diff(a, b);
+                assert!(dr < 1e-9, "{bond}: rotation differs by {dr:e}");
+            }
+            // The pins hold in the reduced answer too.
+            let umax = full
+                .displacement_m
+                .iter()
+                .flatten()
+                .fold(0.0f64, |m, v| m.max(v.abs()));
+            for &(p, a) in &m.groups.pins {
+                assert!(reduced.displacement_m[p][a].abs() < 1e-12 * umax);
+            }
+        }
+    }
 }

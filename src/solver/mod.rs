@@ -3,3 +3,4 @@
 pub mod constraints;
 pub mod implicit;
 pub mod ordering;
+pub mod symmetry;

@@ -1,0 +1,312 @@
+//! Mirror symmetry: a scene symmetric about the midspan and mid-width planes is solved on one
+//! half or quarter of its particles, exactly.
+//!
+//! The symmetric load of a symmetric beam has a symmetric answer (up to the rigid motion the pins
+//! fix), so every particle's DOFs are its representative's with a sign: a reflection across the
+//! plane normal to axis a flips translation a and the two rotations about the other axes. The
+//! reduced stiffness is the full one restricted to that subspace, sum_b T_b^T K_b T_b over every
+//! bond b of the full model: nothing is approximated. Pins that are not themselves symmetric
+//! (they only remove rigid-body motion and carry no reaction) are dropped and restored afterwards
+//! by the rigid motion that zeroes them.
+
+use crate::model::Model;
+use serde::Serialize;
+use std::collections::HashMap;
+
+/// A map from the full model's DOFs to the DOFs actually solved for.
+#[derive(Debug, Clone, Serialize)]
+pub struct Reduction {
+    /// Full particle -> representative index.
+    #[serde(skip)]
+    pub rep_of: Vec<usize>,
+    /// Full particle -> sign of each DOF (ux uy uz rx ry rz) relative to its representative's.
+    #[serde(skip)]
+    pub sign: Vec<[f64; 6]>,
+    /// Representative index -> full particle id.
+    #[serde(skip)]
+    pub reps: Vec<usize>,
+    /// Per representative: DOFs held at zero (supports, kept pins, DOFs a mirror forces to zero).
+    #[serde(skip)]
+    pub fixed: Vec<[bool; 6]>,
+    /// Mirror planes used, in words.
+    pub planes: Vec<String>,
+    /// Pins dropped from the reduced problem and restored by a rigid-body correction.
+    pub dropped_pins: Vec<(usize, usize)>,
+    /// Why a plane was not used, when a check failed.
+    pub notes: Vec<String>,
+    pub representatives: usize,
+}
+
+impl Reduction {
+    /// No reduction: every particle is its own representative.
+    pub fn identity(model: &Model) -> Reduction {
+        let n = model.particles.len();
+        Reduction {
+            rep_of: (0..n).collect(),
+            sign: vec![[1.0; 6]; n],
+            reps: (0..n).collect(),
+            fixed: model.fixed.clone(),
+            planes: Vec::new(),
+            dropped_pins: Vec::new(),
+            notes: Vec::new(),
+            representatives: n,
+        }
+    }
+
+    pub fn is_identity(&self) -> bool {
+        self.planes.is_empty()
+    }
+
+    /// Uses every mirror plane (midspan x, then mid-width y) under which the whole model (positions,
+    /// radii, bonds and their stiffness, supports, loads) is symmetric.
+    pub fn analyse(model: &Model) -> Reduction {
+        let mut notes = Vec::new();
+        let mut mirrors: Vec<Mirror> = Vec::new();
+        for axis in [0usize, 1] {
+            match Mirror::find(model, axis) {
+                Ok(m) => mirrors.push(m),
+                Err(why) => notes.push(format!("{} plane not used: {why}", AXIS_PLANE[axis])),
+            }
+            // The mid-width plane alone would leave the x pin asymmetric and x translation free:
+            // use it only together with the midspan plane.
+            if mirrors.is_empty() {
+                break;
+            }
+        }
+        if mirrors.is_empty() {
+            let mut r = Reduction::identity(model);
+            r.notes = notes;
+            return r;
+        }
+        let n = model.particles.len();
+        let mut rep_of = vec![usize::MAX; n];
+        let mut sign = vec![[1.0; 6]; n];
+        let mut reps = Vec::new();
+        let mut rep_particle = vec![usize::MAX; n];
+        for p in 0..n {
+            // Walk p into the representative region (lower half along each mirror's axis).
+            let mut q = p;
+            let mut s = [1.0; 6];
+            for m in &mirrors {
+                if !m.keeps[q] {
+                    q = m.image[q];
+                    for a in 0..6 {
+                        s[a] *= m.sign[a];
+                    }
+                }
+            }
+            if rep_particle[q] == usize::MAX {
+                rep_particle[q] = reps.len();
+                reps.push(q);
+            }
+            rep_of[p] = rep_particle[q];
+            sign[p] = s;
+        }
+        // Pins whose mirror images are pins too stay; the others are dropped.
+        let pin_set: std::collections::HashSet<(usize, usize)> =
+            model.groups.pins.iter().copied().collect();
+        let dropped_pins: Vec<(usize, usize)> = model
+            .groups
+            .pins
+            .iter()
+            .copied()
+            .filter(|&(p, a)| mirrors.iter().any(|m| !pin_set.contains(&(m.image[p], a))))
+            .collect();
+        let mut fixed = vec![[false; 6]; reps.len()];
+        for (r, &p) in reps.iter().enumerate() {
+            fixed[r] = model.fixed[p];
+            for &(q, a) in &dropped_pins {
+                if q == p {
+                    fixed[r][a] = false;
+                }
+            }
+            // A particle on a mirror plane is its own image: DOFs the mirror flips vanish.
+            for m in &mirrors {
+                if m.image[p] == p {
+                    for a in 0..6 {
+                        if m.sign[a] < 0.0 {
+                            fixed[r][a] = true;
+                        }
+                    }
+                }
+            }
+        }
+        let representatives = reps.len();
+        Reduction {
+            rep_of,
+            sign,
+            reps,
+            fixed,
+            planes: mirrors
+                .iter()
+                .map(|m| AXIS_PLANE[m.axis].to_string())
+                .collect(),
+            dropped_pins,
+            notes,
+            representatives,
+        }
+    }
+}
+
+const AXIS_PLANE: [&str; 3] = ["midspan (x)", "mid-width (y)", "mid-height (z)"];
+
+struct Mirror {
+    axis: usize,
+    /// Mirror image of each particle.
+    image: Vec<usize>,
+    /// Whether the particle lies in the representative half (coordinate <= the plane).
+    keeps: Vec<bool>,
+    /// DOF signs of the reflection.
+    sign: [f64; 6],
+}
+
+impl Mirror {
+    /// The reflection across the mid-plane normal to `axis`, if the model is symmetric under it.
+    fn find(model: &Model, axis: usize) -> Result<Mirror, String> {
+        let n = model.particles.len();
+        let (lo, hi) = model
+            .particles
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                (lo.min(p.position_m[axis]), hi.max(p.position_m[axis]))
+            });
+        let c = 0.5 * (lo + hi);
+        let tol = 1e-9 * model.lattice.spacing_m;
+        let key =
+            |x: [f64; 3]| -> [i64; 3] { std::array::from_fn(|k| (x[k] / tol).round() as i64) };
+        let by_pos: HashMap<[i64; 3], usize> = model
+            .particles
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (key(p.position_m), i))
+            .collect();
+        let mut image = vec![0usize; n];
+        for (i, p) in model.particles.iter().enumerate() {
+            let mut x = p.position_m;
+            x[axis] = 2.0 * c - x[axis];
+            let j = *by_pos
+                .get(&key(x))
+                .ok_or_else(|| format!("{} has no mirror image", model.describe_particle(i)))?;
+            if model.particles[j].radius_m != p.radius_m {
+                return Err(format!(
+                    "{} and its image differ in radius",
+                    model.describe_particle(i)
+                ));
+            }
+            image[i] = j;
+        }
+        let mut sign = [1.0; 6];
+        for a in 0..3 {
+            if a == axis {
+                sign[a] = -1.0;
+            } else {
+                sign[3 + a] = -1.0;
+            }
+        }
+        let bonds: HashMap<(usize, usize), usize> = model
+            .bonds
+            .iter()
+            .enumerate()
+            .map(|(k, b)| ((b.i, b.j), k))
+            .collect();
+        for b in &model.bonds {
+            let (i, j) = (image[b.i], image[b.j]);
+            let k = bonds
+                .get(&(i.min(j), i.max(j)))
+                .ok_or_else(|| format!("bond {}-{} has no mirror image", b.i, b.j))?;
+            let s = (&model.bonds[*k].stiffness, &b.stiffness);
+            let same = |x: f64, y: f64| (x - y).abs() <= 1e-12 * x.abs().max(y.abs());
+            if !(same(s.0.kn_n_per_m, s.1.kn_n_per_m)
+                && same(s.0.ks_n_per_m, s.1.ks_n_per_m)
+                && same(s.0.kb_nm_per_rad, s.1.kb_nm_per_rad)
+                && same(s.0.kt_nm_per_rad, s.1.kt_nm_per_rad))
+            {
+                return Err(format!(
+                    "bond {}-{} and its image differ in stiffness",
+                    b.i, b.j
+                ));
+            }
+        }
+        let pins: std::collections::HashSet<(usize, usize)> =
+            model.groups.pins.iter().copied().collect();
+        for p in 0..n {
+            for a in 0..6 {
+                let mine = model.fixed[p][a] && !pins.contains(&(p, a));
+                let theirs = model.fixed[image[p]][a] && !pins.contains(&(image[p], a));
+                if mine != theirs {
+                    return Err(format!(
+                        "support of {} is not mirrored",
+                        model.describe_particle(p)
+                    ));
+                }
+            }
+        }
+        let mut load = vec![[0.0; 3]; n];
+        for &(p, f) in &model.loads {
+            for a in 0..3 {
+                load[p][a] += f[a];
+            }
+        }
+        for p in 0..n {
+            for a in 0..3 {
+                let want = sign[a] * load[p][a];
+                if (load[image[p]][a] - want).abs() > 1e-12 * model.total_load_n.abs() {
+                    return Err(format!(
+                        "load on {} is not mirrored",
+                        model.describe_particle(p)
+                    ));
+                }
+            }
+        }
+        let keeps = model
+            .particles
+            .iter()
+            .map(|p| p.position_m[axis] <= c + tol)
+            .collect();
+        Ok(Mirror {
+            axis,
+            image,
+            keeps,
+            sign,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Scene;
+
+    fn model(nx: usize, ny: usize) -> Model {
+        let s = Scene::from_toml(
+            &format!(
+                "[lattice]\nnx={nx}\nny={ny}\nnz=3\nspacing_m=0.001\n[material]\nyoungs_modulus_pa=1e8\n\
+                 [bond]\nmodel=\"parallel-bond\"\nalpha=1.0\n[load]\ntotal_force_n=1.0\n"
+            ),
+            "t",
+        )
+        .unwrap();
+        Model::from_scene(&s).unwrap()
+    }
+
+    #[test]
+    fn quarter_of_even_and_odd_beams() {
+        for (nx, ny, reps) in [(10, 4, 5 * 2 * 3), (11, 5, 6 * 3 * 3)] {
+            let m = model(nx, ny);
+            let r = Reduction::analyse(&m);
+            assert_eq!(r.planes.len(), 2, "{:?}", r.notes);
+            assert_eq!(r.representatives, reps);
+            // Every pin is asymmetric under one of the two mirrors.
+            assert_eq!(r.dropped_pins.len(), 3);
+        }
+    }
+
+    #[test]
+    fn an_asymmetric_load_keeps_the_full_model() {
+        let mut m = model(10, 4);
+        m.loads[0].1[2] *= 2.0;
+        let r = Reduction::analyse(&m);
+        assert!(r.is_identity());
+        assert!(r.notes[0].contains("load"), "{:?}", r.notes);
+    }
+}
