@@ -140,7 +140,7 @@ impl ResultFile {
             self.particles, self.bonds, self.dofs, self.free_dofs, self.load_n
         );
         s += &format!(
-            "  midspan deflection   {:.6e} m   vs Timoshenko (discrete I) {:.6e} m: {}   (EB {:.6e}: {}, Timoshenko {:.6e}: {})\n",
+            "  midspan deflection   {:.6e} m   vs Timoshenko (discrete I + bond bending) {:.6e} m: {}   (EB {:.6e}: {}, Timoshenko {:.6e}: {})\n",
             self.deflection_m,
             t.timoshenko_discrete_m,
             pct(e.deflection_vs_timoshenko_discrete),
@@ -150,15 +150,16 @@ impl ResultFile {
             pct(e.deflection_vs_timoshenko)
         );
         s += &format!(
-            "  sigma11 bottom layer {:.6e} Pa  vs Eq. 8 {:.6e} Pa: {}   vs Eq. 8 x n/(n+1) = {:.6e} Pa: {}\n",
+            "  sigma11 bottom layer {:.6e} Pa  vs Eq. 8 {:.6e} Pa: {}   vs Eq. 8 x n/(n+1) x {:.5} (bond-force share) = {:.6e} Pa: {}\n",
             self.sigma11_bottom_pa,
             t.eq8_pa,
             pct(e.sigma11_bottom_vs_eq8),
+            t.force_share,
             t.eq8_discrete_pa,
             pct(e.sigma11_bottom_vs_eq8_discrete)
         );
         s += &format!(
-            "  sigma11 top layer    {:.6e} Pa  vs -Eq. 8 x n/(n+1): {}\n",
+            "  sigma11 top layer    {:.6e} Pa  vs the same, negative: {}\n",
             self.sigma11_top_pa,
             pct(e.sigma11_top_vs_eq8_discrete)
         );

@@ -69,10 +69,18 @@ pub struct Theory {
     /// Homogenised shear modulus (Pa).
     pub g_pa: f64,
     pub eq8_pa: f64,
-    /// Eq. 8 * n/(n+1): the outer-layer stress of a lattice of n layers.
+    /// Eq. 8 * n/(n+1) * force_share: the outer-layer stress of a lattice of n layers.
     pub eq8_discrete_pa: f64,
+    /// n / (n + 1).
     pub discrete_stress_factor: f64,
+    /// 1 - 1/n^2.
     pub discrete_inertia_factor: f64,
+    /// Bending rigidity of the bond springs alone, sum of KB d over the bonds of a section
+    /// (N m^2): the couple stress of the parallel-bond lattice, zero for central springs.
+    pub bond_bending_rigidity_nm2: f64,
+    /// Share of the bending moment the bond forces carry:
+    /// E_x I (1 - 1/n^2) / (E_x I (1 - 1/n^2) + sum KB d).
+    pub force_share: f64,
     pub euler_bernoulli_m: f64,
     pub timoshenko_m: f64,
     /// With I (1 - 1/n^2).
@@ -88,7 +96,11 @@ impl Theory {
         let inertia = b.width_m * b.height_m.powi(3) / 12.0;
         let fi = discrete_inertia_factor(b.layers);
         let eb = euler_bernoulli_m(p, b.span_m, h.e_x_pa, inertia);
-        let eb_d = euler_bernoulli_m(p, b.span_m, h.e_x_pa, inertia * fi);
+        let rot = bond_bending_rigidity_nm2(model);
+        let ei_forces = h.e_x_pa * inertia * fi;
+        let force_share = ei_forces / (ei_forces + rot);
+        // P l^3 / (48 (E I_lattice + sum KB d)), written with an effective inertia.
+        let eb_d = euler_bernoulli_m(p, b.span_m, h.e_x_pa, inertia * fi / force_share);
         let shear = if h.g_pa > 0.0 {
             timoshenko_shear_m(p, b.span_m, h.g_pa, b.width_m * b.height_m)
         } else {
@@ -105,9 +117,11 @@ impl Theory {
             e_x_pa: h.e_x_pa,
             g_pa: h.g_pa,
             eq8_pa: eq8,
-            eq8_discrete_pa: eq8 * fs,
+            eq8_discrete_pa: eq8 * fs * force_share,
             discrete_stress_factor: fs,
             discrete_inertia_factor: fi,
+            bond_bending_rigidity_nm2: rot,
+            force_share,
             euler_bernoulli_m: eb,
             timoshenko_m: eb + shear,
             euler_bernoulli_discrete_m: eb_d,
@@ -125,6 +139,23 @@ impl Theory {
             deflection_m,
         )
     }
+}
+
+/// Bending rigidity contributed by the bonds' bending springs at the midspan section: each
+/// axis bond across it turns by kappa d under curvature kappa and carries KB kappa d, so the
+/// section's moment gains kappa * sum(KB d).
+pub fn bond_bending_rigidity_nm2(model: &Model) -> f64 {
+    model
+        .groups
+        .section
+        .iter()
+        .filter(|s| model.bonds[s.bond].kind == crate::lattice::BondKind::Axis)
+        .map(|s| {
+            let b = &model.bonds[s.bond];
+            let weight: f64 = s.shares.iter().map(|(_, w)| w).sum();
+            weight * b.stiffness.kb_nm_per_rad * b.rest_length_m
+        })
+        .sum()
 }
 
 /// (measured - expected) / expected.
