@@ -200,6 +200,15 @@ impl ResultFile {
     }
 }
 
+/// Shortest text that reads back to the same f64 (full precision, and fast).
+fn num(v: f64) -> String {
+    ryu::Buffer::new().format(v).to_string()
+}
+
+fn push_num(out: &mut String, v: f64) {
+    out.push_str(ryu::Buffer::new().format(v));
+}
+
 fn create(path: &Path) -> Result<std::io::BufWriter<std::fs::File>> {
     let f = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
     Ok(std::io::BufWriter::new(f))
@@ -226,9 +235,9 @@ pub fn write_particles_csv(path: &Path, model: &Model, result: &RunResult) -> Re
         let x = part.position_m;
         let u = result.displacement_m[p];
         let mut rec = vec![p.to_string()];
-        rec.extend(x.iter().chain(&u).map(|v| format!("{v:e}")));
+        rec.extend(x.iter().chain(&u).map(|&v| num(v)));
         if let Some(rot) = &result.rotation_rad {
-            rec.extend(rot[p].iter().map(|v| format!("{v:e}")));
+            rec.extend(rot[p].iter().map(|&v| num(v)));
         }
         w.write_record(&rec).map_err(io)?;
     }
@@ -264,13 +273,13 @@ pub fn write_bonds_csv(path: &Path, model: &Model, result: &RunResult) -> Result
             b.i.to_string(),
             b.j.to_string(),
             kind.to_string(),
-            format!("{:e}", f.normal_n(n)),
-            format!("{:e}", norm(f.shear_n(n))),
-            format!("{:e}", norm(f.bending_nm(n))),
-            format!("{:e}", f.twist_nm(n)),
-            format!("{:e}", f.force_on_i_n[0]),
-            format!("{:e}", f.force_on_i_n[1]),
-            format!("{:e}", f.force_on_i_n[2]),
+            num(f.normal_n(n)),
+            num(norm(f.shear_n(n))),
+            num(norm(f.bending_nm(n))),
+            num(f.twist_nm(n)),
+            num(f.force_on_i_n[0]),
+            num(f.force_on_i_n[1]),
+            num(f.force_on_i_n[2]),
         ])
         .map_err(io)?;
     }
@@ -283,7 +292,16 @@ pub fn write_vtk(path: &Path, model: &Model, result: &RunResult) -> Result<()> {
     let mut w = create(path)?;
     let stress = measure::ball_stress(model, &result.bond_forces);
     let n = model.particles.len();
-    let mut out = String::with_capacity(n * 200);
+    let mut out = String::with_capacity(n * 300);
+    let line = |out: &mut String, vals: &[f64]| {
+        for (k, &v) in vals.iter().enumerate() {
+            if k > 0 {
+                out.push(' ');
+            }
+            push_num(out, v);
+        }
+        out.push('\n');
+    };
     out += "# vtk DataFile Version 3.0\n";
     out += &format!(
         "bbr-dem {} {}\nASCII\nDATASET POLYDATA\n",
@@ -291,8 +309,7 @@ pub fn write_vtk(path: &Path, model: &Model, result: &RunResult) -> Result<()> {
     );
     out += &format!("POINTS {n} double\n");
     for p in &model.particles {
-        let x = p.position_m;
-        out += &format!("{:e} {:e} {:e}\n", x[0], x[1], x[2]);
+        line(&mut out, &p.position_m);
     }
     out += &format!("VERTICES {n} {}\n", 2 * n);
     for p in 0..n {
@@ -300,32 +317,31 @@ pub fn write_vtk(path: &Path, model: &Model, result: &RunResult) -> Result<()> {
     }
     out += &format!("POINT_DATA {n}\nSCALARS radius_m double 1\nLOOKUP_TABLE default\n");
     for p in &model.particles {
-        out += &format!("{:e}\n", p.radius_m);
+        line(&mut out, &[p.radius_m]);
     }
     out += "SCALARS sigma11_pa double 1\nLOOKUP_TABLE default\n";
     for s in &stress {
-        out += &format!("{:e}\n", s[0]);
+        line(&mut out, &[s[0]]);
     }
     out += "SCALARS displacement_magnitude_m double 1\nLOOKUP_TABLE default\n";
     for u in &result.displacement_m {
-        out += &format!("{:e}\n", crate::bond_law::dot(*u, *u).sqrt());
+        line(&mut out, &[crate::bond_law::dot(*u, *u).sqrt()]);
     }
     out += "VECTORS displacement_m double\n";
     for u in &result.displacement_m {
-        out += &format!("{:e} {:e} {:e}\n", u[0], u[1], u[2]);
+        line(&mut out, u);
     }
     if let Some(rot) = &result.rotation_rad {
         out += "VECTORS rotation_rad double\n";
         for r in rot {
-            out += &format!("{:e} {:e} {:e}\n", r[0], r[1], r[2]);
+            line(&mut out, r);
         }
     }
     out += "TENSORS stress_pa double\n";
     for s in &stress {
-        out += &format!(
-            "{:e} {:e} {:e}\n{:e} {:e} {:e}\n{:e} {:e} {:e}\n",
-            s[0], s[3], s[5], s[3], s[1], s[4], s[5], s[4], s[2]
-        );
+        line(&mut out, &[s[0], s[3], s[5]]);
+        line(&mut out, &[s[3], s[1], s[4]]);
+        line(&mut out, &[s[5], s[4], s[2]]);
     }
     w.write_all(out.as_bytes())
         .map_err(|e| Error::io(path, e))?;
