@@ -7,12 +7,14 @@
 pub mod bond;
 pub mod bond_law;
 pub mod cli;
+pub mod crosscheck;
 pub mod engine;
 pub mod error;
 pub mod lattice;
 pub mod measure;
 pub mod model;
 pub mod output;
+pub mod plot;
 pub mod result;
 pub mod scene;
 pub mod solver;

@@ -4,7 +4,7 @@
 //! All use the modelled dimensions: span l between the support columns, b = ny d, h = nz d.
 
 use crate::model::Model;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Shear correction factor of a rectangular section.
 pub const TIMOSHENKO_KAPPA: f64 = 5.0 / 6.0;
@@ -57,7 +57,7 @@ pub fn discrete_stress_factor(layers: usize) -> f64 {
     n / (n + 1.0)
 }
 
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct Theory {
     pub load_n: f64,
     pub span_m: f64,

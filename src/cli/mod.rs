@@ -1,5 +1,6 @@
 //! The command line: one file per subcommand.
 
+mod crosscheck;
 mod run;
 
 use clap::{Parser, Subcommand};
@@ -25,11 +26,14 @@ pub struct Cli {
 pub enum Command {
     /// Solve one scene on one engine; write result.json, particles.csv, bonds.csv, beam.vtk.
     Run(run::RunArgs),
+    /// Run a cross-check suite on every engine it names; write the agreement report.
+    Crosscheck(crosscheck::CrosscheckArgs),
 }
 
 /// Runs a command; the returned code is the process exit status.
 pub fn dispatch(cli: Cli) -> crate::Result<i32> {
     match cli.command {
         Command::Run(a) => run::main(a),
+        Command::Crosscheck(a) => crosscheck::main(a),
     }
 }

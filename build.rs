@@ -1,0 +1,58 @@
+//! Generates one test per (case, engine pair) of compare/quick.toml for
+//! `cargo test --features crosscheck` (tests/crosscheck.rs includes the file), so that a failing
+//! test's name says which scene and which engines disagree.
+
+use std::fmt::Write as _;
+
+fn main() {
+    let suite = "compare/quick.toml";
+    println!("cargo:rerun-if-changed={suite}");
+    let text =
+        std::fs::read_to_string(suite).expect("compare/quick.toml is part of the repository");
+    let value: toml::Table = text.parse().expect("compare/quick.toml is valid TOML");
+    let mut out = String::new();
+    let cases = value
+        .get("case")
+        .and_then(|c| c.as_array())
+        .cloned()
+        .unwrap_or_default();
+    for case in cases {
+        let id = case.get("id").and_then(|v| v.as_str()).unwrap_or("unnamed");
+        let engines: Vec<&str> = case
+            .get("engines")
+            .and_then(|v| v.as_array())
+            .map(|a| a.iter().filter_map(|e| e.as_str()).collect())
+            .unwrap_or_default();
+        let linear = case.get("regime").and_then(|v| v.as_str()) == Some("linear");
+        // The same pairs as crosscheck::compare::pairs.
+        let mut pairs = Vec::new();
+        if linear {
+            for e in &engines {
+                if *e != "native-implicit" {
+                    pairs.push((*e, "native-implicit"));
+                }
+            }
+        } else {
+            let exact: Vec<&str> = engines
+                .iter()
+                .copied()
+                .filter(|e| *e != "native-implicit")
+                .collect();
+            for (k, a) in exact.iter().enumerate() {
+                for b in &exact[k + 1..] {
+                    pairs.push((*a, *b));
+                }
+            }
+        }
+        for (a, b) in pairs {
+            let name = format!("{id}__{a}_vs_{b}").replace('-', "_");
+            let _ = writeln!(
+                out,
+                "#[test]\nfn {name}() {{\n    check_pair(\"{id}\", \"{a}\", \"{b}\");\n}}\n"
+            );
+        }
+    }
+    let dest = std::path::Path::new(&std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"))
+        .join("quick_pairs.rs");
+    std::fs::write(dest, out).expect("OUT_DIR is writable");
+}

@@ -1,0 +1,206 @@
+//! Rows of the agreement report: engine against engine (or the exact solve), and engine against
+//! theory, each PASS, FAIL or INFO with the tolerance it was held to.
+
+use super::record::{theory_value, RunRecord, RunStatus};
+use super::suite::{Case, Regime, MEASURES, THEORY};
+use crate::result::Kinematics;
+use crate::theory::Theory;
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "UPPERCASE")]
+pub enum Verdict {
+    Pass,
+    Fail,
+    /// Shown for reading, held to no tolerance.
+    Info,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Row {
+    pub case: String,
+    /// "engine" (a against b) or "theory" (a against a closed form named in b).
+    pub kind: String,
+    pub a: String,
+    pub b: String,
+    pub measure: String,
+    pub value_a: Option<f64>,
+    pub value_b: Option<f64>,
+    /// (a - b) / b.
+    pub relative_difference: Option<f64>,
+    pub tolerance: Option<f64>,
+    pub verdict: Verdict,
+    /// What the comparison holds (which regime, which kinematics), or why it failed.
+    pub note: String,
+}
+
+/// The engine pairs a case compares: every engine against the exact solve in the linear regime;
+/// geometrically exact engines against each other in the full regime.
+pub fn pairs(case: &Case) -> Vec<(String, String)> {
+    let mut out = Vec::new();
+    match case.regime {
+        Regime::Linear => {
+            for e in &case.engines {
+                if e != "native-implicit" {
+                    out.push((e.clone(), "native-implicit".to_string()));
+                }
+            }
+        }
+        Regime::Full => {
+            let exact: Vec<&String> = case
+                .engines
+                .iter()
+                .filter(|e| *e != "native-implicit")
+                .collect();
+            for (k, a) in exact.iter().enumerate() {
+                for b in &exact[k + 1..] {
+                    out.push(((*a).clone(), (*b).clone()));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Rows comparing engines `a` and `b` on `case`.
+pub fn engine_rows(case: &Case, a: &RunRecord, b: &RunRecord) -> Vec<Row> {
+    let note = match case.regime {
+        Regime::Linear => format!(
+            "linear regime (load x {:e}): {} against the exact small-strain solve",
+            case.load_scale, a.engine
+        ),
+        Regime::Full => "full load: geometrically exact engines against each other".to_string(),
+    };
+    let not_ran = [a, b].into_iter().find(|r| r.status != RunStatus::Ran);
+    if let Some(r) = not_ran {
+        let verdict = if r.status == RunStatus::NotApplicable {
+            Verdict::Info
+        } else {
+            Verdict::Fail
+        };
+        return vec![Row {
+            case: case.id.clone(),
+            kind: "engine".into(),
+            a: a.engine.clone(),
+            b: b.engine.clone(),
+            measure: "(all)".into(),
+            value_a: None,
+            value_b: None,
+            relative_difference: None,
+            tolerance: None,
+            verdict,
+            note: format!(
+                "{} did not run: {}",
+                r.engine,
+                r.reason
+                    .clone()
+                    .unwrap_or_else(|| "no reason recorded".into())
+            ),
+        }];
+    }
+    let mut rows = Vec::new();
+    let mut geometry_note = None;
+    if case.regime == Regime::Full
+        && (a.kinematics != Some(Kinematics::GeometricallyExact)
+            || b.kinematics != Some(Kinematics::GeometricallyExact))
+    {
+        geometry_note =
+            Some("one engine is small-strain: held to no tolerance at full load".to_string());
+    }
+    for m in MEASURES {
+        let (va, vb) = (a.measure(m), b.measure(m));
+        let rel = match (va, vb) {
+            (Some(x), Some(y)) if y != 0.0 => Some((x - y) / y),
+            _ => None,
+        };
+        let tol = case
+            .tolerance
+            .get(*m)
+            .copied()
+            .filter(|_| geometry_note.is_none());
+        let verdict = match (tol, rel) {
+            (Some(t), Some(r)) if r.abs() <= t && r.is_finite() => Verdict::Pass,
+            (Some(_), _) => Verdict::Fail,
+            (None, _) => Verdict::Info,
+        };
+        rows.push(Row {
+            case: case.id.clone(),
+            kind: "engine".into(),
+            a: a.engine.clone(),
+            b: b.engine.clone(),
+            measure: m.to_string(),
+            value_a: va,
+            value_b: vb,
+            relative_difference: rel,
+            tolerance: tol,
+            verdict,
+            note: geometry_note.clone().unwrap_or_else(|| note.clone()),
+        });
+    }
+    rows
+}
+
+/// Rows holding one engine's measures against the closed forms.
+pub fn theory_rows(case: &Case, r: &RunRecord, theory: &Theory) -> Vec<Row> {
+    if r.status != RunStatus::Ran {
+        return Vec::new();
+    }
+    THEORY
+        .iter()
+        .filter_map(|name| {
+            let (measure, expected) = theory_value(theory, name)?;
+            let value = r.measure(measure)?;
+            let rel = (value - expected) / expected;
+            let tol = case.theory.get(*name).copied();
+            let verdict = match tol {
+                Some(t) if rel.abs() <= t => Verdict::Pass,
+                Some(_) => Verdict::Fail,
+                None => Verdict::Info,
+            };
+            Some(Row {
+                case: case.id.clone(),
+                kind: "theory".into(),
+                a: r.engine.clone(),
+                b: name.to_string(),
+                measure: measure.to_string(),
+                value_a: Some(value),
+                value_b: Some(expected),
+                relative_difference: Some(rel),
+                tolerance: tol,
+                verdict,
+                note: theory_note(name, theory),
+            })
+        })
+        .collect()
+}
+
+fn theory_note(name: &str, t: &Theory) -> String {
+    match name {
+        "eq8" => "Eq. 8, 3 P l / (2 b h^2)".into(),
+        "eq8_discrete" => format!(
+            "Eq. 8 x n/(n+1) = {:.5} x bond-force share {:.5}",
+            t.discrete_stress_factor, t.force_share
+        ),
+        "euler_bernoulli" => "P l^3 / (48 E_x I)".into(),
+        "timoshenko" => "Euler-Bernoulli + P l / (4 kappa G A), kappa = 5/6".into(),
+        "timoshenko_discrete" => "Timoshenko with I (1 - 1/n^2) + bond bending rigidity".into(),
+        _ => String::new(),
+    }
+}
+
+/// A row for an engine that failed to run, so that the failure shows even without a partner.
+pub fn failure_row(case: &Case, r: &RunRecord) -> Option<Row> {
+    (r.status == RunStatus::Failed).then(|| Row {
+        case: case.id.clone(),
+        kind: "run".into(),
+        a: r.engine.clone(),
+        b: String::new(),
+        measure: "(run)".into(),
+        value_a: None,
+        value_b: None,
+        relative_difference: None,
+        tolerance: None,
+        verdict: Verdict::Fail,
+        note: r.reason.clone().unwrap_or_default(),
+    })
+}

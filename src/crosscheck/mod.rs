@@ -1,0 +1,357 @@
+//! The cross-check: every scene of a suite on every engine named for it, measured by one piece of
+//! Rust code, compared engine against engine and against theory, written as an agreement report.
+
+pub mod compare;
+pub mod record;
+pub mod report;
+pub mod suite;
+
+use crate::engine::{self, RunOptions};
+use crate::error::{Error, Result};
+use crate::model::Model;
+use crate::scene::Scene;
+use crate::theory::Theory;
+use compare::{Row, Verdict};
+use record::{RunRecord, RunStatus};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use suite::{Case, Suite};
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CaseReport {
+    pub case: Case,
+    pub scene_name: String,
+    pub bond_model: String,
+    pub particles: usize,
+    pub bonds: usize,
+    pub load_n: f64,
+    pub theory: Option<Theory>,
+    pub records: Vec<RunRecord>,
+    pub rows: Vec<Row>,
+    /// Whether every engine of the case has finished (rows are final).
+    pub complete: bool,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Report {
+    pub suite: String,
+    pub description: String,
+    /// (I, N) when this report covers one shard.
+    pub shard: Option<(usize, usize)>,
+    pub cases: Vec<CaseReport>,
+    /// Every row passed, and every case is complete.
+    pub passed: bool,
+    pub wall_time_s: f64,
+}
+
+impl Report {
+    pub fn rows(&self) -> impl Iterator<Item = &Row> {
+        self.cases.iter().flat_map(|c| c.rows.iter())
+    }
+
+    pub fn refresh_verdict(&mut self) {
+        self.passed = self.cases.iter().all(|c| c.complete)
+            && self.rows().all(|r| r.verdict != Verdict::Fail);
+    }
+
+    /// Joins shard reports into one (cases in the order of the first report that holds them).
+    pub fn merge(parts: Vec<Report>) -> Result<Report> {
+        let first = parts
+            .first()
+            .ok_or_else(|| Error::Other("crosscheck merge: no reports given".into()))?;
+        let mut out = Report {
+            suite: first.suite.clone(),
+            description: first.description.clone(),
+            shard: None,
+            cases: Vec::new(),
+            passed: false,
+            wall_time_s: 0.0,
+        };
+        for p in parts {
+            if p.suite != out.suite {
+                return Err(Error::Other(format!(
+                    "crosscheck merge: reports of different suites (\"{}\" and \"{}\")",
+                    out.suite, p.suite
+                )));
+            }
+            out.wall_time_s = out.wall_time_s.max(p.wall_time_s);
+            for c in p.cases {
+                if out.cases.iter().any(|o| o.case.id == c.case.id) {
+                    return Err(Error::Other(format!(
+                        "crosscheck merge: case \"{}\" appears in two reports",
+                        c.case.id
+                    )));
+                }
+                out.cases.push(c);
+            }
+        }
+        out.refresh_verdict();
+        Ok(out)
+    }
+}
+
+pub struct CrosscheckOptions {
+    pub out: PathBuf,
+    /// Engine runs at once.
+    pub jobs: usize,
+    pub shard: Option<(usize, usize)>,
+    pub keep: bool,
+    pub progress: bool,
+}
+
+/// Cases of a suite that belong to a shard (round robin over the case list).
+pub fn shard_cases(suite: &Suite, shard: Option<(usize, usize)>) -> Vec<&Case> {
+    suite
+        .cases
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| shard.is_none_or(|(i, n)| k % n == i - 1))
+        .map(|(_, c)| c)
+        .collect()
+}
+
+/// The model a case runs: its scene with the case's load scale.
+pub fn case_model(case: &Case) -> Result<Model> {
+    let scene = Scene::load(&case.scene)?;
+    let model = Model::from_scene(&scene)?;
+    Ok(if case.load_scale != 1.0 {
+        model.with_load_scale(case.load_scale)
+    } else {
+        model
+    })
+}
+
+/// Runs one engine on one case; never fails: a failure becomes a record with its reason.
+pub fn run_engine(
+    case: &Case,
+    model: &Model,
+    engine_name: &str,
+    run_dir: Option<PathBuf>,
+    keep: bool,
+) -> RunRecord {
+    let bond_model = model.bond_model.name();
+    if let Some(why) = case.not_applicable.get(engine_name) {
+        return RunRecord::not_run(
+            &case.id,
+            engine_name,
+            bond_model,
+            RunStatus::NotApplicable,
+            why.clone(),
+        );
+    }
+    let fail =
+        |msg: String| RunRecord::not_run(&case.id, engine_name, bond_model, RunStatus::Failed, msg);
+    let eng = match engine::by_name(engine_name) {
+        Ok(e) => e,
+        Err(e) => return fail(format!("engine not available in this build: {e}")),
+    };
+    if let Err(why) = eng.supports(model) {
+        return fail(format!("cannot run this scene: {why}"));
+    }
+    let opts = RunOptions {
+        keep,
+        run_dir,
+        time_limit_s: case.time_limit_s,
+        progress: false,
+        mpi_ranks: 1,
+        full_model: false,
+        settings: case.settings.get(engine_name).cloned().unwrap_or_default(),
+    };
+    let start = std::time::Instant::now();
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| eng.run(model, &opts)));
+    let wall = start.elapsed().as_secs_f64();
+    match outcome {
+        Ok(Ok(result)) => RunRecord::ran(&case.id, model, &result, wall),
+        Ok(Err(e)) => {
+            let mut r = fail(e.to_string());
+            if let Error::Engine {
+                run_dir: Some(d), ..
+            } = &e
+            {
+                r.run_dir = Some(d.display().to_string());
+            }
+            r
+        }
+        Err(panic) => {
+            let msg = panic
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "unknown panic".into());
+            fail(format!("engine panicked: {msg}"))
+        }
+    }
+}
+
+/// The engines a case runs, then those it marks not applicable.
+pub fn all_engines(case: &Case) -> Vec<String> {
+    let mut v = case.engines.clone();
+    v.extend(
+        case.not_applicable
+            .keys()
+            .filter(|e| !case.engines.contains(e))
+            .cloned(),
+    );
+    v
+}
+
+/// Rows of a case from the records it has so far.
+pub fn case_rows(cr: &CaseReport) -> Vec<Row> {
+    let find = |e: &str| cr.records.iter().find(|r| r.engine == e);
+    let mut rows = Vec::new();
+    for r in &cr.records {
+        if let Some(f) = compare::failure_row(&cr.case, r) {
+            rows.push(f);
+        }
+    }
+    for (a, b) in compare::pairs(&cr.case) {
+        if let (Some(ra), Some(rb)) = (find(&a), find(&b)) {
+            rows.extend(compare::engine_rows(&cr.case, ra, rb));
+        }
+    }
+    if let Some(t) = &cr.theory {
+        for r in &cr.records {
+            rows.extend(compare::theory_rows(&cr.case, r, t));
+        }
+    }
+    rows
+}
+
+/// Runs a suite (or one shard of it), writing report.json after every finished engine run and the
+/// full report (md, json, csv, svg) at the end.
+pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
+    std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
+    let start = std::time::Instant::now();
+    let cases = shard_cases(suite, opts.shard);
+    let mut models = Vec::with_capacity(cases.len());
+    let mut case_reports = Vec::with_capacity(cases.len());
+    for c in &cases {
+        match case_model(c) {
+            Ok(m) => {
+                case_reports.push(CaseReport {
+                    case: (*c).clone(),
+                    scene_name: m.name.clone(),
+                    bond_model: m.bond_model.name().into(),
+                    particles: m.particles.len(),
+                    bonds: m.bonds.len(),
+                    load_n: m.total_load_n,
+                    theory: Some(Theory::of(&m)),
+                    records: Vec::new(),
+                    rows: Vec::new(),
+                    complete: false,
+                });
+                models.push(Some(m));
+            }
+            Err(e) => {
+                let records = c
+                    .engines
+                    .iter()
+                    .map(|eng| {
+                        RunRecord::not_run(
+                            &c.id,
+                            eng,
+                            "?",
+                            RunStatus::Failed,
+                            format!("scene: {e}"),
+                        )
+                    })
+                    .collect();
+                let mut cr = CaseReport {
+                    case: (*c).clone(),
+                    scene_name: c.scene.display().to_string(),
+                    bond_model: "?".into(),
+                    particles: 0,
+                    bonds: 0,
+                    load_n: 0.0,
+                    theory: None,
+                    records,
+                    rows: Vec::new(),
+                    complete: true,
+                };
+                cr.rows = case_rows(&cr);
+                case_reports.push(cr);
+                models.push(None);
+            }
+        }
+    }
+    // Engines the suite marks not applicable get a record (with the reason) like the others.
+    let jobs: Vec<(usize, String)> = cases
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| models[*k].is_some())
+        .flat_map(|(k, c)| all_engines(c).into_iter().map(move |e| (k, e)))
+        .collect();
+    let state = Mutex::new(Report {
+        suite: suite.name.clone(),
+        description: suite.description.clone(),
+        shard: opts.shard,
+        cases: case_reports,
+        passed: false,
+        wall_time_s: 0.0,
+    });
+    let bar = if opts.progress {
+        indicatif::ProgressBar::new(jobs.len() as u64)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {pos}/{len} engine runs  {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let next = AtomicUsize::new(0);
+    let write_error: Mutex<Option<Error>> = Mutex::new(None);
+    std::thread::scope(|scope| {
+        for _ in 0..opts.jobs.max(1).min(jobs.len().max(1)) {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::SeqCst);
+                let Some((ci, engine_name)) = jobs.get(k) else {
+                    break;
+                };
+                let case = cases[*ci];
+                let Some(model) = models[*ci].as_ref() else {
+                    continue;
+                };
+                bar.set_message(format!("{} / {}", case.id, engine_name));
+                let run_dir = opts.out.join("runs").join(&case.id).join(engine_name);
+                let record = run_engine(case, model, engine_name, Some(run_dir), opts.keep);
+                let mut rep = state.lock().unwrap_or_else(|p| p.into_inner());
+                let cr = &mut rep.cases[*ci];
+                cr.records.push(record);
+                // Keep the suite's engine order whatever order the runs finish in.
+                let all = all_engines(&cr.case);
+                let order = |e: &str| all.iter().position(|x| x == e).unwrap_or(usize::MAX);
+                cr.records.sort_by_key(|r| order(&r.engine));
+                cr.complete = cr.records.len() == all.len();
+                cr.rows = case_rows(cr);
+                rep.wall_time_s = start.elapsed().as_secs_f64();
+                rep.refresh_verdict();
+                // Partial results survive an interrupted suite.
+                if let Err(e) = crate::output::write_json(&opts.out.join("report.json"), &*rep) {
+                    *write_error.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
+                }
+                drop(rep);
+                bar.inc(1);
+            });
+        }
+    });
+    bar.finish_and_clear();
+    if let Some(e) = write_error.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        return Err(e);
+    }
+    let mut rep = state.into_inner().unwrap_or_else(|p| p.into_inner());
+    rep.wall_time_s = start.elapsed().as_secs_f64();
+    rep.refresh_verdict();
+    report::write_all(&opts.out, &rep)?;
+    Ok(rep)
+}
+
+/// Reads a report.json written by `run_suite`.
+pub fn read_report(path: &Path) -> Result<Report> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    serde_json::from_str(&text)
+        .map_err(|e| Error::Other(format!("{}: not a cross-check report: {e}", path.display())))
+}

@@ -1,0 +1,342 @@
+//! A cross-check suite (TOML): scenes x engines x measures x tolerances, with the load regime of
+//! each comparison.
+//!
+//! ```toml
+//! name = "quick"
+//! [[case]]
+//! id = "small_parallel_linear"
+//! scene = "scenes/small_parallel.toml"      # relative to the suite file
+//! engines = ["native-implicit", "native-explicit", "yade"]
+//! regime = "linear"                         # every engine against the exact solve
+//! load_scale = 1e-3                         # linear regime only
+//! tolerance = { deflection = 1e-5, sigma11_bottom = 1e-5 }
+//! theory = { eq8_discrete = 0.05, timoshenko_discrete = 0.05 }   # optional PASS/FAIL on theory
+//! not_applicable = { liggghts = "LIGGGHTS 3.8.0 has no rotational bond" }
+//! [case.settings.native-explicit]
+//! tolerance = "1e-10"
+//! ```
+
+use crate::error::{Error, Result};
+use crate::scene::{toml_error, Check};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Engines a suite may name.
+pub const SUITE_ENGINES: &[&str] = &["native-implicit", "native-explicit", "yade", "liggghts"];
+
+/// Measures a tolerance may name.
+pub const MEASURES: &[&str] = &[
+    "deflection",
+    "sigma11_bottom",
+    "sigma11_top",
+    "stiffness_eq14",
+];
+
+/// Theory comparisons a case may hold to a tolerance.
+pub const THEORY: &[&str] = &[
+    "eq8",
+    "eq8_discrete",
+    "euler_bernoulli",
+    "timoshenko",
+    "timoshenko_discrete",
+];
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Regime {
+    /// Load scaled into the linear regime: every engine against the exact small-strain solve.
+    Linear,
+    /// The scene's full load: geometrically exact engines against each other.
+    Full,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Case {
+    pub id: String,
+    pub scene: PathBuf,
+    pub engines: Vec<String>,
+    pub regime: Regime,
+    /// Factor on the scene's load (1 in the full regime).
+    pub load_scale: f64,
+    /// Relative tolerance per measure for engine-vs-engine rows.
+    pub tolerance: BTreeMap<String, f64>,
+    /// Relative tolerance per theory comparison (rows without one are informational).
+    pub theory: BTreeMap<String, f64>,
+    /// Engines deliberately not run on this case, with the reason shown in the report.
+    pub not_applicable: BTreeMap<String, String>,
+    /// `--set` settings per engine.
+    pub settings: BTreeMap<String, BTreeMap<String, String>>,
+    /// Wall-clock limit per engine run (s).
+    pub time_limit_s: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Suite {
+    pub name: String,
+    pub description: String,
+    pub cases: Vec<Case>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSuite {
+    name: Option<String>,
+    description: Option<String>,
+    case: Option<Vec<RawCase>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCase {
+    id: Option<String>,
+    scene: Option<String>,
+    engines: Option<Vec<String>>,
+    regime: Option<String>,
+    load_scale: Option<f64>,
+    tolerance: Option<BTreeMap<String, f64>>,
+    theory: Option<BTreeMap<String, f64>>,
+    not_applicable: Option<BTreeMap<String, String>>,
+    settings: Option<BTreeMap<String, BTreeMap<String, toml::Value>>>,
+    time_limit_s: Option<f64>,
+}
+
+impl Suite {
+    pub fn load(path: &Path) -> Result<Suite> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        Suite::from_toml(&text, &path.display().to_string(), dir)
+    }
+
+    /// Parses a suite; scene paths are resolved against `dir` and must exist.
+    pub fn from_toml(text: &str, file: &str, dir: &Path) -> Result<Suite> {
+        let raw: RawSuite = toml::from_str(text).map_err(|e| toml_error(file, text, e))?;
+        let c = Check { file };
+        let name = raw.name.unwrap_or_else(|| {
+            Path::new(file)
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "suite".into())
+        });
+        let raw_cases = c.required(raw.case, "case", "one or more [[case]] tables")?;
+        if raw_cases.is_empty() {
+            return Err(c.err("case", "the suite has no [[case]] (accepted: at least one)"));
+        }
+        let mut cases = Vec::with_capacity(raw_cases.len());
+        let mut ids = std::collections::BTreeSet::new();
+        for (k, rc) in raw_cases.into_iter().enumerate() {
+            let at = |f: &str| format!("case[{k}].{f}");
+            let id = c.required(rc.id, &at("id"), "a name of letters, digits, _ and -")?;
+            if id.is_empty()
+                || !id
+                    .chars()
+                    .all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-')
+            {
+                return Err(c.err(
+                    &at("id"),
+                    format!("\"{id}\" (accepted: letters, digits, _ and -)"),
+                ));
+            }
+            if !ids.insert(id.clone()) {
+                return Err(c.err(
+                    &at("id"),
+                    format!("\"{id}\" is used twice (accepted: unique ids)"),
+                ));
+            }
+            let scene_rel = c.required(
+                rc.scene,
+                &at("scene"),
+                "a scene file path relative to the suite",
+            )?;
+            let scene = dir.join(&scene_rel);
+            if !scene.is_file() {
+                return Err(c.err(&at("scene"), format!("{} does not exist", scene.display())));
+            }
+            let engines = c.required(rc.engines, &at("engines"), "a list of engine names")?;
+            if engines.is_empty() {
+                return Err(c.err(
+                    &at("engines"),
+                    format!("empty (accepted: {})", SUITE_ENGINES.join(", ")),
+                ));
+            }
+            let not_applicable = rc.not_applicable.unwrap_or_default();
+            for e in engines.iter().chain(not_applicable.keys()) {
+                if !SUITE_ENGINES.contains(&e.as_str()) {
+                    return Err(c.err(
+                        &at("engines"),
+                        format!(
+                            "unknown engine \"{e}\" (accepted: {})",
+                            SUITE_ENGINES.join(", ")
+                        ),
+                    ));
+                }
+            }
+            let regime = match c
+                .required(rc.regime, &at("regime"), "\"linear\" or \"full\"")?
+                .as_str()
+            {
+                "linear" => Regime::Linear,
+                "full" => Regime::Full,
+                other => {
+                    return Err(c.err(
+                        &at("regime"),
+                        format!("\"{other}\" (accepted: \"linear\", \"full\")"),
+                    ));
+                }
+            };
+            let load_scale = match (regime, rc.load_scale) {
+                (Regime::Linear, Some(s)) => {
+                    c.positive(s, &at("load_scale"), 1.0, "(factor on the scene's load)")?
+                }
+                (Regime::Linear, None) => {
+                    return Err(c.err(
+                        &at("load_scale"),
+                        "missing for regime = \"linear\" (accepted: 0 < factor <= 1)",
+                    ))
+                }
+                (Regime::Full, Some(_)) => {
+                    return Err(c.err(&at("load_scale"), "applies only to regime = \"linear\""));
+                }
+                (Regime::Full, None) => 1.0,
+            };
+            let tolerance = rc.tolerance.unwrap_or_default();
+            for (m, &t) in &tolerance {
+                if !MEASURES.contains(&m.as_str()) {
+                    return Err(c.err(
+                        &at(&format!("tolerance.{m}")),
+                        format!("unknown measure (accepted: {})", MEASURES.join(", ")),
+                    ));
+                }
+                c.positive(t, &at(&format!("tolerance.{m}")), 1.0, "(relative)")?;
+            }
+            let theory = rc.theory.unwrap_or_default();
+            for (m, &t) in &theory {
+                if !THEORY.contains(&m.as_str()) {
+                    return Err(c.err(
+                        &at(&format!("theory.{m}")),
+                        format!("unknown comparison (accepted: {})", THEORY.join(", ")),
+                    ));
+                }
+                c.positive(t, &at(&format!("theory.{m}")), 10.0, "(relative)")?;
+            }
+            let mut settings = BTreeMap::new();
+            for (engine, table) in rc.settings.unwrap_or_default() {
+                if !SUITE_ENGINES.contains(&engine.as_str()) {
+                    return Err(c.err(
+                        &at(&format!("settings.{engine}")),
+                        format!("unknown engine (accepted: {})", SUITE_ENGINES.join(", ")),
+                    ));
+                }
+                let values = table
+                    .into_iter()
+                    .map(|(k, v)| {
+                        let text = match v {
+                            toml::Value::String(s) => s,
+                            other => other.to_string(),
+                        };
+                        (k, text)
+                    })
+                    .collect();
+                settings.insert(engine, values);
+            }
+            let time_limit_s = match rc.time_limit_s {
+                Some(t) => c.positive(t, &at("time_limit_s"), 86400.0, "s")?,
+                None => 1800.0,
+            };
+            cases.push(Case {
+                id,
+                scene,
+                engines,
+                regime,
+                load_scale,
+                tolerance,
+                theory,
+                not_applicable,
+                settings,
+                time_limit_s,
+            });
+        }
+        Ok(Suite {
+            name,
+            description: raw.description.unwrap_or_default(),
+            cases,
+        })
+    }
+}
+
+/// `I/N` of `--shard`: 1 <= I <= N.
+pub fn parse_shard(text: &str) -> Result<(usize, usize)> {
+    let bad = || {
+        Error::input(
+            "--shard",
+            "shard",
+            format!("\"{text}\" (accepted: I/N with 1 <= I <= N)"),
+        )
+    };
+    let (i, n) = text.split_once('/').ok_or_else(bad)?;
+    let (i, n): (usize, usize) = (
+        i.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if n == 0 || i == 0 || i > n {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dir() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("compare")
+    }
+
+    const GOOD: &str = r#"
+        name = "t"
+        [[case]]
+        id = "a"
+        scene = "scenes/small_central.toml"
+        engines = ["native-implicit"]
+        regime = "linear"
+        load_scale = 1e-3
+        tolerance = { deflection = 1e-5 }
+    "#;
+
+    #[test]
+    fn a_good_suite_parses() {
+        let s = Suite::from_toml(GOOD, "t.toml", &dir()).unwrap();
+        assert_eq!(s.cases[0].load_scale, 1e-3);
+        assert_eq!(s.cases[0].regime, Regime::Linear);
+    }
+
+    #[test]
+    fn bad_suites_name_the_field() {
+        let cases = [
+            (GOOD.replace("load_scale = 1e-3", ""), "case[0].load_scale"),
+            (GOOD.replace("\"linear\"", "\"sideways\""), "case[0].regime"),
+            (GOOD.replace("native-implicit", "abaqus"), "case[0].engines"),
+            (
+                GOOD.replace("deflection = 1e-5", "deflexion = 1e-5"),
+                "case[0].tolerance.deflexion",
+            ),
+            (
+                GOOD.replace("deflection = 1e-5", "deflection = -1.0"),
+                "case[0].tolerance.deflection",
+            ),
+            (GOOD.replace("small_central", "missing"), "case[0].scene"),
+        ];
+        for (text, field) in cases {
+            let err = Suite::from_toml(&text, "t.toml", &dir()).unwrap_err();
+            assert_eq!(err.field(), Some(field), "{err}");
+        }
+    }
+
+    #[test]
+    fn shards() {
+        assert_eq!(parse_shard("2/3").unwrap(), (2, 3));
+        for bad in ["0/3", "4/3", "x", "1/0"] {
+            assert!(parse_shard(bad).is_err());
+        }
+    }
+}
