@@ -4,9 +4,17 @@
 
 use std::fmt::Write as _;
 
+/// A Rust identifier from a case or engine name.
+fn ident(s: &str) -> String {
+    s.chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect()
+}
+
 fn main() {
     let suite = "compare/quick.toml";
     println!("cargo:rerun-if-changed={suite}");
+    println!("cargo:rerun-if-changed=build.rs");
     let text =
         std::fs::read_to_string(suite).expect("compare/quick.toml is part of the repository");
     let value: toml::Table = text.parse().expect("compare/quick.toml is valid TOML");
@@ -44,13 +52,13 @@ fn main() {
                 }
             }
         }
+        // One module per case: the test is named `case::a_vs_b`.
+        let _ = writeln!(out, "mod {} {{\n    use super::check_pair;", ident(id));
         for (a, b) in pairs {
-            let name = format!("{id}__{a}_vs_{b}").replace('-', "_");
-            let _ = writeln!(
-                out,
-                "#[test]\nfn {name}() {{\n    check_pair(\"{id}\", \"{a}\", \"{b}\");\n}}\n"
-            );
+            let name = format!("{}_vs_{}", ident(a), ident(b));
+            let _ = writeln!(out, "    #[test]\n    fn {name}() {{\n        check_pair(\"{id}\", \"{a}\", \"{b}\");\n    }}");
         }
+        let _ = writeln!(out, "}}\n");
     }
     let dest = std::path::Path::new(&std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"))
         .join("quick_pairs.rs");
