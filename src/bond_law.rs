@@ -1,13 +1,16 @@
 //! The small-strain bond law: forces and moments from displacements and rotations, and the bond
 //! stiffness matrix that the exact solver assembles.
 //!
-//! For a bond from ball i to ball j with unit normal n, the contact point sits at R_i from i along n.
+//! For a bond from ball i to ball j with unit normal n, the contact point sits at the arm
+//! rho_i = L0 R_i / (R_i + R_j) from i along n (L0 the rest length): R_i itself for touching balls;
+//! for balls with a gap (polydisperse or perturbed lattices) the arms still add up to L0, so that a
+//! rigid rotation stays force-free.
 //! Its relative displacement (rotations included) is
-//!   delta = u_j - u_i + R_i n x theta_i + R_j n x theta_j,
+//!   delta = u_j - u_i + rho_i n x theta_i + rho_j n x theta_j,
 //! the relative rotation is omega = theta_j - theta_i, and
 //!   F_i = Kc delta,  Kc = KN n n^T + KS (I - n n^T)                 (force on i; F_j = -F_i)
 //!   M_i^spring = Kr omega,  Kr = KB (I - n n^T) + KT n n^T          (spring moment on i)
-//!   M_i = R_i n x F_i + M_i^spring,  M_j = (-R_j n) x F_j - M_i^spring.
+//!   M_i = rho_i n x F_i + M_i^spring,  M_j = (-rho_j n) x F_j - M_i^spring.
 //! These are -dU/dq of U = delta.Kc.delta/2 + omega.Kr.omega/2, so the stiffness matrix is
 //! B^T Kc B + C^T Kr C with delta = B q, omega = C q.
 
@@ -64,6 +67,13 @@ pub fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
     [a[0] * s, a[1] * s, a[2] * s]
 }
 
+/// Distances from the centres of i and j to the bond's contact point (m).
+pub fn contact_arms(model: &Model, b: &Bond) -> (f64, f64) {
+    let (ri, rj) = (model.particles[b.i].radius_m, model.particles[b.j].radius_m);
+    let s = b.rest_length_m / (ri + rj);
+    (ri * s, rj * s)
+}
+
 /// Kc v (or Kr v with the roles of the two constants given): k_par n (n.v) + k_perp (v - n (n.v)).
 fn split_apply(n: [f64; 3], k_par: f64, k_perp: f64, v: [f64; 3]) -> [f64; 3] {
     let vn = dot(n, v);
@@ -83,7 +93,7 @@ pub fn bond_force(
     let mut delta = sub(disp[b.j], disp[b.i]);
     let mut omega = [0.0; 3];
     if let Some(rot) = rot {
-        let (ri, rj) = (model.particles[b.i].radius_m, model.particles[b.j].radius_m);
+        let (ri, rj) = contact_arms(model, b);
         delta = add(
             delta,
             add(scale(cross(n, rot[b.i]), ri), scale(cross(n, rot[b.j]), rj)),
@@ -118,7 +128,7 @@ pub fn particle_loads(model: &Model, forces: &[BondForce]) -> (Vec<[f64; 3]>, Ve
         let n = model.bond_normal(b);
         f[b.i] = add(f[b.i], bf.force_on_i_n);
         f[b.j] = sub(f[b.j], bf.force_on_i_n);
-        let (ri, rj) = (model.particles[b.i].radius_m, model.particles[b.j].radius_m);
+        let (ri, rj) = contact_arms(model, b);
         let mi = add(cross(scale(n, ri), bf.force_on_i_n), bf.moment_on_i_nm);
         let mj = sub(
             cross(scale(n, -rj), scale(bf.force_on_i_n, -1.0)),
@@ -150,7 +160,7 @@ pub fn bond_stiffness_matrix(model: &Model, b: &Bond, dofs: usize) -> [[f64; 12]
         }
         return out;
     }
-    let (ri, rj) = (model.particles[b.i].radius_m, model.particles[b.j].radius_m);
+    let (ri, rj) = contact_arms(model, b);
     // With B = [-I, Ri N, I, Rj N] (N = [n]x, N^T = -N) and C = [0, -I, 0, I], the 3 x 3 blocks
     // of B^T Kc B + C^T Kr C are built from P = Kc, Q = Kc N and S = N^T Kc N.
     let nx = skew(n);
@@ -304,6 +314,25 @@ mod tests {
         for c in 0..3 {
             assert!(f.force_on_i_n[c].abs() < 1e-20 && f.moment_on_i_nm[c].abs() < 1e-20);
         }
+    }
+
+    #[test]
+    fn rigid_rotation_of_balls_with_a_gap_gives_no_force() {
+        let mut m = pair();
+        m.particles[0].radius_m = 0.3;
+        m.particles[1].radius_m = 0.1;
+        let th = [2e-6, 1e-6, -3e-6];
+        let uj = cross(th, [1.0, 0.0, 0.0]);
+        let f = force(
+            &m,
+            [
+                0.0, 0.0, 0.0, th[0], th[1], th[2], uj[0], uj[1], uj[2], th[0], th[1], th[2],
+            ],
+        );
+        for c in 0..3 {
+            assert!(f.force_on_i_n[c].abs() < 1e-20 && f.moment_on_i_nm[c].abs() < 1e-20);
+        }
+        assert_eq!(contact_arms(&m, &m.bonds[0]), (0.75, 0.25));
     }
 
     #[test]

@@ -132,12 +132,7 @@ mod tests {
     use super::*;
 
     fn spec(nx: usize, ny: usize, nz: usize) -> LatticeSpec {
-        LatticeSpec {
-            nx,
-            ny,
-            nz,
-            spacing_m: 1.0,
-        }
+        LatticeSpec::regular(nx, ny, nz, 1.0)
     }
 
     #[test]

@@ -134,30 +134,28 @@ impl Model {
         let spec = scene.lattice;
         let g = Grid::of(&spec);
         let d = spec.spacing_m;
-        let r = spec.ball_radius_m();
         let rho = scene.material.density_kg_m3;
-        let mass = rho * 4.0 / 3.0 * PI * r.powi(3);
-        let particles: Vec<Particle> = lattice::positions(&spec)
-            .into_iter()
-            .enumerate()
-            .map(|(id, x)| Particle {
-                position_m: x,
-                radius_m: r,
-                mass_kg: mass,
-                inertia_kg_m2: 0.4 * mass * r * r,
-                grid: g.index(id),
-            })
-            .collect();
+        let particles = place_particles(&spec, rho);
 
         let (bond_model, diagonals) = match scene.bond {
             BondSpec::ParallelBond { .. } => (BondModel::ParallelBond, false),
             BondSpec::Central { diagonals, .. } => (BondModel::Central, diagonals),
         };
-        let e = scene.material.youngs_modulus_pa;
+        let layer_factor = |iz: usize| -> f64 {
+            scene
+                .layers
+                .iter()
+                .filter(|l| (l.iz_from..=l.iz_to).contains(&iz))
+                .map(|l| l.modulus_factor)
+                .product()
+        };
         let bonds = lattice::pairs(&spec, diagonals)
             .into_iter()
             .map(|p| {
                 let (a, b) = (&particles[p.i], &particles[p.j]);
+                let (fa, fb) = (layer_factor(a.grid[2]), layer_factor(b.grid[2]));
+                // Two springs in series when a bond joins layers of different moduli.
+                let e = scene.material.youngs_modulus_pa * 2.0 * fa * fb / (fa + fb);
                 let stiffness = match scene.bond {
                     BondSpec::ParallelBond {
                         alpha,
@@ -235,7 +233,7 @@ impl Model {
             bond_model,
             spec: scene.bond,
             lattice: spec,
-            youngs_modulus_pa: e,
+            youngs_modulus_pa: scene.material.youngs_modulus_pa,
             density_kg_m3: rho,
             particles,
             bonds,
@@ -322,6 +320,39 @@ impl Model {
         let [ix, iy, iz] = self.particles[id].grid;
         format!("particle {id} (ix={ix}, iy={iy}, iz={iz})")
     }
+}
+
+/// Ball centres, radii and masses: the lattice positions, moved and resized by the scene's seeded
+/// disorder (perturbation, polydispersity) when it asks for any.
+fn place_particles(spec: &LatticeSpec, density_kg_m3: f64) -> Vec<Particle> {
+    use rand::{RngExt, SeedableRng};
+    let g = Grid::of(spec);
+    let r_max = spec.ball_radius_m();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(spec.seed);
+    lattice::positions(spec)
+        .into_iter()
+        .enumerate()
+        .map(|(id, mut x)| {
+            if spec.perturbation_m > 0.0 {
+                for c in x.iter_mut() {
+                    *c += rng.random_range(-spec.perturbation_m..=spec.perturbation_m);
+                }
+            }
+            let r = if spec.radius_ratio > 1.0 {
+                rng.random_range(r_max / spec.radius_ratio..=r_max)
+            } else {
+                r_max
+            };
+            let mass = density_kg_m3 * 4.0 / 3.0 * PI * r.powi(3);
+            Particle {
+                position_m: x,
+                radius_m: r,
+                mass_kg: mass,
+                inertia_kg_m2: 0.4 * mass * r * r,
+                grid: g.index(id),
+            }
+        })
+        .collect()
 }
 
 pub fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {

@@ -35,6 +35,7 @@ pub struct Scene {
     pub name: String,
     pub lattice: LatticeSpec,
     pub material: Material,
+    pub layers: Vec<Layer>,
     pub bond: BondSpec,
     pub load: Load,
 }
@@ -47,11 +48,30 @@ pub struct LatticeSpec {
     pub nz: usize,
     /// Centre-to-centre distance of axis neighbours, d = 2R (m).
     pub spacing_m: f64,
+    /// Each ball centre moves by a seeded uniform offset in [-p, p]^3 (m); 0 for a perfect lattice.
+    pub perturbation_m: f64,
+    /// Radii drawn uniformly in [d / (2 ratio), d / 2]; 1 for equal balls touching their neighbours.
+    pub radius_ratio: f64,
+    /// Seed of the perturbation and radius draws.
+    pub seed: u64,
 }
 
 impl LatticeSpec {
+    /// The ball radius of the perfect lattice, d/2 (the largest radius of a polydisperse one).
     pub fn ball_radius_m(&self) -> f64 {
         0.5 * self.spacing_m
+    }
+    /// A perfect lattice of equal touching balls.
+    pub fn regular(nx: usize, ny: usize, nz: usize, spacing_m: f64) -> Self {
+        LatticeSpec {
+            nx,
+            ny,
+            nz,
+            spacing_m,
+            perturbation_m: 0.0,
+            radius_ratio: 1.0,
+            seed: 1,
+        }
     }
     pub fn particle_count(&self) -> usize {
         self.nx * self.ny * self.nz
@@ -63,6 +83,17 @@ pub struct Material {
     /// The macroscopic modulus E the bond stiffness is derived from (Pa).
     pub youngs_modulus_pa: f64,
     pub density_kg_m3: f64,
+}
+
+/// A range of ball layers whose modulus is scaled (stiffness contrast between layers).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Layer {
+    /// First and last layer index iz (inclusive).
+    pub iz_from: usize,
+    pub iz_to: usize,
+    /// Factor on E for bonds within these layers; a bond between layers of factors a and b
+    /// takes 2ab/(a+b) (two springs in series).
+    pub modulus_factor: f64,
 }
 
 /// How the parallel-bond radius of Eqs. 6-7 is read (see DESIGN.md).
@@ -146,6 +177,9 @@ struct RawLattice {
     width_m: Option<f64>,
     height_m: Option<f64>,
     ball_radius_m: Option<f64>,
+    perturbation_m: Option<f64>,
+    radius_ratio: Option<f64>,
+    seed: Option<i64>,
 }
 
 #[derive(Deserialize)]
@@ -153,6 +187,15 @@ struct RawLattice {
 struct RawMaterial {
     youngs_modulus_pa: Option<f64>,
     density_kg_m3: Option<f64>,
+    layer: Option<Vec<RawLayer>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLayer {
+    iz_from: Option<i64>,
+    iz_to: Option<i64>,
+    modulus_factor: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -284,10 +327,13 @@ impl Scene {
         });
         let lattice =
             validate_lattice(&c, c.required(raw.lattice, "lattice", "a [lattice] table")?)?;
-        let material = validate_material(
+        let mut raw_material = c.required(raw.material, "material", "a [material] table")?;
+        let layers = validate_layers(
             &c,
-            c.required(raw.material, "material", "a [material] table")?,
+            raw_material.layer.take().unwrap_or_default(),
+            lattice.nz,
         )?;
+        let material = validate_material(&c, raw_material)?;
         let bond = validate_bond(&c, c.required(raw.bond, "bond", "a [bond] table")?)?;
         let load = c.required(raw.load, "load", "a [load] table")?;
         let total = c.required(load.total_force_n, "load.total_force_n", "0 < N <= 1e6")?;
@@ -298,6 +344,7 @@ impl Scene {
             name,
             lattice,
             material,
+            layers,
             bond,
             load,
         })
@@ -337,7 +384,7 @@ fn validate_lattice(c: &Check, l: RawLattice) -> Result<LatticeSpec> {
             let nz = c.count(c.required(l.nz, "lattice.nz", "integer >= 1")?, "lattice.nz", 1)?;
             let d = c.required(l.spacing_m, "lattice.spacing_m", "0 < m <= 1")?;
             let spacing_m = c.positive(d, "lattice.spacing_m", 1.0, "m")?;
-            LatticeSpec { nx, ny, nz, spacing_m }
+            LatticeSpec::regular(nx, ny, nz, spacing_m)
         }
         (false, true) => {
             let r = c.required(l.ball_radius_m, "lattice.ball_radius_m", "0 < m <= 0.5")?;
@@ -366,14 +413,26 @@ fn validate_lattice(c: &Check, l: RawLattice) -> Result<LatticeSpec> {
                 }
                 counts[k] = c.count(rounded as i64, field, lo)?;
             }
-            LatticeSpec {
-                nx: counts[0],
-                ny: counts[1],
-                nz: counts[2],
-                spacing_m: d,
-            }
+            LatticeSpec::regular(counts[0], counts[1], counts[2], d)
         }
     };
+    let mut spec = spec;
+    let d = spec.spacing_m;
+    if let Some(p) = l.perturbation_m {
+        spec.perturbation_m = c.within(p, "lattice.perturbation_m", 0.0, 0.25 * d)?;
+    }
+    if let Some(r) = l.radius_ratio {
+        spec.radius_ratio = c.within(r, "lattice.radius_ratio", 1.0, 10.0)?;
+    }
+    if let Some(seed) = l.seed {
+        if seed < 0 {
+            return Err(c.err(
+                "lattice.seed",
+                format!("{seed} is out of range (accepted: integer >= 0)"),
+            ));
+        }
+        spec.seed = seed as u64;
+    }
     let n = spec.nx as u128 * spec.ny as u128 * spec.nz as u128;
     if n > MAX_PARTICLES as u128 {
         return Err(c.err(
@@ -382,6 +441,35 @@ fn validate_lattice(c: &Check, l: RawLattice) -> Result<LatticeSpec> {
         ));
     }
     Ok(spec)
+}
+
+fn validate_layers(c: &Check, raw: Vec<RawLayer>, nz: usize) -> Result<Vec<Layer>> {
+    let mut out = Vec::with_capacity(raw.len());
+    for (k, l) in raw.into_iter().enumerate() {
+        let f = |name: &str| format!("material.layer[{k}].{name}");
+        let top = nz as i64 - 1;
+        let from = c.required(l.iz_from, &f("iz_from"), &format!("0 <= iz_from <= {top}"))?;
+        let to = c.required(l.iz_to, &f("iz_to"), &format!("iz_from <= iz_to <= {top}"))?;
+        if from < 0 || from > top {
+            return Err(c.err(
+                &f("iz_from"),
+                format!("{from} is out of range (accepted: 0 <= iz_from <= {top})"),
+            ));
+        }
+        if to < from || to > top {
+            return Err(c.err(
+                &f("iz_to"),
+                format!("{to} is out of range (accepted: {from} <= iz_to <= {top})"),
+            ));
+        }
+        let factor = c.required(l.modulus_factor, &f("modulus_factor"), "0 < factor <= 1e9")?;
+        out.push(Layer {
+            iz_from: from as usize,
+            iz_to: to as usize,
+            modulus_factor: c.positive(factor, &f("modulus_factor"), 1e9, "(factor on E)")?,
+        });
+    }
+    Ok(out)
 }
 
 fn validate_material(c: &Check, m: RawMaterial) -> Result<Material> {
@@ -490,6 +578,33 @@ mod tests {
             .field()
             .expect("an input error names a field")
             .to_string()
+    }
+
+    #[test]
+    fn disorder_and_layers_parse_and_are_checked() {
+        let text = GOOD.replace("spacing_m = 0.001", "spacing_m = 0.001\nperturbation_m = 1e-4\nradius_ratio = 3.0\nseed = 7")
+            .replace("youngs_modulus_pa = 1e8", "youngs_modulus_pa = 1e8\n[[material.layer]]\niz_from = 0\niz_to = 0\nmodulus_factor = 1e-3");
+        let s = Scene::from_toml(&text, "t.toml").unwrap();
+        assert_eq!(
+            (s.lattice.radius_ratio, s.lattice.seed, s.layers.len()),
+            (3.0, 7, 1)
+        );
+        assert_eq!(
+            field_of(&text.replace("perturbation_m = 1e-4", "perturbation_m = 1e-3")),
+            "lattice.perturbation_m"
+        );
+        assert_eq!(
+            field_of(&text.replace("radius_ratio = 3.0", "radius_ratio = 0.5")),
+            "lattice.radius_ratio"
+        );
+        assert_eq!(
+            field_of(&text.replace("iz_to = 0", "iz_to = 7")),
+            "material.layer[0].iz_to"
+        );
+        assert_eq!(
+            field_of(&text.replace("modulus_factor = 1e-3", "modulus_factor = 0.0")),
+            "material.layer[0].modulus_factor"
+        );
     }
 
     #[test]
