@@ -2,6 +2,7 @@
 //! that the shared `measure` code reads.
 
 pub mod native;
+pub mod yade;
 
 use crate::error::{Error, Result};
 use crate::model::Model;
@@ -47,11 +48,12 @@ pub trait Engine: Sync {
 }
 
 /// Names accepted by `--engine`.
-pub const ENGINE_NAMES: &[&str] = &["native-implicit"];
+pub const ENGINE_NAMES: &[&str] = &["native-implicit", "yade"];
 
 pub fn by_name(name: &str) -> Result<Box<dyn Engine>> {
     match name {
         "native-implicit" => Ok(Box::new(native::Implicit)),
+        "yade" => Ok(Box::new(yade::Yade::from_env())),
         other => Err(Error::input(
             "--engine",
             "engine",

@@ -1,0 +1,352 @@
+"""bbr-dem's YADE driver: runs the exact bonded beam bbr-dem exported into a run directory.
+
+Usage: python3 bbr_yade_driver.py RUN_DIR   (YADE's library on sys.path, see BBR_YADE_LIB below)
+
+Reads (written by src/engine/yade.rs, numbers as shortest round-trip decimals):
+  settings.json  model, counts, time step, damping, tolerance, max_steps, check_interval, groups
+  balls.csv      id,x_m,y_m,z_m,radius_m,mass_kg,inertia_kg_m2,blocked   (blocked: YADE blockedDOFs)
+  bonds.csv      bond,i,j,kn_n_per_m,ks_n_per_m,kr_nm_per_rad,ktw_nm_per_rad
+  loads.csv      id,fx_n,fy_n,fz_n
+Writes (repr floats, full precision), then status.json last:
+  displacements.csv  id,ux_m,uy_m,uz_m,rx_rad,ry_rad,rz_rad     (state.displ(), state.rot())
+  bond_forces.csv    bond,id1,id2, normalForce, shearForce, moment_bending, moment_twist (x,y,z each)
+                     exactly as YADE holds them (interaction id1 -> id2; the Rust side converts)
+  status.json        outcome, converged, steps, residual, wall times, history, interaction counts
+Prints progress lines "bbr-yade progress step=... residual=... deflection_m=... elapsed_s=..." on
+stdout for the Rust side.
+
+Why it is built this way (facts measured on YADE 2023.02a, see ENGINES.md):
+- no collider: the bonds are exactly the exported pairs, made with utils.createInteraction, which
+  also joins the non-touching face-diagonal pairs of the central lattice;
+- the stiffness of every interaction is set directly on its CohFrictPhys (YADE's own conversion
+  from a Young's modulus is not the paper's), unp = the initial penetrationDepth so that distant
+  pairs start at zero force, adhesion huge and fragile off so that no bond breaks or slides;
+- YADE's own criteria do not fit (unbalancedForce keeps the support reactions): convergence is
+  |unbalanced force on the free DOFs| / |load| (moments over R) <= tolerance, decided here;
+- a NaN blow-up does not raise in YADE: the residual and every written value are checked here.
+"""
+
+import json
+import math
+import os
+import sys
+import time
+
+OUTCOME_CONVERGED = "converged"
+OUTCOME_NOT_CONVERGED = "not-converged"
+OUTCOME_NON_FINITE = "non-finite"
+OUTCOME_INTERACTIONS = "interaction-count"
+
+# Exit status when the YADE library cannot be imported (the Rust side says how to install it).
+EXIT_NO_YADE = 4
+
+# Large enough never to be reached, small enough that YADE may square it without overflow.
+HUGE_ADHESION = 1e100
+
+START = time.time()
+
+
+def say(kind, **fields):
+    """One machine-readable line on stdout: 'bbr-yade KIND key=value ...'."""
+    parts = " ".join("%s=%s" % (k, v) for k, v in fields.items())
+    print("bbr-yade %s %s" % (kind, parts), flush=True)
+
+
+def fmt(x):
+    return repr(float(x))
+
+
+def finite_or_none(x):
+    return float(x) if math.isfinite(x) else None
+
+
+def read_csv(path):
+    with open(path) as f:
+        header = f.readline().strip().split(",")
+        rows = [line.rstrip("\n").split(",") for line in f if line.strip()]
+    return header, rows
+
+
+def import_yade():
+    lib = os.environ.get("BBR_YADE_LIB", "/usr/lib/x86_64-linux-gnu/yade-double/py")
+    sys.path.insert(1, lib)
+    try:
+        import yade  # noqa: F401
+        from yade import utils
+        from yade.minieigenHP import Vector3
+    except ImportError as e:
+        sys.stderr.write("bbr-yade: cannot import YADE from %s: %s\n" % (lib, e))
+        sys.exit(EXIT_NO_YADE)
+    return yade, utils, Vector3
+
+
+def main(run_dir):
+    settings = json.load(open(os.path.join(run_dir, "settings.json")))
+    yade, utils, Vector3 = import_yade()
+    O = yade.Omega()
+    W = yade.wrapper
+
+    central = settings["model"] == "central"
+    n_balls = settings["particles"]
+    n_bonds = settings["bonds"]
+
+    # ---- balls ----------------------------------------------------------------------------
+    _, balls = read_csv(os.path.join(run_dir, "balls.csv"))
+    if len(balls) != n_balls:
+        raise ValueError("balls.csv has %d rows, settings.json says %d" % (len(balls), n_balls))
+    mat = O.materials.append(
+        W.CohFrictMat(
+            young=1.0,  # unused: every interaction's stiffness is set directly below
+            poisson=1.0,
+            frictionAngle=0.0,
+            isCohesive=True,
+            fragile=False,
+            momentRotationLaw=not central,
+        )
+    )
+    radius = [0.0] * n_balls
+    blocked = [""] * n_balls
+    for k, row in enumerate(balls):
+        bid = int(row[0])
+        if bid != k:
+            raise ValueError("balls.csv row %d has id %d (ids must be 0..n-1 in order)" % (k, bid))
+        x, y, z, r, m, inertia = (float(v) for v in row[1:7])
+        b = utils.sphere((x, y, z), r, material=mat)
+        got = O.bodies.append(b)
+        if got != k:
+            raise RuntimeError("YADE gave body id %d to ball %d" % (got, k))
+        b.state.mass = m
+        b.state.inertia = Vector3(inertia, inertia, inertia)
+        b.state.blockedDOFs = row[7]
+        radius[k] = r
+        blocked[k] = row[7]
+
+    # ---- engines (the InteractionLoop's functors also serve createInteraction) -------------
+    law = W.Law2_ScGeom6D_CohFrictPhys_CohesionMoment(useIncrementalForm=False, always_use_moment_law=False)
+    loop = W.InteractionLoop(
+        [W.Ig2_Sphere_Sphere_ScGeom6D()],
+        [W.Ip2_CohFrictMat_CohFrictMat_CohFrictPhys()],
+        [law],
+    )
+    # Placed between the force pass and the integrator, alive only for the final evaluation pass:
+    # forces are then computed at the final positions and nothing moves afterwards.
+    freezer = W.PyRunner(command="freeze_all()", iterPeriod=1, dead=True)
+    newton = W.NewtonIntegrator(damping=settings["damping"], gravity=(0, 0, 0))
+    O.engines = [W.ForceResetter(), loop, freezer, newton]
+    O.dt = settings["dt_s"]
+
+    # ---- bonds -----------------------------------------------------------------------------
+    _, bonds = read_csv(os.path.join(run_dir, "bonds.csv"))
+    if len(bonds) != n_bonds:
+        raise ValueError("bonds.csv has %d rows, settings.json says %d" % (len(bonds), n_bonds))
+    interactions = []
+    for k, row in enumerate(bonds):
+        i, j = int(row[1]), int(row[2])
+        kn, ks, kr, ktw = (float(v) for v in row[3:7])
+        inter = utils.createInteraction(i, j)
+        p = inter.phys
+        p.kn = kn
+        p.ks = ks
+        p.kr = kr
+        p.ktw = ktw
+        p.unp = inter.geom.penetrationDepth
+        p.normalAdhesion = HUGE_ADHESION
+        p.shearAdhesion = HUGE_ADHESION
+        p.fragile = False
+        p.cohesionBroken = False
+        p.tangensOfFrictionAngle = 0.0
+        # Negative switches rolling/twisting plasticity off; 0 would clip the moments to
+        # 0 * |normal force| = 0 (and log a warning per interaction per step).
+        p.maxRollPl = -1.0
+        p.maxTwistPl = -1.0
+        p.momentRotationLaw = not central
+        interactions.append(inter)
+    created = len(O.interactions)
+    say("phase", name="setup", particles=n_balls, bonds=n_bonds, interactions=created,
+        elapsed_s="%.3f" % (time.time() - START))
+
+    status = {
+        "format": 1,
+        "yade_version": getattr(yade.config, "version", "unknown"),
+        "particles": n_balls,
+        "bonds": n_bonds,
+        "interactions_created": created,
+        "interactions_final": None,
+        "dt_s": O.dt,
+        "damping": settings["damping"],
+        "tolerance": settings["tolerance"],
+        "check_interval": settings["check_interval"],
+        "max_steps": settings["max_steps"],
+        "threads": int(os.environ.get("OMP_NUM_THREADS", "0") or 0),
+        "steps": 0,
+        "residual": None,
+        "history": [],
+        "residual_history": [],
+    }
+    setup_s = time.time() - START
+
+    if created != n_bonds:
+        finish(run_dir, status, OUTCOME_INTERACTIONS, setup_s, 0.0, O)
+        return
+
+    # ---- loads and the residual ------------------------------------------------------------
+    _, loads = read_csv(os.path.join(run_dir, "loads.csv"))
+    load_sq = 0.0
+    for row in loads:
+        f = [float(v) for v in row[1:4]]
+        O.forces.setPermF(int(row[0]), Vector3(*f))
+        load_sq += sum(c * c for c in f)
+    load_norm = math.sqrt(load_sq)
+
+    # Free DOFs per ball: (id, translational axes, rotational axes, 1/R).
+    free = []
+    for k in range(n_balls):
+        t_axes = [a for a, c in enumerate("xyz") if c not in blocked[k]]
+        r_axes = [] if central else [a for a, c in enumerate("XYZ") if c not in blocked[k]]
+        if t_axes or r_axes:
+            free.append((k, t_axes, r_axes, 1.0 / radius[k]))
+
+    def residual():
+        s = 0.0
+        for k, t_axes, r_axes, inv_r in free:
+            if t_axes:
+                f = O.forces.f(k)
+                for a in t_axes:
+                    s += f[a] * f[a]
+            if r_axes:
+                t = O.forces.t(k)
+                for a in r_axes:
+                    s += (t[a] * inv_r) ** 2
+        return math.sqrt(s) / load_norm
+
+    deflection_ids = settings["deflection_ids"]
+
+    def deflection():
+        return -sum(O.bodies[k].state.displ()[2] for k in deflection_ids) / len(deflection_ids)
+
+    # ---- relax -----------------------------------------------------------------------------
+    # One O.run for the whole relaxation: O.run(n, wait=True) costs tens of ms per call, so the
+    # residual checks run inside the loop, in a PyRunner after the integrator, which pauses the
+    # run when the residual meets the tolerance or stops being finite.
+    tol = settings["tolerance"]
+    max_steps = settings["max_steps"]
+    run = {"outcome": OUTCOME_NOT_CONVERGED, "steps": 0, "residual": float("inf")}
+
+    def check():
+        steps = O.iter + 1  # the current step has run its integrator already
+        res = residual()
+        d = deflection()
+        run["steps"] = steps
+        run["residual"] = res
+        status["history"].append([steps, finite_or_none(d)])
+        status["residual_history"].append([steps, finite_or_none(res)])
+        say("progress", step=steps, max_steps=max_steps, residual=fmt(res), deflection_m=fmt(d),
+            elapsed_s="%.3f" % (time.time() - START))
+        if not (math.isfinite(res) and math.isfinite(d)):
+            run["outcome"] = OUTCOME_NON_FINITE
+            O.pause()
+        elif res <= tol:
+            run["outcome"] = OUTCOME_CONVERGED
+            O.pause()
+
+    global CHECK
+    CHECK = check
+    checker = W.PyRunner(command="run_check()", iterPeriod=settings["check_interval"])
+    O.engines = O.engines + [checker]
+    run_start = time.time()
+    O.run(max_steps, True)
+    run_s = time.time() - run_start
+    steps = O.iter
+    checker.dead = True
+    outcome = run["outcome"]
+    res = run["residual"]
+    status["steps"] = steps
+
+    # ---- final evaluation pass: forces at the final positions, no motion --------------------
+    # The checks above read forces of the step's start positions; this pass makes the written
+    # positions, forces and residual one consistent state.
+    if outcome != OUTCOME_NON_FINITE:
+        freezer.dead = False
+        O.step()
+        res = residual()
+        if not math.isfinite(res):
+            outcome = OUTCOME_NON_FINITE
+        else:
+            # Converged means: the consistent final state meets the tolerance.
+            outcome = OUTCOME_CONVERGED if res <= tol else OUTCOME_NOT_CONVERGED
+    status["residual"] = finite_or_none(res)
+    status["converged"] = outcome == OUTCOME_CONVERGED
+
+    # ---- write back ------------------------------------------------------------------------
+    non_finite = write_output(run_dir, O, n_balls, interactions)
+    if non_finite and outcome != OUTCOME_NON_FINITE:
+        outcome = OUTCOME_NON_FINITE
+        status["converged"] = False
+    finish(run_dir, status, outcome, setup_s, run_s, O)
+
+
+CHECK = None
+
+
+def run_check():
+    """Called by the checking PyRunner (its command string runs in this module's namespace)."""
+    CHECK()
+
+
+def freeze_all():
+    """Called by the PyRunner of the final pass: no velocity, nothing moves in the integrator."""
+    import yade
+
+    for b in yade.Omega().bodies:
+        b.state.vel = (0, 0, 0)
+        b.state.angVel = (0, 0, 0)
+        b.state.blockedDOFs = "xyzXYZ"
+
+
+def write_output(run_dir, O, n_balls, interactions):
+    """Writes displacements.csv and bond_forces.csv; returns whether any value is non-finite."""
+    bad = False
+    with open(os.path.join(run_dir, "displacements.csv"), "w") as f:
+        f.write("id,ux_m,uy_m,uz_m,rx_rad,ry_rad,rz_rad\n")
+        for k in range(n_balls):
+            s = O.bodies[k].state
+            vals = list(s.displ()) + list(s.rot())
+            bad = bad or not all(math.isfinite(v) for v in vals)
+            f.write("%d,%s\n" % (k, ",".join(fmt(v) for v in vals)))
+    with open(os.path.join(run_dir, "bond_forces.csv"), "w") as f:
+        f.write(
+            "bond,id1,id2,normal_force_x_n,normal_force_y_n,normal_force_z_n,"
+            "shear_force_x_n,shear_force_y_n,shear_force_z_n,"
+            "moment_bending_x_nm,moment_bending_y_nm,moment_bending_z_nm,"
+            "moment_twist_x_nm,moment_twist_y_nm,moment_twist_z_nm\n"
+        )
+        for k, inter in enumerate(interactions):
+            p = inter.phys
+            vals = list(p.normalForce) + list(p.shearForce) + list(p.moment_bending) + list(p.moment_twist)
+            bad = bad or not all(math.isfinite(v) for v in vals)
+            f.write("%d,%d,%d,%s\n" % (k, inter.id1, inter.id2, ",".join(fmt(v) for v in vals)))
+    return bad
+
+
+def finish(run_dir, status, outcome, setup_s, run_s, O):
+    status["outcome"] = outcome
+    status.setdefault("converged", False)
+    status["interactions_final"] = len(O.interactions)
+    status["setup_time_s"] = setup_s
+    status["relax_time_s"] = run_s
+    status["wall_time_s"] = time.time() - START
+    # Written last and renamed into place: a status.json that exists is complete.
+    tmp = os.path.join(run_dir, "status.json.tmp")
+    with open(tmp, "w") as f:
+        json.dump(status, f, indent=1, allow_nan=False)
+    os.replace(tmp, os.path.join(run_dir, "status.json"))
+    say("done", outcome=outcome, steps=status["steps"],
+        residual=fmt(status["residual"]) if status["residual"] is not None else "nan",
+        elapsed_s="%.3f" % status["wall_time_s"])
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 2:
+        sys.stderr.write("usage: %s RUN_DIR\n" % sys.argv[0])
+        sys.exit(2)
+    main(sys.argv[1])
