@@ -177,12 +177,17 @@ impl ResultFile {
         );
         if let Some(r) = self.convergence.residual {
             s += &format!(
-                "  residual {:.3e}{}\n",
+                "  residual {:.3e}{}{}\n",
                 r,
                 self.convergence
                     .steps
                     .map(|n| format!(" after {n} steps"))
-                    .unwrap_or_default()
+                    .unwrap_or_default(),
+                if self.convergence.converged {
+                    ""
+                } else {
+                    " (NOT converged)"
+                }
             );
         }
         let phases: Vec<String> = self

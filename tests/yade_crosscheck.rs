@@ -3,12 +3,12 @@
 //! `-- --nocapture` to see them.
 //!
 //! - Linear regime: the load is scaled down so that YADE's geometrically exact answer is within
-//!   a few 1e-6 of small strain (the difference grows in proportion to the load: about 1.3e-2
-//!   per unit load scale on these slender beams), and compared with the exact sparse solve within
-//!   1e-5 in deflection and bottom-layer sigma11, and bond by bond. The scale is not lower
-//!   because YADE's residual has a round-off floor: each bond force carries
-//!   kn * eps * |position| of noise, about 3e-8 of the full load here, which a 2e-4 load turns into
-//!   about 1.5e-4 of the load... per DOF summed, so 2e-7 is the tightest tolerance that converges.
+//!   a few 1e-6 of small strain (the difference grows in proportion to the load, about 1e-2 to
+//!   3e-2 per unit load scale on these slender beams), and compared with the exact sparse solve
+//!   within 1e-5 in deflection and bottom-layer sigma11, and bond by bond. The scale is not lower
+//!   because YADE's residual has a round-off floor that grows as the load shrinks (each bond
+//!   force carries about kn * eps * |position| of noise): at 2e-4 of the load it sits near 1e-8,
+//!   so the tolerance 2e-7 is safely reachable and still far tighter than the 1e-5 asked for.
 //! - Full load: against native-explicit (issue 3) within 1e-4.
 
 #![cfg(feature = "crosscheck")]
@@ -81,7 +81,8 @@ fn bond_by_bond(exact: &RunResult, other: &RunResult) -> (f64, f64) {
     let diff = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
     let e = &exact.bond_forces;
     let o = &other.bond_forces;
-    let f = max_norm(&|k| diff(o[k].force_on_i_n, e[k].force_on_i_n)) / max_norm(&|k| e[k].force_on_i_n);
+    let f = max_norm(&|k| diff(o[k].force_on_i_n, e[k].force_on_i_n))
+        / max_norm(&|k| e[k].force_on_i_n);
     let fm = max_norm(&|k| e[k].moment_on_i_nm);
     let m = if fm > 0.0 {
         max_norm(&|k| diff(o[k].moment_on_i_nm, e[k].moment_on_i_nm)) / fm
@@ -127,10 +128,23 @@ fn linear_regime(model: &str, nx: usize, ny: usize, nz: usize) {
         &y,
         &format!("deflection {dd:.2e}, sigma11 bottom {ds:.2e}, bond forces {bf:.2e}, bond moments {bm:.2e}"),
     );
-    assert!(dd < 1e-5, "deflection: YADE {} vs exact {}", my.deflection_m, me.deflection_m);
-    assert!(ds < 1e-5, "sigma11: YADE {} vs exact {}", my.sigma11_bottom_pa, me.sigma11_bottom_pa);
+    assert!(
+        dd < 1e-5,
+        "deflection: YADE {} vs exact {}",
+        my.deflection_m,
+        me.deflection_m
+    );
+    assert!(
+        ds < 1e-5,
+        "sigma11: YADE {} vs exact {}",
+        my.sigma11_bottom_pa,
+        me.sigma11_bottom_pa
+    );
     // A sign slip in any component would show up here as a difference of order one.
-    assert!(bf < 1e-4 && bm < 1e-4, "bond by bond: forces {bf:e}, moments {bm:e}");
+    assert!(
+        bf < 1e-4 && bm < 1e-4,
+        "bond by bond: forces {bf:e}, moments {bm:e}"
+    );
     assert_eq!(y.rotation_rad.is_some(), model == "parallel-bond");
 }
 
@@ -141,7 +155,7 @@ fn parallel_bond_agrees_with_the_exact_solve_in_the_linear_regime() {
 
 #[test]
 fn central_agrees_with_the_exact_solve_in_the_linear_regime() {
-    linear_regime("central", 24, 3, 3);
+    linear_regime("central", 20, 3, 4);
 }
 
 fn full_load(model: &str, nx: usize, ny: usize, nz: usize) {
@@ -158,8 +172,18 @@ fn full_load(model: &str, nx: usize, ny: usize, nz: usize) {
         &y,
         &format!("deflection {dd:.2e}, sigma11 bottom {ds:.2e}"),
     );
-    assert!(dd < 1e-4, "deflection: YADE {} vs native-explicit {}", my.deflection_m, mn.deflection_m);
-    assert!(ds < 1e-4, "sigma11: YADE {} vs native-explicit {}", my.sigma11_bottom_pa, mn.sigma11_bottom_pa);
+    assert!(
+        dd < 1e-4,
+        "deflection: YADE {} vs native-explicit {}",
+        my.deflection_m,
+        mn.deflection_m
+    );
+    assert!(
+        ds < 1e-4,
+        "sigma11: YADE {} vs native-explicit {}",
+        my.sigma11_bottom_pa,
+        mn.sigma11_bottom_pa
+    );
 }
 
 #[test]
@@ -171,7 +195,7 @@ fn parallel_bond_agrees_with_native_explicit_at_full_load() {
 #[test]
 #[ignore = "needs native-explicit (issue 3)"]
 fn central_agrees_with_native_explicit_at_full_load() {
-    full_load("central", 24, 3, 3);
+    full_load("central", 20, 3, 4);
 }
 
 /// The kept run directory of an engine error.
@@ -189,7 +213,11 @@ fn a_diverging_run_is_reported_as_non_finite() {
     // Four times the stable step: the highest mode grows about 14-fold per step.
     let m = beam("parallel-bond", 8, 2, 2);
     let yade = engine::by_name("yade").unwrap();
-    let opts = options(&[("dt_safety", "4"), ("damping", "0"), ("check_interval", "20")]);
+    let opts = options(&[
+        ("dt_safety", "4"),
+        ("damping", "0"),
+        ("check_interval", "20"),
+    ]);
     let e = engine::run(yade.as_ref(), &m, &opts).unwrap_err();
     assert!(e.to_string().contains("non-finite"), "{e}");
     let dir = kept(&e);

@@ -95,8 +95,8 @@ fn exporter_writes_every_ball_bond_and_load_exactly() {
             assert_eq!((num(&row[1]) as usize, num(&row[2]) as usize), (b.i, b.j));
             assert_eq!(num(&row[3]), b.stiffness.kn_n_per_m);
             if kind == "central" {
-                for c in 4..7 {
-                    assert_eq!(num(&row[c]), 0.0, "central bonds are normal springs only");
+                for v in &row[4..7] {
+                    assert_eq!(num(v), 0.0, "central bonds are normal springs only");
                 }
             } else {
                 assert_eq!(num(&row[4]), b.stiffness.ks_n_per_m);
@@ -222,7 +222,10 @@ fn parser_reports_missing_output() {
     let e = yade::read_output(&three_balls(), dir.path())
         .unwrap_err()
         .to_string();
-    assert!(e.contains("missing output") && e.contains("displacements.csv"), "{e}");
+    assert!(
+        e.contains("missing output") && e.contains("displacements.csv"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -311,7 +314,13 @@ fn python_exception_shows_the_traceback_and_keeps_the_run_directory() {
     assert!(err.contains("Python exception"), "{err}");
     assert!(err.contains("RuntimeError: fake YADE: boom"), "{err}");
     let dir = kept_dir(&err);
-    for f in ["balls.csv", "bonds.csv", "loads.csv", "settings.json", "stderr.log"] {
+    for f in [
+        "balls.csv",
+        "bonds.csv",
+        "loads.csv",
+        "settings.json",
+        "stderr.log",
+    ] {
         assert!(dir.join(f).is_file(), "{f} kept in {}", dir.display());
     }
     std::fs::remove_dir_all(dir).unwrap();

@@ -36,6 +36,16 @@ OUTCOME_CONVERGED = "converged"
 OUTCOME_NOT_CONVERGED = "not-converged"
 OUTCOME_NON_FINITE = "non-finite"
 OUTCOME_INTERACTIONS = "interaction-count"
+OUTCOME_STALLED = "stalled"
+
+# Stall test: the run stops when the last window of steps did not lower the best residual by
+# STALL_GAIN. The window is a quarter of the steps so far (at least STALL_MIN_CHECKS checks), so
+# only a decay slower than a factor e per ~2500 checks could be cut; what stops is a residual
+# sitting at its round-off floor (each bond force carries ~kn * eps * |position| of noise, which a
+# tolerance set too low for a small load can never get under), where records become rare.
+STALL_GAIN = 0.98
+STALL_MIN_CHECKS = 50
+STALL_WINDOW_FRACTION = 0.25
 
 # Exit status when the YADE library cannot be imported (the Rust side says how to install it).
 EXIT_NO_YADE = 4
@@ -248,6 +258,9 @@ def main(run_dir):
         elif res <= tol:
             run["outcome"] = OUTCOME_CONVERGED
             O.pause()
+        elif stalled(status["residual_history"]):
+            run["outcome"] = OUTCOME_STALLED
+            O.pause()
 
     global CHECK
     CHECK = check
@@ -271,9 +284,11 @@ def main(run_dir):
         res = residual()
         if not math.isfinite(res):
             outcome = OUTCOME_NON_FINITE
-        else:
+        elif res <= tol:
             # Converged means: the consistent final state meets the tolerance.
-            outcome = OUTCOME_CONVERGED if res <= tol else OUTCOME_NOT_CONVERGED
+            outcome = OUTCOME_CONVERGED
+        elif outcome != OUTCOME_STALLED:
+            outcome = OUTCOME_NOT_CONVERGED
     status["residual"] = finite_or_none(res)
     status["converged"] = outcome == OUTCOME_CONVERGED
 
@@ -286,6 +301,19 @@ def main(run_dir):
 
 
 CHECK = None
+
+
+def stalled(history):
+    """The stall test above, on [[step, residual], ...]: True when the residual stopped falling."""
+    if len(history) < 2 * STALL_MIN_CHECKS:
+        return False
+    steps = history[-1][0]
+    start = steps - max(STALL_WINDOW_FRACTION * steps, history[-1][0] - history[-STALL_MIN_CHECKS][0])
+    before = [r for s, r in history if s < start and r is not None]
+    recent = [r for s, r in history if s >= start and r is not None]
+    if not before or not recent:
+        return False
+    return min(recent) > STALL_GAIN * min(before)
 
 
 def run_check():

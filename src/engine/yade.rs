@@ -152,10 +152,13 @@ fn setting_count(opts: &RunOptions, key: &str, default: u64, lo: u64, hi: u64) -
     };
     let range = format!("accepted: integer {lo} <= {key} <= {hi}");
     // Accept 1e6 as well as 1000000, but only whole numbers.
-    let v: f64 = text
-        .trim()
-        .parse()
-        .map_err(|_| Error::input("--set", key, format!("\"{text}\" is not a number ({range})")))?;
+    let v: f64 = text.trim().parse().map_err(|_| {
+        Error::input(
+            "--set",
+            key,
+            format!("\"{text}\" is not a number ({range})"),
+        )
+    })?;
     if !v.is_finite() || v.fract() != 0.0 || v < lo as f64 || v > hi as f64 {
         return Err(Error::input(
             "--set",
@@ -319,7 +322,8 @@ fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
 #[derive(Debug, Clone, Deserialize, Serialize)]
 pub struct Status {
     pub format: u32,
-    /// converged | not-converged | non-finite | interaction-count
+    /// converged | not-converged (max_steps reached) | stalled (residual at its round-off floor)
+    /// | non-finite | interaction-count
     pub outcome: String,
     pub converged: bool,
     pub steps: u64,
@@ -538,12 +542,8 @@ fn read_rows(path: &Path, columns: usize, expected: usize) -> Result<Vec<Vec<f64
         .file_name()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let file = std::fs::File::open(path).map_err(|e| {
-        engine_error(
-            format!("missing output: {} ({e})", path.display()),
-            None,
-        )
-    })?;
+    let file = std::fs::File::open(path)
+        .map_err(|e| engine_error(format!("missing output: {} ({e})", path.display()), None))?;
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(true)
         .flexible(true)
@@ -812,7 +812,13 @@ impl Yade {
         }
     }
 
-    fn run_in(&self, dir: &Path, model: &Model, opts: &RunOptions, settings: &Settings) -> Result<RunResult> {
+    fn run_in(
+        &self,
+        dir: &Path,
+        model: &Model,
+        opts: &RunOptions,
+        settings: &Settings,
+    ) -> Result<RunResult> {
         let mut timer = Timer::start();
         let omega = max_frequency_bound_rad_s(model);
         let dt = stable_time_step_s(model, settings.damping, settings.dt_safety);
@@ -874,8 +880,21 @@ impl Yade {
                     .filter_map(|&(s, d)| d.map(|d| (s, d)))
                     .collect(),
                 criterion: format!(
-                    "|unbalanced force on free DOFs| / |load| (moments over R) <= {:e}, checked every {} steps (YADE, local damping {})",
-                    settings.tolerance, settings.check_interval, settings.damping
+                    "|unbalanced force on free DOFs| / |load| (moments over R) <= {:e}, checked every {} steps (YADE, local damping {}){}",
+                    settings.tolerance,
+                    settings.check_interval,
+                    settings.damping,
+                    match st.outcome.as_str() {
+                        "converged" => String::new(),
+                        "stalled" => "; stopped NOT converged: the residual stalled (no new \
+                                      best over the last quarter of the run), its round-off \
+                                      floor at this load: loosen --set tolerance or raise the load"
+                            .into(),
+                        _ => format!(
+                            "; stopped NOT converged after max_steps = {}",
+                            settings.max_steps
+                        ),
+                    }
                 ),
             },
             timings_s: timings,
@@ -1078,6 +1097,9 @@ mod tests {
             Settings::from_options(&opts).unwrap_err().field(),
             Some("max_steps")
         );
-        assert_eq!(Settings::from_options(&RunOptions::default()).unwrap(), Settings::default());
+        assert_eq!(
+            Settings::from_options(&RunOptions::default()).unwrap(),
+            Settings::default()
+        );
     }
 }
