@@ -158,6 +158,40 @@ fn central_agrees_with_the_exact_solve_in_the_linear_regime() {
     linear_regime("central", 20, 3, 4);
 }
 
+/// YADE is geometrically exact: its departure from small strain must grow in proportion to the
+/// load (to first order), which also shows that the linear-regime agreement above is not luck.
+#[test]
+fn departure_from_small_strain_grows_in_proportion_to_the_load() {
+    let full = beam("central", 20, 3, 4);
+    let small = full.with_load_scale(LINEAR_LOAD_SCALE);
+    let departure = |m: &Model, tol: &str| {
+        let exact = Measures::of(m, &implicit::solve(m).unwrap()).deflection_m;
+        let y = run_yade(m, &[("tolerance", tol)]);
+        let d = Measures::of(m, &y).deflection_m;
+        report(
+            &format!(
+                "central 20x3x4, load x {:e}, departure",
+                m.total_load_n / 0.98
+            ),
+            m,
+            &y,
+            &format!("(YADE - exact) / exact = {:.4e}", d / exact - 1.0),
+        );
+        d / exact - 1.0
+    };
+    let at_full = departure(&full, "1e-9");
+    let at_small = departure(&small, LINEAR_TOLERANCE) / LINEAR_LOAD_SCALE;
+    // First order: equal, up to O(departure) ~ 2 % and the small run's precision (~3 %).
+    assert!(
+        at_full > 1e-3,
+        "a visible stiffening or softening at full load: {at_full:e}"
+    );
+    assert!(
+        (at_small / at_full - 1.0).abs() < 0.1,
+        "departure per unit load: {at_small:e} at small load, {at_full:e} at full load"
+    );
+}
+
 fn full_load(model: &str, nx: usize, ny: usize, nz: usize) {
     let m = beam(model, nx, ny, nz);
     let native = engine::by_name("native-explicit").unwrap();
