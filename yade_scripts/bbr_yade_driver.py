@@ -206,7 +206,7 @@ def main(run_dir):
         f = [float(v) for v in row[1:4]]
         O.forces.setPermF(int(row[0]), Vector3(*f))
         load_sq += sum(c * c for c in f)
-    load_norm = math.sqrt(load_sq)
+    load_norm = math.sqrt(load_sq) or 1.0  # an unloaded beam: absolute residual
 
     # Free DOFs per ball: (id, translational axes, rotational axes, 1/R).
     free = []

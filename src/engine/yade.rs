@@ -377,7 +377,7 @@ impl YadeBond {
         if self.id1 != i {
             for c in 0..3 {
                 force[c] = -force[c];
-                moment[c] = -moment[c] + 0.0; // + 0.0 keeps -0 out of the files
+                moment[c] = -moment[c];
             }
         }
         BondForce {
