@@ -188,9 +188,18 @@ fn theory_note(name: &str, t: &Theory) -> String {
     }
 }
 
-/// A row for an engine that failed to run, so that the failure shows even without a partner.
+/// A row for an engine that failed to run or did not converge, so that the failure shows even
+/// without a partner.
 pub fn failure_row(case: &Case, r: &RunRecord) -> Option<Row> {
-    (r.status == RunStatus::Failed).then(|| Row {
+    let note = match (r.status, r.converged) {
+        (RunStatus::Failed, _) => r.reason.clone().unwrap_or_default(),
+        (RunStatus::Ran, Some(false)) => format!(
+            "did not converge (residual {:?} after {:?} steps): its measures are not a static answer",
+            r.residual, r.steps
+        ),
+        _ => return None,
+    };
+    Some(Row {
         case: case.id.clone(),
         kind: "run".into(),
         a: r.engine.clone(),
@@ -201,6 +210,6 @@ pub fn failure_row(case: &Case, r: &RunRecord) -> Option<Row> {
         relative_difference: None,
         tolerance: None,
         verdict: Verdict::Fail,
-        note: r.reason.clone().unwrap_or_default(),
+        note,
     })
 }
