@@ -1,6 +1,7 @@
 //! Engines: one trait, one file per engine. Each receives the same Model and returns a RunResult
 //! that the shared `measure` code reads.
 
+pub mod liggghts;
 pub mod native;
 
 use crate::error::{Error, Result};
@@ -47,11 +48,12 @@ pub trait Engine: Sync {
 }
 
 /// Names accepted by `--engine`.
-pub const ENGINE_NAMES: &[&str] = &["native-implicit"];
+pub const ENGINE_NAMES: &[&str] = &["native-implicit", "liggghts"];
 
 pub fn by_name(name: &str) -> Result<Box<dyn Engine>> {
     match name {
         "native-implicit" => Ok(Box::new(native::Implicit)),
+        "liggghts" => Ok(Box::new(liggghts::Liggghts::default())),
         other => Err(Error::input(
             "--engine",
             "engine",
