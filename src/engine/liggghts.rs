@@ -143,8 +143,18 @@ impl Settings {
         };
         Ok(Settings {
             method,
-            tolerance: opts.setting_f64("tolerance", 1e-9, 1e-15, 0.1)?,
-            residual_tolerance: opts.setting_f64("residual", 1e-5, 1e-15, 1.0)?,
+            // CG runs into the round-off floor of the residual sooner than damped relaxation
+            // and then creeps: its default change per chunk is looser.
+            tolerance: opts.setting_f64(
+                "tolerance",
+                match method {
+                    Method::Relax => 1e-9,
+                    Method::Minimize => 1e-8,
+                },
+                1e-15,
+                0.1,
+            )?,
+            residual_tolerance: opts.setting_f64("residual", 1e-3, 1e-15, 1.0)?,
             damping_ratio: opts.setting_f64("damping", 0.9, 0.01, 10.0)?,
             dt_factor: opts.setting_f64("dt_factor", 0.9, 0.01, 1.0)?,
             chunk: integer("chunk", 1, 1e9)?,
@@ -176,10 +186,12 @@ pub struct Plan {
     pub dmax_m: Option<f64>,
     /// |load| = sqrt(sum over loaded balls of |F|^2) (N): the residual's denominator.
     pub load_norm_n: f64,
+    /// [`residual_floor_estimate`] of this model and load.
+    pub residual_floor: f64,
 }
 
 impl Plan {
-    pub fn of(model: &Model, settings: &Settings) -> Plan {
+    pub fn of(model: &Model, settings: &Settings) -> Result<Plan> {
         let omega1 = first_bending_mode_rad_s(model);
         // A 5 % margin over the power-iteration estimate, which approaches omega_max from below.
         let omega_max = 1.05 * highest_mode_rad_s(model);
@@ -190,6 +202,7 @@ impl Plan {
             .sum::<f64>()
             .sqrt();
         let reference_mass = reference_mass_kg(model);
+        let residual_floor = residual_floor_estimate(model, load_norm_n);
         match settings.method {
             Method::Relax => {
                 let drag_rate = 2.0 * settings.damping_ratio * omega1;
@@ -198,7 +211,7 @@ impl Plan {
                 // remaining error of the slowest mode. At least 20 steps, so that tiny beams do
                 // not spend their time between chunks.
                 let auto_chunk = (2.0 * std::f64::consts::PI / omega1 / (4.0 * dt)).ceil();
-                Plan {
+                Ok(Plan {
                     settings: settings.clone(),
                     first_mode_rad_s: omega1,
                     highest_mode_rad_s: omega_max,
@@ -207,30 +220,68 @@ impl Plan {
                     chunk: settings.chunk.unwrap_or(auto_chunk.max(20.0) as u64),
                     dmax_m: None,
                     load_norm_n,
-                }
+                    residual_floor,
+                })
             }
             Method::Minimize => {
-                // A line-search step of the order of the expected deflection: smaller steps
-                // waste iterations, much larger ones overshoot in the first line searches.
+                // A line-search step of the order of the expected deflection, and well inside
+                // half the neighbour skin (larger steps left LAMMPS's CG stuck, making no
+                // progress at all, on a beam whose deflection was 0.2 d).
+                let d = model.lattice.spacing_m;
+                let limit = 0.5 * SKIN_OVER_SPACING * d;
                 let expected = Theory::of(model).timoshenko_discrete_m;
                 let auto_dmax = if expected.is_finite() && expected > 0.0 {
-                    expected
+                    expected.min(0.2 * limit)
                 } else {
-                    1e-3 * model.lattice.spacing_m
+                    0.2 * limit
                 };
-                Plan {
+                if let Some(v) = settings.dmax_m.filter(|&v| v > limit) {
+                    return Err(Error::input(
+                        "--set",
+                        "dmax_m",
+                        format!(
+                            "{v} m is out of range (accepted: 0 < dmax_m <= {limit:e} m, half the \
+                             neighbour skin of this lattice)"
+                        ),
+                    ));
+                }
+                // CG needs of the order of omega_max/omega_1 iterations; a chunk restarts it.
+                let auto_chunk = (omega_max / omega1).ceil().max(200.0);
+                Ok(Plan {
                     settings: settings.clone(),
                     first_mode_rad_s: omega1,
                     highest_mode_rad_s: omega_max,
                     dt_s: None,
                     gamma_kg_per_s: None,
-                    chunk: settings.chunk.unwrap_or(200),
+                    chunk: settings.chunk.unwrap_or(auto_chunk as u64),
                     dmax_m: Some(settings.dmax_m.unwrap_or(auto_dmax)),
                     load_norm_n,
-                }
+                    residual_floor,
+                })
             }
         }
     }
+}
+
+/// Neighbour skin of the deck in lattice spacings.
+const SKIN_OVER_SPACING: f64 = 0.1;
+
+/// Rough floor of the relative residual that double-precision absolute coordinates allow: each
+/// bond force k (r - r0) carries an error of about k eps |x|max, and these add up at random over
+/// the balls. Measured residuals at the floor were 0.2-2 times this.
+pub fn residual_floor_estimate(model: &Model, load_norm_n: f64) -> f64 {
+    let xmax = model
+        .particles
+        .iter()
+        .flat_map(|p| p.position_m)
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    let mut ksum = vec![0.0; model.particles.len()];
+    for b in &model.bonds {
+        ksum[b.i] += b.stiffness.kn_n_per_m;
+        ksum[b.j] += b.stiffness.kn_n_per_m;
+    }
+    let noise = 0.5 * f64::EPSILON * xmax * ksum.iter().map(|k| k * k).sum::<f64>().sqrt();
+    noise / load_norm_n.max(f64::MIN_POSITIVE)
 }
 
 /// Mass the viscous gamma is given for; other atom types get `scale` = their mass over it.
@@ -677,7 +728,7 @@ pub fn deck(model: &Model, plan: &Plan, types: &Types) -> Result<String> {
         ("max_steps", s.max_steps.to_string()),
         // Beyond the longest bond with room for its stretch.
         ("ghost_cutoff_m", num(1.5 * max_r0.max(d))),
-        ("skin_m", num(0.1 * d)),
+        ("skin_m", num(SKIN_OVER_SPACING * d)),
         ("load_norm_n", num(plan.load_norm_n)),
         ("method_setup", method_setup),
         ("advance", advance),
@@ -1047,24 +1098,22 @@ fn running_as_root() -> bool {
     unsafe { libc::geteuid() == 0 }
 }
 
-/// Ends the process group of a child started with `process_group(0)` (mpirun and its ranks).
-fn kill_group(child: &mut Child) {
-    let pgid = child.id() as libc::pid_t;
-    // SAFETY: kill with a negative pid signals the process group we created for this child.
+/// Stops LIGGGHTS: SIGTERM first (mpirun forwards it to its ranks; LIGGGHTS itself quits at its
+/// next occasion), SIGKILL after a grace period.
+fn stop(child: &mut Child) {
+    let pid = child.id() as libc::pid_t;
+    // SAFETY: kill has no memory-safety preconditions; the pid is our own unreaped child.
     unsafe {
-        libc::kill(-pgid, libc::SIGTERM);
+        libc::kill(pid, libc::SIGTERM);
     }
     let until = Instant::now() + Duration::from_secs(2);
     while Instant::now() < until {
         if let Ok(Some(_)) = child.try_wait() {
-            break;
+            return;
         }
         std::thread::sleep(Duration::from_millis(20));
     }
-    // SAFETY: as above; the group may be gone already, which kill reports harmlessly.
-    unsafe {
-        libc::kill(-pgid, libc::SIGKILL);
-    }
+    let _ = child.kill();
     let _ = child.wait();
 }
 
@@ -1159,9 +1208,14 @@ impl Liggghts {
     }
 
     /// Runs the deck in `dir`, showing progress and enforcing the time limit.
-    fn execute(&self, dir: &Path, plan: &Plan, opts: &RunOptions) -> Result<Finished> {
+    fn execute(
+        &self,
+        mut cmd: Command,
+        dir: &Path,
+        plan: &Plan,
+        opts: &RunOptions,
+    ) -> Result<Finished> {
         use std::os::unix::process::CommandExt;
-        let mut cmd = self.command(opts.mpi_ranks)?;
         let screen_path = dir.join(SCREEN_FILE);
         let screen = std::fs::File::create(&screen_path).map_err(|e| Error::io(&screen_path, e))?;
         let err_path = dir.join(STDERR_FILE);
@@ -1178,8 +1232,16 @@ impl Liggghts {
         cmd.current_dir(dir)
             .stdin(Stdio::null())
             .stdout(screen)
-            .stderr(stderr)
-            .process_group(0);
+            .stderr(stderr);
+        // LIGGGHTS stays in our process group, so that Ctrl-C reaches it too, and is killed if
+        // bbr-dem dies first (no orphan keeps running a long relaxation).
+        // SAFETY: prctl is async-signal-safe and touches no memory of the parent.
+        unsafe {
+            cmd.pre_exec(|| {
+                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+                Ok(())
+            });
+        }
         let start = Instant::now();
         let mut child = cmd.spawn().map_err(|e| {
             engine_error(format!(
@@ -1217,7 +1279,7 @@ impl Liggghts {
                 Ok(Some(status)) => break status,
                 Ok(None) => {}
                 Err(e) => {
-                    kill_group(&mut child);
+                    stop(&mut child);
                     return Err(engine_error(format!("lost the LIGGGHTS process: {e}")));
                 }
             }
@@ -1235,7 +1297,7 @@ impl Liggghts {
                 }
             }
             if start.elapsed() > limit {
-                kill_group(&mut child);
+                stop(&mut child);
                 bar.finish_and_clear();
                 let at = last
                     .map(|c| {
@@ -1262,6 +1324,7 @@ impl Liggghts {
     /// Everything after the run directory exists; errors leave it for the caller to keep.
     fn run_in(
         &self,
+        cmd: Command,
         dir: &Path,
         model: &Model,
         plan: &Plan,
@@ -1271,12 +1334,12 @@ impl Liggghts {
         let types = Types::of(model);
         write_inputs(dir, model, plan, &types)?;
         timer.lap("write LIGGGHTS input");
-        let finished = self.execute(dir, plan, opts)?;
+        let finished = self.execute(cmd, dir, plan, opts)?;
         timer.lap("LIGGGHTS");
         let screen_path = dir.join(SCREEN_FILE);
         let text = std::fs::read_to_string(&screen_path).map_err(|e| Error::io(&screen_path, e))?;
         let screen = Screen::parse(&text);
-        check_screen(&screen, finished.status, model, dir)?;
+        check_screen(&screen, finished.status, model, plan.residual_floor, dir)?;
         let result = self.read_result(dir, model, plan, &types, &screen, finished.wall_s, opts)?;
         timer.lap("read LIGGGHTS output");
         let mut result = result;
@@ -1349,6 +1412,7 @@ impl Liggghts {
             put("dmax_m", d.into());
             put("force_evaluations", screen.force_evaluations.into());
         }
+        put("residual_floor_estimate", plan.residual_floor.into());
         put("atom_types", types.atom_kinds.len().into());
         put("bond_types", types.bond_coeffs.len().into());
         if let Some(c) = last {
@@ -1405,7 +1469,13 @@ impl Liggghts {
 }
 
 /// Turns what the screen says into the first error that applies, if any.
-fn check_screen(screen: &Screen, status: ExitStatus, model: &Model, dir: &Path) -> Result<()> {
+fn check_screen(
+    screen: &Screen,
+    status: ExitStatus,
+    model: &Model,
+    residual_floor: f64,
+    dir: &Path,
+) -> Result<()> {
     if let Some(c) = screen
         .chunks
         .iter()
@@ -1465,15 +1535,14 @@ fn check_screen(screen: &Screen, status: ExitStatus, model: &Model, dir: &Path) 
                 })
                 .unwrap_or_default();
             let what = if reason == "stalled" {
-                "the minimizer stopped making progress (a chunk ended with no iteration; try \
-                 another --set dmax_m)"
+                "the minimizer stopped making progress (try a smaller --set dmax_m)"
             } else {
                 "max_steps reached (raise --set max_steps)"
             };
             Err(engine_error(format!(
-                "not converged after {step} steps: {what}; {last}. A residual stuck near 1e-7 is \
-                 the double-precision floor of absolute coordinates at this small load: loosen \
-                 --set residual or raise --load-scale"
+                "not converged after {step} steps: {what}; {last}. The residual cannot fall much \
+                 below ~{residual_floor:.1e} at this load (double-precision absolute coordinates): \
+                 loosen --set residual or raise --load-scale if it is stuck there"
             )))
         }
         Some(_) if !screen.ended => Err(engine_error(format!(
@@ -1526,8 +1595,10 @@ impl Engine for Liggghts {
                 "0 is out of range (accepted: >= 1)",
             ));
         }
+        // Nothing to run without LIGGGHTS (and mpirun): say so before writing anything.
+        let cmd = self.command(opts.mpi_ranks)?;
         let mut timer = Timer::start();
-        let plan = Plan::of(model, &settings);
+        let plan = Plan::of(model, &settings)?;
         timer.lap("plan LIGGGHTS run");
         enum Dir {
             Temp(tempfile::TempDir),
@@ -1549,7 +1620,7 @@ impl Engine for Liggghts {
             Dir::Temp(t) => t.path().to_path_buf(),
             Dir::Given(p) => p.clone(),
         };
-        let outcome = self.run_in(&path, model, &plan, opts);
+        let outcome = self.run_in(cmd, &path, model, &plan, opts);
         let keep = |dir: Dir| match dir {
             Dir::Temp(t) => t.keep(),
             Dir::Given(p) => p,
@@ -1631,7 +1702,7 @@ mod tests {
     }
 
     fn plan(model: &Model, pairs: &[(&str, &str)]) -> Plan {
-        Plan::of(model, &Settings::from_options(&opts(pairs)).unwrap())
+        Plan::of(model, &Settings::from_options(&opts(pairs)).unwrap()).unwrap()
     }
 
     /// Section `name` of a LAMMPS data file: its non-empty lines up to the next section.
@@ -1658,7 +1729,10 @@ mod tests {
         let text = data_file(&m, &types);
         let header = |what: &str| -> usize {
             text.lines()
-                .find(|l| l.trim().ends_with(what) && l.split_whitespace().count() == what.split(' ').count() + 1)
+                .find(|l| {
+                    l.trim().ends_with(what)
+                        && l.split_whitespace().count() == what.split(' ').count() + 1
+                })
                 .and_then(|l| l.split_whitespace().next()?.parse().ok())
                 .unwrap()
         };
@@ -1861,7 +1935,10 @@ mod tests {
         };
         let e = crate::engine::run(&engine, &m, &RunOptions::default()).unwrap_err();
         let msg = e.to_string();
-        assert!(msg.contains("rotational") && msg.contains("parallel-bond"), "{msg}");
+        assert!(
+            msg.contains("rotational") && msg.contains("parallel-bond"),
+            "{msg}"
+        );
         assert!(matches!(e, Error::Engine { run_dir: None, .. }));
         // A central model carrying shear stiffness is refused as well.
         let mut c = beam(6, 2, 2, "model = \"central\"");
@@ -1891,8 +1968,8 @@ mod tests {
             for (r, dr) in dofs.iter().enumerate() {
                 for (c, dc) in dofs.iter().enumerate() {
                     if let (Some(&ir), Some(&ic)) = (index.get(dr), index.get(dc)) {
-                        let s = 1.0
-                            / (m.particles[dr.0].mass_kg * m.particles[dc.0].mass_kg).sqrt();
+                        let s =
+                            1.0 / (m.particles[dr.0].mass_kg * m.particles[dc.0].mass_kg).sqrt();
                         k[(ir, ic)] += kb[r][c] * s;
                     }
                 }
@@ -1909,7 +1986,8 @@ mod tests {
         let eig = k.symmetric_eigen();
         let carrier = (0..n)
             .max_by(|&a, &b| {
-                let share = |i: usize| eig.eigenvectors.column(i).dot(&f).powi(2) / eig.eigenvalues[i];
+                let share =
+                    |i: usize| eig.eigenvectors.column(i).dot(&f).powi(2) / eig.eigenvalues[i];
                 share(a).total_cmp(&share(b))
             })
             .unwrap();
@@ -1926,7 +2004,10 @@ mod tests {
         let highest = w[w.len() - 1].sqrt();
         let est = highest_mode_rad_s(&m);
         // Power iteration approaches the top from below.
-        assert!(est <= highest * (1.0 + 1e-9) && est > 0.97 * highest, "{est} vs {highest}");
+        assert!(
+            est <= highest * (1.0 + 1e-9) && est > 0.97 * highest,
+            "{est} vs {highest}"
+        );
         // The beam-theory first mode is an estimate; this stubby beam is softer than theory.
         let first = first_bending_mode_rad_s(&m);
         eprintln!("first bending mode: estimate {first:.5e}, exact {bending:.5e} rad/s");
@@ -2050,7 +2131,10 @@ mod tests {
         let e = parse_positions(&pos, &other).unwrap_err();
         assert!(e.contains("atom count differs") && e.contains("20"), "{e}");
         let row = pos.lines().find(|l| l.starts_with("7 ")).unwrap();
-        let nan_row = format!("7 nan {}", row.split_whitespace().skip(2).collect::<Vec<_>>().join(" "));
+        let nan_row = format!(
+            "7 nan {}",
+            row.split_whitespace().skip(2).collect::<Vec<_>>().join(" ")
+        );
         let e = parse_positions(&pos.replace(row, &nan_row), &m).unwrap_err();
         assert!(e.contains("non-finite") && e.contains("particle 6"), "{e}");
 
@@ -2103,7 +2187,7 @@ mod tests {
     fn screen_error(text: &str, code: i32) -> String {
         let dir = tempfile::tempdir().unwrap();
         std::fs::write(dir.path().join(SCREEN_FILE), text).unwrap();
-        check_screen(&Screen::parse(text), exit(code), &tiny(), dir.path())
+        check_screen(&Screen::parse(text), exit(code), &tiny(), 1e-9, dir.path())
             .unwrap_err()
             .to_string()
     }
@@ -2112,22 +2196,25 @@ mod tests {
     fn screen_problems_each_have_their_own_message() {
         let good = fixture("tiny.screen.txt");
         let m = tiny();
-        check_screen(&Screen::parse(&good), exit(0), &m, Path::new(".")).unwrap();
-        let e = screen_error(
-            "ERROR: Unknown command: bogus 1 (./src/input.cpp:252)\n",
-            1,
-        );
+        check_screen(&Screen::parse(&good), exit(0), &m, 1e-9, Path::new(".")).unwrap();
+        let e = screen_error("ERROR: Unknown command: bogus 1 (./src/input.cpp:252)\n", 1);
         assert!(e.contains("\"ERROR: Unknown command: bogus 1"), "{e}");
         let e = screen_error(
             "ERROR on proc 0: Bond atoms 25 37 missing on proc 0 at step 10 (./src/neigh_bond.cpp:95)\n",
             1,
         );
-        assert!(e.contains("Bond atoms 25 37 missing") && e.contains("ghost cutoff"), "{e}");
+        assert!(
+            e.contains("Bond atoms 25 37 missing") && e.contains("ghost cutoff"),
+            "{e}"
+        );
         assert!(e.contains("blow-up"), "{e}");
         let e = screen_error("BBR-CHUNK 50 nan -nan inf\nERROR: Invalid Boolean\n", 1);
         assert!(e.contains("non-finite values at step 50"), "{e}");
         let e = screen_error("Reading data file ...\n", 137);
-        assert!(e.contains("no ERROR line") && e.contains("Reading data file"), "{e}");
+        assert!(
+            e.contains("no ERROR line") && e.contains("Reading data file"),
+            "{e}"
+        );
         let e = screen_error(&good.replace("  16 atoms", "  15 atoms"), 0);
         assert!(e.contains("atom count differs: LIGGGHTS read 15"), "{e}");
         let e = screen_error(&good.replace("  60 bonds", "  59 bonds"), 0);
@@ -2136,9 +2223,15 @@ mod tests {
         let e = screen_error(&cut, 0);
         assert!(e.contains("truncated"), "{e}");
         let e = screen_error(&good.replace("BBR-DONE converged", "BBR-DONE max-steps"), 0);
-        assert!(e.contains("not converged") && e.contains("max_steps"), "{e}");
+        assert!(
+            e.contains("not converged") && e.contains("max_steps"),
+            "{e}"
+        );
         let e = screen_error(&good.replace("BBR-DONE converged", "BBR-DONE stalled"), 0);
-        assert!(e.contains("not converged") && e.contains("dmax_m"), "{e}");
+        assert!(
+            e.contains("not converged") && e.contains("dmax_m") && e.contains("1.0e-9"),
+            "{e}"
+        );
         let e = screen_error(&good.replace("BBR-END", ""), 0);
         assert!(e.contains("never reached its end"), "{e}");
     }
@@ -2195,7 +2288,10 @@ mod tests {
     fn failing_runs_keep_their_directory_and_say_why() {
         let o = RunOptions::default();
         let e = fake_failure("fake_liggghts_error.sh", &o);
-        assert!(e.contains("\"ERROR: Unknown command: bogus_command 1 2"), "{e}");
+        assert!(
+            e.contains("\"ERROR: Unknown command: bogus_command 1 2"),
+            "{e}"
+        );
         let e = fake_failure("fake_liggghts_bond_missing.sh", &o);
         assert!(e.contains("Bond atoms 122 134 missing"), "{e}");
         let e = fake_failure("fake_liggghts_crash.sh", &o);
@@ -2210,7 +2306,10 @@ mod tests {
                 ..Default::default()
             },
         );
-        assert!(e.contains("time limit of 0.5 s") && e.contains("step 100"), "{e}");
+        assert!(
+            e.contains("time limit of 0.5 s") && e.contains("step 100"),
+            "{e}"
+        );
         assert!(start.elapsed() < Duration::from_secs(10));
     }
 
