@@ -18,7 +18,7 @@
 //!
 //! LIGGGHTS has no usable convergence criterion here (see ENGINES.md), so the deck runs the
 //! solve in chunks and stops when the relative change of the midspan deflection over one chunk
-//! and fnorm/|load| are both below their tolerances. The reported residual is recomputed in Rust
+//! has been below its tolerance for two chunks in a row and fnorm/|load| is below its own. The reported residual is recomputed in Rust
 //! from the dumped state: |sum of bond forces + loads on the free DOFs| / |load|, with each bond
 //! force along its current direction (LIGGGHTS is geometrically exact).
 
@@ -84,7 +84,8 @@ impl Method {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Settings {
     pub method: Method,
-    /// Stop when |change of the midspan deflection over one chunk| / deflection is below this.
+    /// Stop when |change of the midspan deflection over one chunk| / deflection is below this
+    /// for two chunks in a row.
     pub tolerance: f64,
     /// ... and fnorm / |load| is below this.
     pub residual_tolerance: f64,
