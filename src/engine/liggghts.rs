@@ -18,9 +18,10 @@
 //!
 //! LIGGGHTS has no usable convergence criterion here (see ENGINES.md), so the deck runs the
 //! solve in chunks and stops when the relative change of the midspan deflection over one chunk
-//! has been below its tolerance for two chunks in a row and fnorm/|load| is below its own. The reported residual is recomputed in Rust
-//! from the dumped state: |sum of bond forces + loads on the free DOFs| / |load|, with each bond
-//! force along its current direction (LIGGGHTS is geometrically exact).
+//! has been below its tolerance for two chunks in a row and fnorm/|load| is below its own. The
+//! reported residual is recomputed in Rust from the dumped state: |sum of bond forces + loads on
+//! the free DOFs| / |load|, with each bond force along its current direction (LIGGGHTS is
+//! geometrically exact).
 
 use super::{Engine, RunOptions};
 use crate::bond_law::{self, BondForce};
