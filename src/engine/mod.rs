@@ -1,6 +1,7 @@
 //! Engines: one trait, one file per engine. Each receives the same Model and returns a RunResult
 //! that the shared `measure` code reads.
 
+pub mod liggghts;
 pub mod native;
 pub mod yade;
 
@@ -51,12 +52,13 @@ pub trait Engine: Sync {
 }
 
 /// Names accepted by `--engine`.
-pub const ENGINE_NAMES: &[&str] = &["native-implicit", "yade"];
+pub const ENGINE_NAMES: &[&str] = &["native-implicit", "yade", "liggghts"];
 
 pub fn by_name(name: &str) -> Result<Box<dyn Engine>> {
     match name {
         "native-implicit" => Ok(Box::new(native::Implicit)),
         "yade" => Ok(Box::new(yade::Yade::from_env())),
+        "liggghts" => Ok(Box::new(liggghts::Liggghts::default())),
         other => Err(Error::input(
             "--engine",
             "engine",
