@@ -1,5 +1,6 @@
 //! The command line: one file per subcommand.
 
+pub mod bench;
 mod run;
 
 use clap::{Parser, Subcommand};
@@ -25,11 +26,14 @@ pub struct Cli {
 pub enum Command {
     /// Solve one scene on one engine; write result.json, particles.csv, bonds.csv, beam.vtk.
     Run(run::RunArgs),
+    /// Benchmarks (throughput, time to tolerance).
+    Bench(bench::BenchArgs),
 }
 
 /// Runs a command; the returned code is the process exit status.
 pub fn dispatch(cli: Cli) -> crate::Result<i32> {
     match cli.command {
         Command::Run(a) => run::main(a),
+        Command::Bench(a) => bench::main(a),
     }
 }

@@ -47,11 +47,12 @@ pub trait Engine: Sync {
 }
 
 /// Names accepted by `--engine`.
-pub const ENGINE_NAMES: &[&str] = &["native-implicit"];
+pub const ENGINE_NAMES: &[&str] = &["native-implicit", "native-explicit"];
 
 pub fn by_name(name: &str) -> Result<Box<dyn Engine>> {
     match name {
         "native-implicit" => Ok(Box::new(native::Implicit)),
+        "native-explicit" => Ok(Box::new(native::Explicit)),
         other => Err(Error::input(
             "--engine",
             "engine",

@@ -1,4 +1,4 @@
-//! The native engines: the exact small-strain solve.
+//! The native engines: the exact small-strain solve and the explicit DEM solver.
 
 use super::{Engine, RunOptions};
 use crate::error::Result;
@@ -18,5 +18,21 @@ impl Engine for Implicit {
     fn run(&self, model: &Model, opts: &RunOptions) -> Result<RunResult> {
         opts.check_setting_keys(self.name(), &[])?;
         crate::solver::implicit::solve(model)
+    }
+}
+
+/// Explicit DEM time stepping to static equilibrium, geometrically exact (see
+/// `solver::explicit`).
+pub struct Explicit;
+
+impl Engine for Explicit {
+    fn name(&self) -> &'static str {
+        crate::solver::explicit::NAME
+    }
+    fn supports(&self, _model: &Model) -> std::result::Result<(), String> {
+        Ok(())
+    }
+    fn run(&self, model: &Model, opts: &RunOptions) -> Result<RunResult> {
+        crate::solver::explicit::solve(model, opts)
     }
 }

@@ -1,5 +1,7 @@
-//! Native solvers: the exact small-strain static solve (implicit).
+//! Native solvers: the exact small-strain static solve (implicit) and the explicit DEM time
+//! stepping (explicit).
 
 pub mod constraints;
+pub mod explicit;
 pub mod implicit;
 pub mod ordering;

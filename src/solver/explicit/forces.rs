@@ -1,0 +1,499 @@
+//! The force pass: bond forces of every family and their sum on every particle, in one sweep.
+//!
+//! Particles are cut into chunks (one task each) and chunks into blocks of `BLOCK` ids. For each
+//! block a chunk first evaluates the slots whose i end lies in the block, into a small ring buffer
+//! per family, then sums on each ball of the block: its load, then, family by family, the force of
+//! the slot where it is the i end and minus the force of the slot where it is the j end. A slot's
+//! result is read back at most `shift` ids later, so the ring needs only shift + BLOCK entries and
+//! stays in cache. A chunk also evaluates the slots just before its first ball that reach into it
+//! (a halo, computed again by the neighbour chunk that owns them).
+//!
+//! Determinism: a slot's force depends only on its inputs, and each ball's sum runs in a fixed
+//! order, so forces do not depend on the number of threads. Totals (power, residual, energy) are
+//! summed per block in fixed lanes and then over blocks in order, never in scheduling order.
+
+use super::kernel::{bonded_run, central_run, BondedConst, BondedSide, CentralConst, Ends};
+use super::layout::Layout;
+use super::shared::{dot_lanes, sum_lanes, weighted_square_lanes, SharedMut};
+use super::state::{State, Statics};
+use rayon::prelude::*;
+
+/// Particle ids per block; chunk boundaries are multiples of it.
+pub const BLOCK: usize = 128;
+
+/// Totals of one force pass over the free DOFs (rotational parts included).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Sums {
+    /// sum F.v + T.w (W).
+    pub fv: f64,
+    /// sum F^2/m + T^2/I.
+    pub f2m: f64,
+    /// sum m v^2 + I w^2 (J, twice the kinetic energy).
+    pub mv2: f64,
+    /// sum F^2 + (T/R)^2 (N^2), the residual's numerator.
+    pub res2: f64,
+    /// Potential energy of the bonds (J), on energy passes.
+    pub pe: f64,
+}
+
+impl Sums {
+    fn add(&mut self, o: &Sums) {
+        self.fv += o.fv;
+        self.f2m += o.f2m;
+        self.mv2 += o.mv2;
+        self.res2 += o.res2;
+        self.pe += o.pe;
+    }
+}
+
+struct Chunk {
+    start: usize,
+    end: usize,
+    ring: Vec<f64>,
+    acc: Vec<f64>,
+    scratch: Vec<f64>,
+    /// Per owned block.
+    sums: Vec<Sums>,
+}
+
+pub struct Forces {
+    pub layout: Layout,
+    bonded: bool,
+    central: Vec<CentralConst>,
+    bonded_c: Vec<BondedConst>,
+    ring_len: Vec<usize>,
+    ring_off: Vec<usize>,
+    comps: usize,
+    /// Offset of each family's slots in the bond-state arrays.
+    fam_off: Vec<usize>,
+    chunks: Vec<Chunk>,
+    /// Shear force on i (3) and bond normal (3) per slot, two generations.
+    state: [[Vec<f64>; 6]; 2],
+    cur: usize,
+    n: usize,
+    pub simd: &'static str,
+}
+
+/// Up to two runs of slots [k0, k1) contiguous in a ring of size r (a power of two):
+/// (first slot, ring position, length).
+#[inline(always)]
+fn pieces(k0: usize, k1: usize, r: usize) -> [(usize, usize, usize); 2] {
+    let pos = k0 & (r - 1);
+    let len = k1 - k0;
+    let first = len.min(r - pos);
+    [(k0, pos, first), (k0 + first, 0, len - first)]
+}
+
+#[inline(always)]
+fn ring_parts<const C: usize>(
+    ring: &mut [f64],
+    off: usize,
+    r: usize,
+    pos: usize,
+    len: usize,
+) -> [&mut [f64]; C] {
+    let mut it = ring[off..off + C * r].chunks_mut(r);
+    std::array::from_fn(|_| {
+        let s = it.next().expect("ring component");
+        &mut s[pos..pos + len]
+    })
+}
+
+impl Forces {
+    pub fn new(layout: Layout, n: usize, bonded: bool, threads: usize) -> Forces {
+        let comps = if bonded { 9 } else { 3 };
+        let mut ring_len = Vec::new();
+        let mut ring_off = Vec::new();
+        let mut fam_off = Vec::new();
+        let (mut roff, mut soff) = (0, 0);
+        for f in &layout.families {
+            let r = (f.shift + BLOCK)
+                .next_power_of_two()
+                .min(f.len.next_power_of_two());
+            ring_len.push(r);
+            ring_off.push(roff);
+            roff += comps * r;
+            fam_off.push(soff);
+            soff += f.len;
+        }
+        // Enough chunks to keep every thread busy, few enough that halos stay small.
+        let blocks = n.div_ceil(BLOCK).max(1);
+        let want = (4 * threads.max(1)).min(blocks);
+        let per = blocks.div_ceil(want.max(1));
+        let mut chunks = Vec::new();
+        let mut b = 0;
+        while b < blocks {
+            let e = (b + per).min(blocks);
+            chunks.push(Chunk {
+                start: b * BLOCK,
+                end: (e * BLOCK).min(n),
+                ring: vec![0.0; roff],
+                acc: vec![0.0; 6 * BLOCK],
+                scratch: vec![0.0; BLOCK],
+                sums: vec![Sums::default(); e - b],
+            });
+            b = e;
+        }
+        let state_len = if bonded { soff } else { 0 };
+        let mk = || std::array::from_fn(|_| vec![0.0; state_len]);
+        let mut state: [[Vec<f64>; 6]; 2] = [mk(), mk()];
+        if bonded {
+            // Initial normals: the reference directions.
+            for (fi, f) in layout.families.iter().enumerate() {
+                for g in 0..2 {
+                    for c in 0..3 {
+                        state[g][3 + c][fam_off[fi]..fam_off[fi] + f.len].fill(f.d[c] / f.r0);
+                    }
+                }
+            }
+        }
+        Forces {
+            central: layout.families.iter().map(CentralConst::of).collect(),
+            bonded_c: layout.families.iter().map(BondedConst::of).collect(),
+            layout,
+            bonded,
+            ring_len,
+            ring_off,
+            comps,
+            fam_off,
+            chunks,
+            state,
+            cur: 0,
+            n,
+            simd: simd_level(),
+        }
+    }
+
+    /// Shear force and normal of the current generation, and of the one before (bonded model).
+    pub fn bond_state(&self) -> (&[Vec<f64>; 6], &[Vec<f64>; 6]) {
+        (&self.state[self.cur], &self.state[1 - self.cur])
+    }
+
+    pub fn family_offset(&self, f: usize) -> usize {
+        self.fam_off[f]
+    }
+
+    /// Forces and moments on every particle at the current configuration, into `st.f`, `st.t`;
+    /// advances the bond state by one generation. `energy` adds the bonds' potential energy.
+    pub fn compute(&mut self, st: &mut State, sx: &Statics, energy: bool) -> Sums {
+        let (s0, s1) = self.state.split_at_mut(1);
+        let (cur_state, next_state) = if self.cur == 0 {
+            (&s0[0], &mut s1[0])
+        } else {
+            (&s1[0], &mut s0[0])
+        };
+        let [fx, fy, fz] = &mut st.f;
+        let [tx, ty, tz] = &mut st.t;
+        let [n0, n1, n2, n3, n4, n5] = next_state;
+        let ctx = Ctx {
+            layout: &self.layout,
+            bonded: self.bonded,
+            central: &self.central,
+            bonded_c: &self.bonded_c,
+            ring_len: &self.ring_len,
+            ring_off: &self.ring_off,
+            comps: self.comps,
+            fam_off: &self.fam_off,
+            n: self.n,
+            u: [&st.u[0], &st.u[1], &st.u[2]],
+            v: [&st.v[0], &st.v[1], &st.v[2]],
+            step: [&st.step[0], &st.step[1], &st.step[2]],
+            spin: [&st.spin[0], &st.spin[1], &st.spin[2]],
+            w: [&st.w[0], &st.w[1], &st.w[2]],
+            q: [&st.q[0], &st.q[1], &st.q[2], &st.q[3]],
+            state_in: std::array::from_fn(|c| cur_state[c].as_slice()),
+            state_out: [
+                SharedMut::new(n0),
+                SharedMut::new(n1),
+                SharedMut::new(n2),
+                SharedMut::new(n3),
+                SharedMut::new(n4),
+                SharedMut::new(n5),
+            ],
+            f: [SharedMut::new(fx), SharedMut::new(fy), SharedMut::new(fz)],
+            t: [SharedMut::new(tx), SharedMut::new(ty), SharedMut::new(tz)],
+            sx,
+            energy,
+        };
+        let run: fn(&Ctx, &mut Chunk) = pick_chunk_fn();
+        self.chunks.par_iter_mut().for_each(|ch| run(&ctx, ch));
+        if self.bonded {
+            self.cur = 1 - self.cur;
+        }
+        let mut total = Sums::default();
+        for ch in &self.chunks {
+            for s in &ch.sums {
+                total.add(s);
+            }
+        }
+        total
+    }
+}
+
+struct Ctx<'a> {
+    layout: &'a Layout,
+    bonded: bool,
+    central: &'a [CentralConst],
+    bonded_c: &'a [BondedConst],
+    ring_len: &'a [usize],
+    ring_off: &'a [usize],
+    comps: usize,
+    fam_off: &'a [usize],
+    n: usize,
+    u: [&'a [f64]; 3],
+    v: [&'a [f64]; 3],
+    step: [&'a [f64]; 3],
+    spin: [&'a [f64]; 3],
+    w: [&'a [f64]; 3],
+    q: [&'a [f64]; 4],
+    state_in: [&'a [f64]; 6],
+    state_out: [SharedMut<'a>; 6],
+    f: [SharedMut<'a>; 3],
+    t: [SharedMut<'a>; 3],
+    sx: &'a Statics,
+    energy: bool,
+}
+
+fn simd_level() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") {
+            return "avx512";
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            return "avx2";
+        }
+    }
+    "baseline"
+}
+
+/// The chunk routine compiled for the widest vector unit this CPU has. All variants give the same
+/// bits: no fused multiply-add is formed (Rust never contracts a*b+c on its own).
+fn pick_chunk_fn() -> fn(&Ctx, &mut Chunk) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") {
+            return |c, ch| {
+                // SAFETY: the CPU has AVX-512F (checked above).
+                unsafe { chunk_avx512(c, ch) }
+            };
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            return |c, ch| {
+                // SAFETY: the CPU has AVX2 (checked above).
+                unsafe { chunk_avx2(c, ch) }
+            };
+        }
+    }
+    chunk_generic
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,avx")]
+unsafe fn chunk_avx512(c: &Ctx, ch: &mut Chunk) {
+    chunk_body(c, ch)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx")]
+unsafe fn chunk_avx2(c: &Ctx, ch: &mut Chunk) {
+    chunk_body(c, ch)
+}
+
+fn chunk_generic(c: &Ctx, ch: &mut Chunk) {
+    chunk_body(c, ch)
+}
+
+#[inline(always)]
+fn chunk_body(c: &Ctx, ch: &mut Chunk) {
+    let max_shift = c.layout.max_shift;
+    let mut b = (ch.start.saturating_sub(max_shift) / BLOCK) * BLOCK;
+    while b < ch.end {
+        let be = (b + BLOCK).min(c.n);
+        let owned = b >= ch.start;
+        let mut pe = 0.0;
+        for (fi, fam) in c.layout.families.iter().enumerate() {
+            let (lo, hi) = fam.i_end();
+            let a = b.max(lo).max(ch.start.saturating_sub(fam.shift));
+            let e = be.min(hi).min(ch.end);
+            if a >= e {
+                continue;
+            }
+            let r = c.ring_len[fi];
+            for (k0, pos, len) in pieces(a - lo, e - lo, r) {
+                if len == 0 {
+                    continue;
+                }
+                let want_pe = c.energy && owned;
+                let scratch = &mut ch.scratch[..len];
+                let i0 = lo + k0;
+                let j0 = i0 + fam.shift;
+                let mask = &fam.mask[k0..k0 + len];
+                if c.bonded {
+                    let side = |p0: usize| BondedSide {
+                        u: c.u.map(|x| &x[p0..p0 + len]),
+                        step: c.step.map(|x| &x[p0..p0 + len]),
+                        spin: c.spin.map(|x| &x[p0..p0 + len]),
+                        q: c.q.map(|x| &x[p0..p0 + len]),
+                    };
+                    let s0 = c.fam_off[fi] + k0;
+                    let state_in = c.state_in.map(|x| &x[s0..s0 + len]);
+                    let state_out = owned.then(|| {
+                        std::array::from_fn(|k| {
+                            // SAFETY: slot s belongs to the chunk owning particle lo + s, so
+                            // owned slot ranges of different chunks are disjoint.
+                            unsafe { c.state_out[k].range(s0, s0 + len) }
+                        })
+                    });
+                    let out = ring_parts::<9>(&mut ch.ring, c.ring_off[fi], r, pos, len);
+                    bonded_run(
+                        &c.bonded_c[fi],
+                        &side(i0),
+                        &side(j0),
+                        mask,
+                        state_in,
+                        out,
+                        state_out,
+                        want_pe.then_some(&mut *scratch),
+                    );
+                } else {
+                    let ends = Ends {
+                        i: c.u.map(|x| &x[i0..i0 + len]),
+                        j: c.u.map(|x| &x[j0..j0 + len]),
+                    };
+                    let out = ring_parts::<3>(&mut ch.ring, c.ring_off[fi], r, pos, len);
+                    central_run(
+                        &c.central[fi],
+                        &ends,
+                        mask,
+                        out,
+                        want_pe.then_some(&mut *scratch),
+                    );
+                }
+                if want_pe {
+                    pe += sum_lanes(&ch.scratch[..len]);
+                }
+            }
+        }
+        if owned {
+            let sums = gather(c, ch, b, be.min(ch.end));
+            ch.sums[(b - ch.start) / BLOCK] = Sums { pe, ..sums };
+        }
+        b += BLOCK;
+    }
+}
+
+/// Net force and moment on particles [p0, p1) from the ring, with the totals of the block.
+#[inline(always)]
+fn gather(c: &Ctx, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
+    let m = p1 - p0;
+    let rot = c.bonded;
+    let (acc_f, acc_t) = ch.acc.split_at_mut(3 * BLOCK);
+    let af: [&mut [f64]; 3] = {
+        let mut it = acc_f.chunks_mut(BLOCK);
+        std::array::from_fn(|_| &mut it.next().expect("acc")[..m])
+    };
+    let at: [&mut [f64]; 3] = {
+        let mut it = acc_t.chunks_mut(BLOCK);
+        std::array::from_fn(|_| &mut it.next().expect("acc")[..m])
+    };
+    for a in 0..3 {
+        af[a].copy_from_slice(&c.sx.load[a][p0..p1]);
+        if rot {
+            at[a].fill(0.0);
+        }
+    }
+    for (fi, fam) in c.layout.families.iter().enumerate() {
+        let r = c.ring_len[fi];
+        let off = c.ring_off[fi];
+        let ring = &ch.ring[off..off + c.comps * r];
+        // i ends: + F, + T_i.
+        let (lo, hi) = fam.i_end();
+        let (a, e) = (p0.max(lo), p1.min(hi));
+        if a < e {
+            for (k0, pos, len) in pieces(a - lo, e - lo, r) {
+                let d = lo + k0 - p0;
+                for comp in 0..3 {
+                    add_into(
+                        &mut af[comp][d..d + len],
+                        &ring[comp * r + pos..comp * r + pos + len],
+                    );
+                    if rot {
+                        add_into(
+                            &mut at[comp][d..d + len],
+                            &ring[(3 + comp) * r + pos..(3 + comp) * r + pos + len],
+                        );
+                    }
+                }
+            }
+        }
+        // j ends: - F, + T_j.
+        let (jl, jh) = fam.j_end();
+        let (a, e) = (p0.max(jl), p1.min(jh));
+        if a < e {
+            for (k0, pos, len) in pieces(a - jl, e - jl, r) {
+                let d = jl + k0 - p0;
+                for comp in 0..3 {
+                    sub_from(
+                        &mut af[comp][d..d + len],
+                        &ring[comp * r + pos..comp * r + pos + len],
+                    );
+                    if rot {
+                        add_into(
+                            &mut at[comp][d..d + len],
+                            &ring[(6 + comp) * r + pos..(6 + comp) * r + pos + len],
+                        );
+                    }
+                }
+            }
+        }
+    }
+    let sx = c.sx;
+    let mut s = Sums::default();
+    for a in 0..3 {
+        // SAFETY: particles [p0, p1) belong to this chunk alone.
+        let f = unsafe { c.f[a].range(p0, p1) };
+        mul_into(f, &af[a][..], &sx.free_t[a][p0..p1]);
+        s.fv += dot_lanes(f, &c.v[a][p0..p1]);
+        s.f2m += weighted_square_lanes(f, &sx.inv_m[a][p0..p1]);
+        s.mv2 += weighted_square_lanes(&c.v[a][p0..p1], &sx.mass[p0..p1]);
+        s.res2 += dot_lanes(f, f);
+        if rot {
+            // SAFETY: as above.
+            let t = unsafe { c.t[a].range(p0, p1) };
+            mul_into(t, &at[a][..], &sx.free_r[a][p0..p1]);
+            s.fv += dot_lanes(t, &c.w[a][p0..p1]);
+            s.f2m += weighted_square_lanes(t, &sx.inv_i[a][p0..p1]);
+            s.mv2 += weighted_square_lanes(&c.w[a][p0..p1], &sx.inertia[p0..p1]);
+            s.res2 += weighted_square_lanes(t, &sx.inv_radius2[p0..p1]);
+        }
+    }
+    s
+}
+
+#[inline(always)]
+fn add_into(dst: &mut [f64], src: &[f64]) {
+    let n = dst.len().min(src.len());
+    let (dst, src) = (&mut dst[..n], &src[..n]);
+    for k in 0..n {
+        dst[k] += src[k];
+    }
+}
+
+#[inline(always)]
+fn sub_from(dst: &mut [f64], src: &[f64]) {
+    let n = dst.len().min(src.len());
+    let (dst, src) = (&mut dst[..n], &src[..n]);
+    for k in 0..n {
+        dst[k] -= src[k];
+    }
+}
+
+#[inline(always)]
+fn mul_into(dst: &mut [f64], a: &[f64], b: &[f64]) {
+    let n = dst.len().min(a.len()).min(b.len());
+    let (dst, a, b) = (&mut dst[..n], &a[..n], &b[..n]);
+    for k in 0..n {
+        dst[k] = a[k] * b[k];
+    }
+}

@@ -1,0 +1,258 @@
+//! The update pass: velocities and positions from the forces of the force pass (leapfrog, i.e.
+//! velocity Verlet with velocities at half steps), with the damping of the run.
+//!
+//! Every method but local damping is linear in the old velocity and the acceleration:
+//!   v' = keep v + gain a,   x' = x + back v + dt v',
+//! (plain: keep 1, gain dt; viscous with rate c, time-centred: keep (1 - c dt/2)/(1 + c dt/2),
+//! gain dt/(1 + c dt/2); FIRE: keep (1 - alpha) or 0 after a restart, gain (1 - alpha) dt + beta,
+//! back -dt/2 after a FIRE 2.0 restart). Local damping (Cundall, YADE's NewtonIntegrator):
+//! a' = a (1 - D sign(a (v + a dt/2))) per DOF, v' = v + dt a'.
+//! Rotations follow the same rule with the inertia; the orientation turns by the rotation vector
+//! of the step: q' = exp(phi) q, normalised.
+
+use super::forces::BLOCK;
+use super::shared::weighted_square_lanes;
+use super::state::{State, Statics};
+use rayon::prelude::*;
+
+#[derive(Debug, Clone, Copy)]
+pub enum Rule {
+    Linear { keep: f64, gain: f64, back: f64 },
+    Local { coefficient: f64 },
+}
+
+/// One update: positions advance by dt. Returns sum m v'^2 + I w'^2 (twice the kinetic energy).
+pub fn update(st: &mut State, sx: &Statics, dt: f64, rule: Rule) -> f64 {
+    let n = st.n;
+    let rot = st.rotations;
+    let chunk = 8 * BLOCK;
+    let sums: Vec<f64> = {
+        let State {
+            u,
+            v,
+            step,
+            q,
+            w,
+            spin,
+            f,
+            t,
+            ..
+        } = st;
+        let [ux, uy, uz] = u;
+        let [vx, vy, vz] = v;
+        let [sx0, sy0, sz0] = step;
+        let trans = (
+            (
+                ux.par_chunks_mut(chunk),
+                uy.par_chunks_mut(chunk),
+                uz.par_chunks_mut(chunk),
+            ),
+            (
+                vx.par_chunks_mut(chunk),
+                vy.par_chunks_mut(chunk),
+                vz.par_chunks_mut(chunk),
+            ),
+            (
+                sx0.par_chunks_mut(chunk),
+                sy0.par_chunks_mut(chunk),
+                sz0.par_chunks_mut(chunk),
+            ),
+        );
+        let mut out: Vec<f64> = trans
+            .into_par_iter()
+            .enumerate()
+            .map(|(k, ((ux, uy, uz), (vx, vy, vz), (sx_, sy_, sz_)))| {
+                let p0 = k * chunk;
+                let p1 = p0 + ux.len();
+                let mut e = 0.0;
+                for (a, (uu, vv, ss)) in [(ux, vx, sx_), (uy, vy, sy_), (uz, vz, sz_)]
+                    .into_iter()
+                    .enumerate()
+                {
+                    advance(uu, vv, ss, &f[a][p0..p1], &sx.inv_m[a][p0..p1], dt, rule);
+                    e += weighted_square_lanes(vv, &sx.mass[p0..p1]);
+                }
+                e
+            })
+            .collect();
+        if rot {
+            let [wx, wy, wz] = w;
+            let [px, py, pz] = spin;
+            let rots = (
+                (
+                    wx.par_chunks_mut(chunk),
+                    wy.par_chunks_mut(chunk),
+                    wz.par_chunks_mut(chunk),
+                ),
+                (
+                    px.par_chunks_mut(chunk),
+                    py.par_chunks_mut(chunk),
+                    pz.par_chunks_mut(chunk),
+                ),
+            );
+            let [q0, q1, q2, q3] = q;
+            let quats = (
+                q0.par_chunks_mut(chunk),
+                q1.par_chunks_mut(chunk),
+                q2.par_chunks_mut(chunk),
+                q3.par_chunks_mut(chunk),
+            );
+            let er: Vec<f64> = (rots, quats)
+                .into_par_iter()
+                .enumerate()
+                .map(|(k, (((wx, wy, wz), (px, py, pz)), (q0, q1, q2, q3)))| {
+                    let p0 = k * chunk;
+                    let p1 = p0 + wx.len();
+                    let mut e = 0.0;
+                    for (a, (ww, pp)) in [
+                        (&mut *wx, &mut *px),
+                        (&mut *wy, &mut *py),
+                        (&mut *wz, &mut *pz),
+                    ]
+                    .into_iter()
+                    .enumerate()
+                    {
+                        // The rotation "displacement" is not kept: only its step (the spin).
+                        spin_only(pp, ww, &t[a][p0..p1], &sx.inv_i[a][p0..p1], dt, rule);
+                        e += weighted_square_lanes(ww, &sx.inertia[p0..p1]);
+                    }
+                    turn(q0, q1, q2, q3, px, py, pz);
+                    e
+                })
+                .collect();
+            for (a, b) in out.iter_mut().zip(er) {
+                *a += b;
+            }
+        }
+        out
+    };
+    let _ = n;
+    sums.iter().sum()
+}
+
+#[inline(always)]
+fn advance(
+    u: &mut [f64],
+    v: &mut [f64],
+    s: &mut [f64],
+    f: &[f64],
+    inv_m: &[f64],
+    dt: f64,
+    rule: Rule,
+) {
+    let n = u.len();
+    let (v, s, f, inv_m) = (&mut v[..n], &mut s[..n], &f[..n], &inv_m[..n]);
+    match rule {
+        Rule::Linear { keep, gain, back } => {
+            for k in 0..n {
+                let a = f[k] * inv_m[k];
+                let vn = keep * v[k] + gain * a;
+                let d = back * v[k] + dt * vn;
+                v[k] = vn;
+                s[k] = d;
+                u[k] += d;
+            }
+        }
+        Rule::Local { coefficient } => {
+            for k in 0..n {
+                let a = local_damped(f[k] * inv_m[k], v[k], dt, coefficient);
+                let vn = v[k] + dt * a;
+                let d = dt * vn;
+                v[k] = vn;
+                s[k] = d;
+                u[k] += d;
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn spin_only(s: &mut [f64], w: &mut [f64], t: &[f64], inv_i: &[f64], dt: f64, rule: Rule) {
+    let n = s.len();
+    let (w, t, inv_i) = (&mut w[..n], &t[..n], &inv_i[..n]);
+    match rule {
+        Rule::Linear { keep, gain, back } => {
+            for k in 0..n {
+                let a = t[k] * inv_i[k];
+                let wn = keep * w[k] + gain * a;
+                s[k] = back * w[k] + dt * wn;
+                w[k] = wn;
+            }
+        }
+        Rule::Local { coefficient } => {
+            for k in 0..n {
+                let a = local_damped(t[k] * inv_i[k], w[k], dt, coefficient);
+                let wn = w[k] + dt * a;
+                s[k] = dt * wn;
+                w[k] = wn;
+            }
+        }
+    }
+}
+
+/// Cundall's local damping of one DOF's acceleration, with the velocity estimated at the full
+/// step (YADE's cundallDamp2nd).
+#[inline(always)]
+fn local_damped(a: f64, v: f64, dt: f64, d: f64) -> f64 {
+    let x = a * (v + 0.5 * dt * a);
+    let sign = if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    };
+    a * (1.0 - d * sign)
+}
+
+/// q <- exp(phi) q, normalised, phi the rotation vector of the step.
+fn turn(
+    q0: &mut [f64],
+    q1: &mut [f64],
+    q2: &mut [f64],
+    q3: &mut [f64],
+    px: &[f64],
+    py: &[f64],
+    pz: &[f64],
+) {
+    for k in 0..q0.len() {
+        let phi = [px[k], py[k], pz[k]];
+        let d = exp_map(phi);
+        let q = [q0[k], q1[k], q2[k], q3[k]];
+        let r = quat_mul(d, q);
+        let norm = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + r[3] * r[3]).sqrt();
+        q0[k] = r[0] / norm;
+        q1[k] = r[1] / norm;
+        q2[k] = r[2] / norm;
+        q3[k] = r[3] / norm;
+    }
+}
+
+/// Unit quaternion of the rotation vector phi.
+#[inline(always)]
+pub fn exp_map(phi: [f64; 3]) -> [f64; 4] {
+    let a2 = phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2];
+    let (c, s) = if a2 < 1e-4 {
+        // half angle h = |phi|/2 < 5e-3: cos h and sin(h)/|phi| to h^6 (error below 1e-20).
+        let h2 = 0.25 * a2;
+        (
+            1.0 - h2 / 2.0 + h2 * h2 / 24.0 - h2 * h2 * h2 / 720.0,
+            0.5 * (1.0 - h2 / 6.0 + h2 * h2 / 120.0 - h2 * h2 * h2 / 5040.0),
+        )
+    } else {
+        let a = a2.sqrt();
+        ((0.5 * a).cos(), (0.5 * a).sin() / a)
+    };
+    [c, s * phi[0], s * phi[1], s * phi[2]]
+}
+
+/// Hamilton product a b of quaternions (w, x, y, z).
+#[inline(always)]
+pub fn quat_mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    [
+        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+    ]
+}

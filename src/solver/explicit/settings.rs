@@ -1,0 +1,140 @@
+//! The engine's `--set key=value` settings, validated into typed values.
+
+use crate::engine::RunOptions;
+use crate::error::{Error, Result};
+
+/// How the run reaches static equilibrium.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Damping {
+    /// No damping: plain dynamics (energy-conserving; for tests and wave studies).
+    None,
+    /// Cundall's local non-viscous damping, as YADE's NewtonIntegrator and PFC apply it.
+    Local,
+    /// Mass-proportional viscous damping, a fraction of critical for the lowest bending mode.
+    Viscous,
+    /// FIRE, Bitzek et al., Phys. Rev. Lett. 97, 170201 (2006).
+    Fire,
+    /// FIRE 2.0, Guenole et al., Comput. Mater. Sci. 175, 109584 (2020).
+    Fire2,
+}
+
+impl Damping {
+    pub const NAMES: [&'static str; 5] = ["none", "local", "viscous", "fire", "fire2"];
+    pub fn name(self) -> &'static str {
+        match self {
+            Damping::None => "none",
+            Damping::Local => "local",
+            Damping::Viscous => "viscous",
+            Damping::Fire => "fire",
+            Damping::Fire2 => "fire2",
+        }
+    }
+    fn parse(s: &str) -> Damping {
+        match s {
+            "none" => Damping::None,
+            "local" => Damping::Local,
+            "viscous" => Damping::Viscous,
+            "fire" => Damping::Fire,
+            _ => Damping::Fire2,
+        }
+    }
+}
+
+/// Validated settings of one explicit run.
+#[derive(Debug, Clone)]
+pub struct Settings {
+    pub damping: Damping,
+    /// Cundall coefficient D of local damping (dimensionless, 0..1).
+    pub local_coefficient: f64,
+    /// Viscous damping as a fraction of critical for the estimated lowest mode.
+    pub damping_ratio: f64,
+    /// Time step given by the user (s); None: safety * the stability bound.
+    pub dt_s: Option<f64>,
+    /// Accept a user time step above the stability bound.
+    pub force_dt: bool,
+    /// Fraction of the stability bound used when no dt is given.
+    pub dt_safety: f64,
+    /// Stop when |unbalanced force on free DOFs| / |load| falls to this (moments over R).
+    pub tolerance: f64,
+    pub max_steps: u64,
+    /// Scale masses and inertias so that every ball has the same stability bound (statics only).
+    pub mass_scaling: bool,
+    /// Steps between deflection samples in the history (doubles when the history is full).
+    pub history_every: u64,
+    /// Steps between energy checks for divergence.
+    pub energy_every: u64,
+}
+
+impl Settings {
+    pub const KEYS: [&'static str; 11] = [
+        "damping",
+        "local_coefficient",
+        "damping_ratio",
+        "dt",
+        "force_dt",
+        "dt_safety",
+        "tolerance",
+        "max_steps",
+        "mass_scaling",
+        "history_every",
+        "energy_every",
+    ];
+
+    /// Reads and validates the settings of `opts` for the engine called `engine`.
+    pub fn from_options(opts: &RunOptions, engine: &str) -> Result<Settings> {
+        opts.check_setting_keys(engine, &Self::KEYS)?;
+        let damping = Damping::parse(&opts.setting_choice("damping", "fire2", &Damping::NAMES)?);
+        let dt_s = match opts.settings.get("dt") {
+            None => None,
+            Some(_) => Some(opts.setting_f64("dt", 0.0, 1e-300, 1e3)?),
+        };
+        let force_dt = opts.setting_choice("force_dt", "false", &["true", "false"])? == "true";
+        if force_dt && dt_s.is_none() {
+            return Err(Error::input(
+                "--set",
+                "force_dt",
+                "force_dt=true needs a time step (accepted: together with --set dt=SECONDS)",
+            ));
+        }
+        let max_steps = integer(opts, "max_steps", 10_000_000, 1, 1_000_000_000_000)?;
+        Ok(Settings {
+            damping,
+            local_coefficient: opts.setting_f64("local_coefficient", 0.8, 0.0, 0.99)?,
+            damping_ratio: opts.setting_f64("damping_ratio", 1.0, 0.01, 100.0)?,
+            dt_s,
+            force_dt,
+            dt_safety: opts.setting_f64("dt_safety", 0.95, 0.01, 1.0)?,
+            tolerance: opts.setting_f64("tolerance", 1e-7, 1e-15, 1.0)?,
+            max_steps,
+            mass_scaling: opts.setting_choice("mass_scaling", "true", &["true", "false"])?
+                == "true",
+            history_every: integer(opts, "history_every", 10, 1, 1_000_000_000)?,
+            energy_every: integer(opts, "energy_every", 4, 1, 1_000_000)?,
+        })
+    }
+}
+
+/// A whole-number setting within [lo, hi].
+fn integer(opts: &RunOptions, key: &str, default: u64, lo: u64, hi: u64) -> Result<u64> {
+    match opts.settings.get(key) {
+        None => Ok(default),
+        Some(text) => {
+            let t = text.trim().replace('_', "");
+            let v: Option<u64> = t.parse::<u64>().ok().or_else(|| {
+                // Accept 1e6-style input when it is a whole number.
+                t.parse::<f64>()
+                    .ok()
+                    .filter(|f| f.is_finite() && *f >= 0.0 && f.fract() == 0.0 && *f <= 1.8e19)
+                    .map(|f| f as u64)
+            });
+            match v {
+                Some(v) if v >= lo && v <= hi => Ok(v),
+                _ => Err(Error::input(
+                    "--set",
+                    key,
+                    format!("\"{text}\" is not accepted (accepted: a whole number, {lo} <= {key} <= {hi})"),
+                )),
+            }
+        }
+    }
+}

@@ -1,0 +1,96 @@
+//! Disjoint writes into one array from several threads.
+
+use std::marker::PhantomData;
+
+/// A mutable slice that threads write through in disjoint ranges. Every caller of `range`
+/// guarantees that no two live ranges overlap and that nothing else reads the slice meanwhile;
+/// the force pass keeps that by giving each particle, block and slot a single owner.
+pub struct SharedMut<'a> {
+    ptr: *mut f64,
+    len: usize,
+    _life: PhantomData<&'a mut [f64]>,
+}
+
+unsafe impl Send for SharedMut<'_> {}
+unsafe impl Sync for SharedMut<'_> {}
+
+impl<'a> SharedMut<'a> {
+    pub fn new(s: &'a mut [f64]) -> Self {
+        SharedMut {
+            ptr: s.as_mut_ptr(),
+            len: s.len(),
+            _life: PhantomData,
+        }
+    }
+
+    /// Elements [a, b).
+    ///
+    /// # Safety
+    /// No other live reference may overlap [a, b) (see the type's contract).
+    #[allow(clippy::mut_from_ref)]
+    pub unsafe fn range(&self, a: usize, b: usize) -> &'a mut [f64] {
+        assert!(a <= b && b <= self.len, "range {a}..{b} of {}", self.len);
+        // SAFETY: in bounds (asserted); exclusivity is the caller's contract.
+        unsafe { std::slice::from_raw_parts_mut(self.ptr.add(a), b - a) }
+    }
+}
+
+/// Sum of a * b in eight fixed lanes: vectorises, and gives the same bits whatever the thread
+/// count, because the lanes and their order are fixed by the data alone.
+#[inline(always)]
+pub fn dot_lanes(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 8];
+    let mut ca = a.chunks_exact(8);
+    let mut cb = b.chunks_exact(8);
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        for l in 0..8 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    for (l, (x, y)) in ca.remainder().iter().zip(cb.remainder()).enumerate() {
+        acc[l] += x * y;
+    }
+    lanes_total(acc)
+}
+
+/// Sum of a * a * w in eight fixed lanes.
+#[inline(always)]
+pub fn weighted_square_lanes(a: &[f64], w: &[f64]) -> f64 {
+    let n = a.len().min(w.len());
+    let (a, w) = (&a[..n], &w[..n]);
+    let mut acc = [0.0f64; 8];
+    let mut ca = a.chunks_exact(8);
+    let mut cw = w.chunks_exact(8);
+    for (x, y) in (&mut ca).zip(&mut cw) {
+        for l in 0..8 {
+            acc[l] += x[l] * x[l] * y[l];
+        }
+    }
+    for (l, (x, y)) in ca.remainder().iter().zip(cw.remainder()).enumerate() {
+        acc[l] += x * x * y;
+    }
+    lanes_total(acc)
+}
+
+/// Sum of a in eight fixed lanes.
+#[inline(always)]
+pub fn sum_lanes(a: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 8];
+    let mut ca = a.chunks_exact(8);
+    for x in &mut ca {
+        for l in 0..8 {
+            acc[l] += x[l];
+        }
+    }
+    for (l, x) in ca.remainder().iter().enumerate() {
+        acc[l] += x;
+    }
+    lanes_total(acc)
+}
+
+#[inline(always)]
+fn lanes_total(acc: [f64; 8]) -> f64 {
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+}

@@ -1,0 +1,124 @@
+//! Particle state as structure of arrays: one Vec per component, so that the force and update
+//! loops run over contiguous memory.
+
+use crate::model::Model;
+
+/// Degrees of freedom and motion of every particle. Rotation arrays are empty for the central
+/// model (3 DOF per ball).
+#[derive(Debug, Clone)]
+pub struct State {
+    pub n: usize,
+    pub rotations: bool,
+    /// Displacement from the initial position (m).
+    pub u: [Vec<f64>; 3],
+    /// Velocity (m/s), at the half step before the current positions.
+    pub v: [Vec<f64>; 3],
+    /// Displacement over the last step (m); the bonded law's shear increment.
+    pub step: [Vec<f64>; 3],
+    /// Orientation (w, x, y, z), unit quaternion, identity at rest.
+    pub q: [Vec<f64>; 4],
+    /// Angular velocity (rad/s) and rotation over the last step (rad).
+    pub w: [Vec<f64>; 3],
+    pub spin: [Vec<f64>; 3],
+    /// Net force (N) and moment (N m) on each particle, zero on fixed DOFs.
+    pub f: [Vec<f64>; 3],
+    pub t: [Vec<f64>; 3],
+}
+
+impl State {
+    pub fn at_rest(n: usize, rotations: bool) -> State {
+        let z = || vec![0.0; n];
+        let zr = || if rotations { vec![0.0; n] } else { Vec::new() };
+        State {
+            n,
+            rotations,
+            u: [z(), z(), z()],
+            v: [z(), z(), z()],
+            step: [z(), z(), z()],
+            q: [
+                if rotations { vec![1.0; n] } else { Vec::new() },
+                zr(),
+                zr(),
+                zr(),
+            ],
+            w: [zr(), zr(), zr()],
+            spin: [zr(), zr(), zr()],
+            f: [z(), z(), z()],
+            t: [zr(), zr(), zr()],
+        }
+    }
+
+    /// Rotation vector (axis times angle, rad) of particle p's orientation.
+    pub fn rotation_vector(&self, p: usize) -> [f64; 3] {
+        let (mut w, mut v) = (self.q[0][p], [self.q[1][p], self.q[2][p], self.q[3][p]]);
+        if w < 0.0 {
+            w = -w;
+            v = [-v[0], -v[1], -v[2]];
+        }
+        let s = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        let factor = if s > 0.0 { 2.0 * s.atan2(w) / s } else { 2.0 };
+        [factor * v[0], factor * v[1], factor * v[2]]
+    }
+}
+
+/// What does not change during a run: masses (possibly scaled), masks of the free DOFs, loads.
+#[derive(Debug, Clone)]
+pub struct Statics {
+    /// Translational mass and moment of inertia per particle (kg, kg m^2).
+    pub mass: Vec<f64>,
+    pub inertia: Vec<f64>,
+    /// 1 / mass on free DOFs, 0 on fixed ones (per DOF).
+    pub inv_m: [Vec<f64>; 3],
+    pub inv_i: [Vec<f64>; 3],
+    /// 1 on free DOFs, 0 on fixed ones.
+    pub free_t: [Vec<f64>; 3],
+    pub free_r: [Vec<f64>; 3],
+    /// External force per particle (N).
+    pub load: [Vec<f64>; 3],
+    /// 1 / radius^2 (1/m^2): moments enter the residual as forces M / R.
+    pub inv_radius2: Vec<f64>,
+    /// |load|^2 (N^2), the residual's denominator.
+    pub load_norm2: f64,
+}
+
+impl Statics {
+    pub fn of(model: &Model, mass: Vec<f64>, inertia: Vec<f64>) -> Statics {
+        let n = model.particles.len();
+        let rot = model.dofs_per_particle() == 6;
+        let per = |pick: &dyn Fn(usize) -> f64| -> Vec<f64> { (0..n).map(pick).collect() };
+        let free = |a: usize| per(&|p| if model.fixed[p][a] { 0.0 } else { 1.0 });
+        let free_t = [free(0), free(1), free(2)];
+        let free_r = if rot {
+            [free(3), free(4), free(5)]
+        } else {
+            [Vec::new(), Vec::new(), Vec::new()]
+        };
+        let inv_m = [0, 1, 2].map(|a| per(&|p| free_t[a][p] / mass[p]));
+        let inv_i = if rot {
+            [0, 1, 2].map(|a| per(&|p| free_r[a][p] / inertia[p]))
+        } else {
+            [Vec::new(), Vec::new(), Vec::new()]
+        };
+        let mut load = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+        let mut load_norm2 = 0.0;
+        for &(p, f) in &model.loads {
+            for a in 0..3 {
+                load[a][p] += f[a];
+            }
+        }
+        for &(_, f) in &model.loads {
+            load_norm2 += f[0] * f[0] + f[1] * f[1] + f[2] * f[2];
+        }
+        Statics {
+            inv_radius2: per(&|p| model.particles[p].radius_m.powi(-2)),
+            mass,
+            inertia,
+            inv_m,
+            inv_i,
+            free_t,
+            free_r,
+            load,
+            load_norm2,
+        }
+    }
+}
