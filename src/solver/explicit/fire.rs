@@ -34,23 +34,27 @@ pub struct Fire {
 
 impl Fire {
     /// The published parameters, with dt starting at dt_max.
-    pub fn new(v2: bool, dt_max: f64, lambda_max: f64, safety: f64) -> Fire {
-        let env = |k: &str, d: f64| {
-            std::env::var(k)
-                .ok()
-                .and_then(|v| v.parse().ok())
-                .unwrap_or(d)
-        };
+    /// FIRE with the published parameters, or FIRE 2.0 with alpha_start and f_alpha as given
+    /// (the run's defaults: 0.1 and 0.995, tuned on the 102x12x6 beam, see the report); dt starts
+    /// at dt_max.
+    pub fn new(
+        v2: bool,
+        dt_max: f64,
+        lambda_max: f64,
+        safety: f64,
+        alpha_start: Option<f64>,
+        f_alpha: Option<f64>,
+    ) -> Fire {
         let mut f = Fire::published(v2, dt_max);
         f.lambda_max = lambda_max;
         f.safety = safety;
-        f.dt = env("FIRE_DT0", 1.0) * dt_max;
-        f.alpha_start = env("FIRE_A0", f.alpha_start);
-        f.alpha = f.alpha_start;
-        f.f_dec = env("FIRE_FDEC", f.f_dec);
-        f.f_inc = env("FIRE_FINC", f.f_inc);
-        f.f_alpha = env("FIRE_FA", f.f_alpha);
-        f.n_delay = env("FIRE_N", f.n_delay as f64) as u64;
+        if let Some(a) = alpha_start {
+            f.alpha_start = a;
+            f.alpha = a;
+        }
+        if let Some(fa) = f_alpha {
+            f.f_alpha = fa;
+        }
         f
     }
 

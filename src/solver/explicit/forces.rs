@@ -34,6 +34,11 @@ pub struct Sums {
     pub res2: f64,
     /// Potential energy of the bonds (J), on energy passes.
     pub pe: f64,
+    /// sum u.F + theta.T (J), theta ~ 2 (q_x, q_y, q_z): with the work of the loads it gives
+    /// u^T K u, the numerator of the Rayleigh quotient of the current displacement.
+    pub uf: f64,
+    /// sum m u^2 + I theta^2 (kg m^2).
+    pub mu2: f64,
 }
 
 impl Sums {
@@ -43,6 +48,8 @@ impl Sums {
         self.mv2 += o.mv2;
         self.res2 += o.res2;
         self.pe += o.pe;
+        self.uf += o.uf;
+        self.mu2 += o.mu2;
     }
 }
 
@@ -458,6 +465,8 @@ fn gather(c: &Ctx, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
         s.f2m += weighted_square_lanes(f, &sx.inv_m[a][p0..p1]);
         s.mv2 += weighted_square_lanes(&c.v[a][p0..p1], &sx.mass[p0..p1]);
         s.res2 += dot_lanes(f, f);
+        s.uf += dot_lanes(f, &c.u[a][p0..p1]);
+        s.mu2 += weighted_square_lanes(&c.u[a][p0..p1], &sx.mass[p0..p1]);
         if rot {
             // SAFETY: as above.
             let t = unsafe { c.t[a].range(p0, p1) };
@@ -466,6 +475,9 @@ fn gather(c: &Ctx, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
             s.f2m += weighted_square_lanes(t, &sx.inv_i[a][p0..p1]);
             s.mv2 += weighted_square_lanes(&c.w[a][p0..p1], &sx.inertia[p0..p1]);
             s.res2 += weighted_square_lanes(t, &sx.inv_radius2[p0..p1]);
+            // Small rotations: theta = 2 (q_x, q_y, q_z).
+            s.uf += 2.0 * dot_lanes(t, &c.q[1 + a][p0..p1]);
+            s.mu2 += 4.0 * weighted_square_lanes(&c.q[1 + a][p0..p1], &sx.inertia[p0..p1]);
         }
     }
     s

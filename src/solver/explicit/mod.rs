@@ -171,8 +171,11 @@ pub fn solve_observed(
     timer.lap("setup");
 
     let dt = plan.dt_s;
-    let viscous_rate = match (s.damping, plan.omega1_rad_s) {
-        (Damping::Viscous, Some(w)) => 2.0 * s.damping_ratio * w,
+    // Viscous damping follows the lowest mode: the Ritz estimate at first, then the Rayleigh
+    // quotient of the current displacement once it is lower (both bound omega_1^2 from above,
+    // and the displacement tends to the static shape, close to the first mode).
+    let mut omega_viscous = match (s.damping, plan.omega1_rad_s) {
+        (Damping::Viscous, Some(w)) => w,
         (Damping::Viscous, None) => {
             return Err(Error::Engine {
                 engine: NAME.into(),
@@ -191,6 +194,8 @@ pub fn solve_observed(
             dt,
             lambda,
             (dt / plan.dt_limit_s).min(1.0),
+            s.fire_alpha_start,
+            s.fire_f_alpha,
         )
     });
     let load_norm = statics.load_norm2.sqrt();
@@ -283,6 +288,13 @@ pub fn solve_observed(
             }
             bar.tick(elapsed, step, residual);
         }
+        if s.damping == Damping::Viscous && sums.mu2 > 0.0 {
+            let rq = (work - sums.uf) / sums.mu2;
+            if rq > 0.0 && rq.is_finite() {
+                omega_viscous = omega_viscous.min(rq.sqrt());
+            }
+        }
+        let viscous_rate = 2.0 * s.damping_ratio * omega_viscous;
         let (h, rule) = match s.damping {
             Damping::None => (
                 dt,
@@ -363,10 +375,12 @@ pub fn solve_observed(
     }
     if s.damping == Damping::Viscous {
         info.insert("damping_ratio".into(), s.damping_ratio.into());
-        info.insert("viscous_rate_per_s".into(), viscous_rate.into());
+        info.insert("viscous_omega1_final_rad_s".into(), omega_viscous.into());
     }
     if let Some(f) = &fire {
         info.insert("fire_restarts".into(), f.restarts.into());
+        info.insert("fire_alpha_start".into(), f.alpha_start.into());
+        info.insert("fire_f_alpha".into(), f.f_alpha.into());
     }
     info.insert("simulated_time_s".into(), time_s.into());
     info.insert("threads".into(), rayon::current_num_threads().into());
