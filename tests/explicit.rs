@@ -59,7 +59,10 @@ fn linear_regime(model_name: &str, damping: &str) {
     let d = rel(got.deflection_m / scale, want.deflection_m);
     let s = rel(got.sigma11_bottom_pa / scale, want.sigma11_bottom_pa);
     assert!(d < 1e-6, "{model_name}/{damping}: deflection off by {d:e}");
-    assert!(s < 1e-6, "{model_name}/{damping}: bottom sigma11 off by {s:e}");
+    assert!(
+        s < 1e-6,
+        "{model_name}/{damping}: bottom sigma11 off by {s:e}"
+    );
     assert_eq!(
         got_r.kinematics,
         bbr_dem::result::Kinematics::GeometricallyExact
@@ -132,8 +135,14 @@ fn energy_drift(model_name: &str) {
     let worst = total.iter().fold(0.0f64, |a, e| a.max(e.abs()));
     let mean = |r: std::ops::Range<usize>| total[r.clone()].iter().sum::<f64>() / r.len() as f64;
     let drift = (mean(n - 1000..n) - mean(0..1000)).abs();
-    assert!(worst < 0.05 * scale, "{model_name}: energy error {worst:e} of {scale:e}");
-    assert!(drift < 0.01 * scale, "{model_name}: drift {drift:e} of {scale:e}");
+    assert!(
+        worst < 0.05 * scale,
+        "{model_name}: energy error {worst:e} of {scale:e}"
+    );
+    assert!(
+        drift < 0.01 * scale,
+        "{model_name}: drift {drift:e} of {scale:e}"
+    );
 }
 
 #[test]
@@ -166,7 +175,17 @@ fn two_balls(model_name: &str, k: BondStiffness, hold_rotation: bool) -> Model {
         rest_length_m: 1e-3,
     }];
     // Ball 1 moves along z only (its sideways motion would be a mechanism of a lone bond).
-    m.fixed = vec![[true; 6], [true, true, false, hold_rotation, hold_rotation, hold_rotation]];
+    m.fixed = vec![
+        [true; 6],
+        [
+            true,
+            true,
+            false,
+            hold_rotation,
+            hold_rotation,
+            hold_rotation,
+        ],
+    ];
     m.loads = vec![(1, [0.0, 0.0, -1e-3])];
     m.total_load_n = 1e-3;
     m.groups.supports = vec![0];
@@ -217,7 +236,10 @@ fn one_bond_vibrates_at_the_analytic_frequency() {
         };
         let m = two_balls(model_name, k, false);
         let got = measured_omega(&m, 20_000, dt);
-        assert!(rel(got, leapfrog) < 1e-4, "{model_name}: {got} vs {leapfrog}");
+        assert!(
+            rel(got, leapfrog) < 1e-4,
+            "{model_name}: {got} vs {leapfrog}"
+        );
     }
 }
 
@@ -265,7 +287,11 @@ fn a_forced_unstable_step_is_caught_within_a_few_steps() {
         let s = explicit::Settings::from_options(&opts(&[]), explicit::NAME).unwrap();
         let limit = explicit::plan(&m, &s).unwrap().dt_limit_s;
         let dt = format!("{:e}", 1.5 * limit);
-        let err = run(&m, &[("dt", &dt), ("force_dt", "true"), ("damping", "none")]).unwrap_err();
+        let err = run(
+            &m,
+            &[("dt", &dt), ("force_dt", "true"), ("damping", "none")],
+        )
+        .unwrap_err();
         let text = err.to_string();
         assert!(matches!(err, Error::Numerical(_)), "{text}");
         assert!(text.contains("above the stability bound"), "{text}");

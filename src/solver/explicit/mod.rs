@@ -219,7 +219,7 @@ pub fn solve_observed(
     let mut time_s = 0.0;
     let stop: &str;
     loop {
-        let energy = step % s.energy_every == 0;
+        let energy = step.is_multiple_of(s.energy_every);
         let sums = forces.compute(&mut st, &statics, energy);
         residual = if load_norm > 0.0 {
             sums.res2.sqrt() / load_norm
@@ -240,7 +240,7 @@ pub fn solve_observed(
             potential_j: energy.then_some(sums.pe),
             work_j: work,
         });
-        if step % every == 0 {
+        if step.is_multiple_of(every) {
             history.push((step, deflection));
             if history.len() >= HISTORY_MAX {
                 history = history.into_iter().step_by(2).collect();
@@ -280,7 +280,7 @@ pub fn solve_observed(
             stop = "max_steps";
             break;
         }
-        if step % 256 == 0 {
+        if step.is_multiple_of(256) {
             let elapsed = start.elapsed().as_secs_f64();
             if elapsed > opts.time_limit_s {
                 stop = "time_limit";

@@ -58,7 +58,8 @@ pub fn lowest_bending_omega(model: &Model, mass: &[f64], inertia: &[f64]) -> Opt
         shapes.push((u, th));
     }
     // K applied to each shape: the generalised bond forces are -K q.
-    let kq: Vec<(Vec<[f64; 3]>, Vec<[f64; 3]>)> = shapes
+    type Loads = (Vec<[f64; 3]>, Vec<[f64; 3]>);
+    let kq: Vec<Loads> = shapes
         .iter()
         .map(|(u, th)| {
             let forces = bond_forces(model, u, rot.then_some(th.as_slice()));

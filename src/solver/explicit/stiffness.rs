@@ -6,6 +6,7 @@
 //! - nodal blocks: every bond matrix is B^T D B with B = [B_i, B_j], so
 //!   q^T K_bond q <= 2 (q_i^T K_ii q_i + q_j^T K_jj q_j), hence K <= 2 blockdiag(K) and
 //!   lambda <= max_i lambda_max(2 M_i^-1/2 K_ii M_i^-1/2), K_ii the 3x3 or 6x6 block of ball i.
+//!
 //! Leapfrog is stable for dt < 2 / sqrt(lambda).
 
 use crate::bond_law::bond_stiffness_matrix;
