@@ -1,5 +1,6 @@
 //! The command line: one file per subcommand.
 
+pub mod bench;
 mod crosscheck;
 mod run;
 
@@ -26,6 +27,8 @@ pub struct Cli {
 pub enum Command {
     /// Solve one scene on one engine; write result.json, particles.csv, bonds.csv, beam.vtk.
     Run(run::RunArgs),
+    /// Benchmarks (throughput, time to tolerance).
+    Bench(bench::BenchArgs),
     /// Run a cross-check suite on every engine it names; write the agreement report.
     Crosscheck(crosscheck::CrosscheckArgs),
 }
@@ -34,6 +37,7 @@ pub enum Command {
 pub fn dispatch(cli: Cli) -> crate::Result<i32> {
     match cli.command {
         Command::Run(a) => run::main(a),
+        Command::Bench(a) => bench::main(a),
         Command::Crosscheck(a) => crosscheck::main(a),
     }
 }

@@ -52,11 +52,12 @@ pub trait Engine: Sync {
 }
 
 /// Names accepted by `--engine`.
-pub const ENGINE_NAMES: &[&str] = &["native-implicit", "yade", "liggghts"];
+pub const ENGINE_NAMES: &[&str] = &["native-implicit", "native-explicit", "yade", "liggghts"];
 
 pub fn by_name(name: &str) -> Result<Box<dyn Engine>> {
     match name {
         "native-implicit" => Ok(Box::new(native::Implicit)),
+        "native-explicit" => Ok(Box::new(native::Explicit)),
         "yade" => Ok(Box::new(yade::Yade::from_env())),
         "liggghts" => Ok(Box::new(liggghts::Liggghts::default())),
         other => Err(Error::input(
