@@ -17,5 +17,6 @@ pub mod result;
 pub mod scene;
 pub mod solver;
 pub mod theory;
+pub mod viscoelastic;
 
 pub use error::{Error, Result};
