@@ -4,18 +4,22 @@
 //! Flow: scene (TOML) -> [`model::Model`] -> engine -> [`result::RunResult`] ->
 //! [`measure::Measures`] -> report. Units are SI throughout.
 
+pub mod bbr_data;
 pub mod bond;
 pub mod bond_law;
 pub mod cli;
 pub mod engine;
 pub mod error;
+pub mod fit;
 pub mod lattice;
 pub mod measure;
 pub mod model;
 pub mod output;
+pub mod plot;
 pub mod result;
 pub mod scene;
 pub mod solver;
+pub mod synthetic;
 pub mod theory;
 pub mod viscoelastic;
 

@@ -1,5 +1,6 @@
 //! The command line: one file per subcommand.
 
+mod fit;
 mod run;
 
 use clap::{Parser, Subcommand};
@@ -25,11 +26,15 @@ pub struct Cli {
 pub enum Command {
     /// Solve one scene on one engine; write result.json, particles.csv, bonds.csv, beam.vtk.
     Run(run::RunArgs),
+    /// Fit Generalized Maxwell / Burgers / Generalized Kelvin models to BBR data (Tables 2-3,
+    /// Figs. 6-7); write fit.json, fit.csv, fit.svg and one <model>.json per model.
+    Fit(fit::FitArgs),
 }
 
 /// Runs a command; the returned code is the process exit status.
 pub fn dispatch(cli: Cli) -> crate::Result<i32> {
     match cli.command {
         Command::Run(a) => run::main(a),
+        Command::Fit(a) => fit::main(a),
     }
 }

@@ -58,6 +58,14 @@ impl Viscoelastic {
         }
     }
 
+    /// The same material with arms (elements) ordered by time, shortest first.
+    pub fn sorted(&self) -> Viscoelastic {
+        match self {
+            Viscoelastic::GeneralizedMaxwell(m) => Viscoelastic::GeneralizedMaxwell(m.sorted()),
+            Viscoelastic::GeneralizedKelvin(k) => Viscoelastic::GeneralizedKelvin(k.sorted()),
+        }
+    }
+
     /// Short name of the form: "generalized-maxwell" or "generalized-kelvin".
     pub fn kind(&self) -> &'static str {
         match self {
@@ -66,17 +74,19 @@ impl Viscoelastic {
         }
     }
 
-    /// Parameters as (name, value in SI, unit), in the order of Table 2 (E_1, E_2, ..., eta_...).
+    /// Parameters as (name, value in SI, unit), named and ordered as in Table 2: for a Maxwell
+    /// model E_1 is the equilibrium spring E_e and arm n is (E_{n+1}, eta_{n+1}); for a Kelvin
+    /// model E_1, eta_1 are the free spring and dashpot and element k is (E_{k+1}, eta_{k+1}).
     pub fn parameters(&self) -> Vec<(String, f64, &'static str)> {
         let mut v = Vec::new();
         match self {
             Viscoelastic::GeneralizedMaxwell(m) => {
-                v.push(("E_e".to_string(), m.equilibrium_modulus_pa, "Pa"));
+                v.push(("E_1".to_string(), m.equilibrium_modulus_pa, "Pa"));
                 for (n, a) in m.arms.iter().enumerate() {
-                    v.push((format!("E_{}", n + 1), a.modulus_pa, "Pa"));
+                    v.push((format!("E_{}", n + 2), a.modulus_pa, "Pa"));
                 }
                 for (n, a) in m.arms.iter().enumerate() {
-                    v.push((format!("eta_{}", n + 1), a.viscosity_pa_s, "Pa s"));
+                    v.push((format!("eta_{}", n + 2), a.viscosity_pa_s, "Pa s"));
                 }
             }
             Viscoelastic::GeneralizedKelvin(k) => {
