@@ -4,10 +4,12 @@
 //! Flow: scene (TOML) -> [`model::Model`] -> engine -> [`result::RunResult`] ->
 //! [`measure::Measures`] -> report. Units are SI throughout.
 
+pub mod bbr;
 pub mod bbr_data;
 pub mod bond;
 pub mod bond_law;
 pub mod cli;
+pub mod creep;
 pub mod engine;
 pub mod error;
 pub mod fit;

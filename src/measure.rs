@@ -30,13 +30,7 @@ pub struct Measures {
 impl Measures {
     pub fn of(model: &Model, result: &RunResult) -> Measures {
         let u = &result.displacement_m;
-        let deflection_m = -model
-            .groups
-            .deflection
-            .iter()
-            .map(|&p| u[p][2])
-            .sum::<f64>()
-            / model.groups.deflection.len() as f64;
+        let deflection_m = midspan_deflection_m(model, u);
         let sigma11_layers_pa = sigma11_layers(model, &result.bond_forces);
         let theory = Theory::of(model);
         let (fsum, _) = bond_law::particle_loads(model, &result.bond_forces);
@@ -79,6 +73,17 @@ impl Measures {
             layer_z_m,
         }
     }
+}
+
+/// Mean downward displacement of the bottom-layer balls of the middle column(s) (m).
+pub fn midspan_deflection_m(model: &Model, displacement_m: &[[f64; 3]]) -> f64 {
+    -model
+        .groups
+        .deflection
+        .iter()
+        .map(|&p| displacement_m[p][2])
+        .sum::<f64>()
+        / model.groups.deflection.len() as f64
 }
 
 /// sigma11 per layer at midspan: x-force the left part exerts across the plane through each layer's

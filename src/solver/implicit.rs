@@ -257,6 +257,68 @@ impl Factored {
     }
 }
 
+impl Factored {
+    /// Solves K u = f for any forces (N) and moments (N m) per particle, with every stiffness
+    /// scaled by `stiffness_scale`: the step of a viscoelastic creep run, whose load is the
+    /// external force plus the bonds' remembered forces. Entries on fixed DOFs are reactions and
+    /// are ignored; `moments` is ignored for 3-DOF models. Returns (displacements, rotations).
+    pub fn solve_forces(
+        &self,
+        model: &Model,
+        forces_n: &[[f64; 3]],
+        moments_nm: Option<&[[f64; 3]]>,
+        stiffness_scale: f64,
+    ) -> (Vec<[f64; 3]>, Option<Vec<[f64; 3]>>) {
+        let n = self.stats.free_dofs;
+        let ndof = model.dofs_per_particle();
+        let mut rhs = vec![0.0f64; n];
+        for (p, dofs) in self.dof_of.iter().enumerate() {
+            for a in 0..3 {
+                let k = dofs[a];
+                if k != FIXED {
+                    rhs[k] += forces_n[p][a] * self.scale[k];
+                }
+            }
+            if let (6, Some(m)) = (ndof, moments_nm) {
+                for a in 0..3 {
+                    let k = dofs[3 + a];
+                    if k != FIXED {
+                        rhs[k] += m[p][a] * self.scale[k];
+                    }
+                }
+            }
+        }
+        let par = Par::rayon(0);
+        let llt = LltRef::<usize, f64>::new(&self.symbolic, &self.l_values);
+        let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(1, par));
+        llt.solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(&mut rhs, n, 1),
+            par,
+            MemStack::new(&mut mem),
+        );
+        let unscale = |k: usize| -> f64 {
+            if k == FIXED {
+                0.0
+            } else {
+                rhs[k] * self.scale[k] / stiffness_scale
+            }
+        };
+        let disp = self
+            .dof_of
+            .iter()
+            .map(|d| [unscale(d[0]), unscale(d[1]), unscale(d[2])])
+            .collect();
+        let rot = (ndof == 6).then(|| {
+            self.dof_of
+                .iter()
+                .map(|d| [unscale(d[3]), unscale(d[4]), unscale(d[5])])
+                .collect()
+        });
+        (disp, rot)
+    }
+}
+
 /// Flop count of the numeric factorization from the factor's column counts.
 fn factor_flops(symbolic: &SymbolicCholesky<usize>) -> f64 {
     match symbolic.raw() {
