@@ -31,8 +31,12 @@ use serde::Serialize;
 
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct CreepOptions {
-    /// Steps per decade of time on the geometric grid (the recursion is second-order accurate
-    /// in the step; 100 per decade keeps S within 5e-5 of the exact answer for Table 2's sets).
+    /// Steps per decade of time on the geometric grid. The recursion is second-order accurate
+    /// while each step is short against the relaxation times; an arm with tau much shorter than
+    /// the step acts as a dashpot whose force the scheme takes at the step's mean velocity,
+    /// which is first order. With 100 per decade S is within 6e-5 of the exact answer for
+    /// Table 2's gm5 and 1e-6 for Burgers; Generalized Kelvin (a 250 GPa arm with
+    /// tau = 0.03 s) is within 2e-3, halving with each doubling of the steps.
     pub steps_per_decade: usize,
     /// The first step ends at this fraction of the shortest relaxation time (the jump at t = 0
     /// is taken exactly, with the glassy modulus).
@@ -134,7 +138,10 @@ pub fn creep(
             "creep needs finite report times >= 0 with at least one > 0",
         ));
     }
-    if opts.steps_per_decade == 0 || !(opts.first_step_fraction > 0.0) {
+    if opts.steps_per_decade == 0
+        || !opts.first_step_fraction.is_finite()
+        || opts.first_step_fraction <= 0.0
+    {
         return Err(Error::input(
             "creep options",
             "steps_per_decade",

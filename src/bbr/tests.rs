@@ -102,7 +102,7 @@ fn extra_times_are_merged_and_checked() {
 /// The bonded beam's creep run against the correspondence principle: every bond relaxes alike,
 /// so delta(t) = delta_el(E_ref) E_ref D(t) with D the creep compliance of the Prony series,
 /// here from the Laplace-domain partial fractions of `convert` (independent of the recursion).
-/// A Maxwell solid (gm5) and a fluid (Burgers, converted to its relaxation series).
+/// A Maxwell solid (gm5) and two fluids (Burgers, Kelvin, converted to relaxation series).
 #[test]
 fn creep_run_matches_the_correspondence_principle() {
     let e_ref = 192.8e6;
@@ -111,12 +111,15 @@ fn creep_run_matches_the_correspondence_principle() {
     let (u_el, _) = factored.solve(&model, 1.0, 1.0);
     let d_el = measure::midspan_deflection_m(&model, &u_el);
     let times = times_with(&[0.5, 2.0]).unwrap();
-    for name in ["gm5", "burgers"] {
+    // Tolerances from CreepOptions' doc: second order for gm5 and Burgers, first order for
+    // the Kelvin set's fast, stiff arm.
+    for (name, tol) in [("gm5", 1e-4), ("burgers", 1e-5), ("kelvin6", 3e-3)] {
         let m = preset(name).model;
         let prony = m.relaxation_series();
         let compliance = match name {
             "gm5" => convert::maxwell_to_kelvin(&prony),
-            _ => presets::burgers(),
+            "burgers" => presets::burgers(),
+            _ => presets::kelvin6(),
         };
         let run = creep::creep(
             &model,
@@ -135,7 +138,7 @@ fn creep_run_matches_the_correspondence_principle() {
         for (k, &t) in run.curve.times_s.iter().enumerate() {
             let exact = d_el * e_ref * compliance.creep_compliance_per_pa(t);
             let rel = run.curve.deflection_m[k] / exact - 1.0;
-            assert!(rel.abs() < 1e-4, "{name} t = {t}: {rel:e}");
+            assert!(rel.abs() < tol, "{name} t = {t}: {rel:e}");
         }
     }
 }

@@ -1,5 +1,6 @@
 //! The command line: one file per subcommand.
 
+mod bbr;
 mod fit;
 mod run;
 
@@ -29,6 +30,9 @@ pub enum Command {
     /// Fit Generalized Maxwell / Burgers / Generalized Kelvin models to BBR data (Tables 2-3,
     /// Figs. 6-7); write fit.json, fit.csv, fit.svg and one <model>.json per model.
     Fit(fit::FitArgs),
+    /// Simulated BBR test: key-time solves with E(t) on one factorization, S(t) (Eq. 14),
+    /// m(60), the Superpave check, and the true creep run of the same beam.
+    Bbr(bbr::BbrArgs),
 }
 
 /// Runs a command; the returned code is the process exit status.
@@ -36,5 +40,6 @@ pub fn dispatch(cli: Cli) -> crate::Result<i32> {
     match cli.command {
         Command::Run(a) => run::main(a),
         Command::Fit(a) => fit::main(a),
+        Command::Bbr(a) => bbr::main(a),
     }
 }
