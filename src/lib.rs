@@ -8,6 +8,7 @@ pub mod bbr;
 pub mod bbr_data;
 pub mod bond;
 pub mod bond_law;
+pub mod calibrate;
 pub mod cli;
 pub mod creep;
 pub mod engine;

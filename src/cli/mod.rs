@@ -1,6 +1,7 @@
 //! The command line: one file per subcommand.
 
 mod bbr;
+mod calibrate;
 mod fit;
 mod run;
 
@@ -33,6 +34,9 @@ pub enum Command {
     /// Simulated BBR test: key-time solves with E(t) on one factorization, S(t) (Eq. 14),
     /// m(60), the Superpave check, and the true creep run of the same beam.
     Bbr(bbr::BbrArgs),
+    /// The alpha calibration of Fig. 3 under each reading of Eqs. 6-7 and of Eq. 14's
+    /// dimensions, against the homogenised closed form.
+    Calibrate(calibrate::CalibrateArgs),
 }
 
 /// Runs a command; the returned code is the process exit status.
@@ -41,5 +45,6 @@ pub fn dispatch(cli: Cli) -> crate::Result<i32> {
         Command::Run(a) => run::main(a),
         Command::Fit(a) => fit::main(a),
         Command::Bbr(a) => bbr::main(a),
+        Command::Calibrate(a) => calibrate::main(a),
     }
 }
