@@ -42,6 +42,10 @@ pub struct Chart {
     pub y_log: bool,
     pub series: Vec<Series>,
     pub size_px: (u32, u32),
+    /// Fixed y range; points outside are left out (and counted in the legend).
+    pub y_range: Option<(f64, f64)>,
+    /// Where the legend goes.
+    pub legend: SeriesLabelPosition,
 }
 
 const COLOURS: [RGBColor; 8] = [
@@ -65,6 +69,8 @@ impl Chart {
             y_log: false,
             series: Vec::new(),
             size_px: (900, 600),
+            y_range: None,
+            legend: SeriesLabelPosition::UpperRight,
         }
     }
     pub fn log_x(mut self) -> Chart {
@@ -81,6 +87,16 @@ impl Chart {
             points,
             mark,
         });
+        self
+    }
+    /// Puts the legend in the lower left corner (for falling curves).
+    pub fn legend_lower_left(mut self) -> Chart {
+        self.legend = SeriesLabelPosition::LowerLeft;
+        self
+    }
+    /// Fixes the y range (points outside are not drawn).
+    pub fn with_y_range(mut self, lo: f64, hi: f64) -> Chart {
+        self.y_range = Some((lo, hi));
         self
     }
     pub fn line(self, label: &str, points: Vec<(f64, f64)>) -> Chart {
@@ -128,7 +144,10 @@ impl Chart {
     /// The chart as SVG text.
     pub fn to_svg(&self) -> Result<String> {
         let (x0, x1) = self.range(0, self.x_log)?;
-        let (y0, y1) = self.range(1, self.y_log)?;
+        let (y0, y1) = match self.y_range {
+            Some(r) => r,
+            None => self.range(1, self.y_log)?,
+        };
         let mut text = String::new();
         {
             let root = SVGBackend::with_string(&mut text, self.size_px).into_drawing_area();
@@ -169,27 +188,41 @@ impl Chart {
             .x_label_area_size(45)
             .y_label_area_size(70)
             .build_cartesian_2d(x, y)?;
+        let (x_log, y_log) = (self.x_log, self.y_log);
+        let fx = move |v: &f64| tick(*v, x_log);
+        let fy = move |v: &f64| tick(*v, y_log);
         chart
             .configure_mesh()
             .x_desc(&self.x_label)
             .y_desc(&self.y_label)
+            .x_label_formatter(&fx)
+            .y_label_formatter(&fy)
+            // plotters' minor lines on log axes bunch up into grey bands
+            .max_light_lines(if x_log || y_log { 0 } else { 4 })
             .label_style(("sans-serif", 14))
             .axis_desc_style(("sans-serif", 16))
             .draw()?;
         for (k, s) in self.series.iter().enumerate() {
             let colour = COLOURS[k % COLOURS.len()];
+            let in_range = |y: f64| self.y_range.is_none_or(|(lo, hi)| y >= lo && y <= hi);
             let pts: Vec<(f64, f64)> = s
                 .points
                 .iter()
                 .copied()
-                .filter(|p| p.0.is_finite() && p.1.is_finite())
+                .filter(|p| p.0.is_finite() && p.1.is_finite() && in_range(p.1))
                 .collect();
+            let off = s.points.len() - pts.len();
+            let label = if off > 0 {
+                format!("{} ({off} off the chart)", s.label)
+            } else {
+                s.label.clone()
+            };
             let line_style = ShapeStyle::from(&colour).stroke_width(2);
             match s.mark {
                 Mark::Line | Mark::LineAndPoints => {
                     chart
                         .draw_series(LineSeries::new(pts.clone(), line_style))?
-                        .label(&s.label)
+                        .label(&label)
                         .legend(move |(x, y)| {
                             PathElement::new(vec![(x, y), (x + 20, y)], line_style)
                         });
@@ -197,7 +230,7 @@ impl Chart {
                 Mark::DashedLine => {
                     chart
                         .draw_series(DashedLineSeries::new(pts.clone(), 8, 5, line_style))?
-                        .label(&s.label)
+                        .label(&label)
                         .legend(move |(x, y)| {
                             PathElement::new(vec![(x, y), (x + 20, y)], line_style)
                         });
@@ -210,7 +243,7 @@ impl Chart {
                         .map(|&p| Circle::new(p, 3, ShapeStyle::from(&colour).filled())),
                 )?;
                 if s.mark == Mark::Points {
-                    drawn.label(&s.label).legend(move |(x, y)| {
+                    drawn.label(&label).legend(move |(x, y)| {
                         Circle::new((x + 10, y), 3, ShapeStyle::from(&colour).filled())
                     });
                 }
@@ -221,9 +254,38 @@ impl Chart {
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
             .label_font(("sans-serif", 14))
-            .position(SeriesLabelPosition::UpperRight)
+            .position(self.legend.clone())
             .draw()?;
         Ok(())
+    }
+}
+
+/// A tick label: on a log axis only 1, 2 and 5 times a power of ten (the others stay blank so
+/// that labels never crowd), elsewhere the value with trailing zeros trimmed.
+fn tick(v: f64, log: bool) -> String {
+    if !v.is_finite() {
+        return String::new();
+    }
+    if log {
+        let e = v.log10().floor();
+        let mantissa = v / 10f64.powf(e);
+        let nice = [1.0, 2.0, 5.0, 10.0]
+            .iter()
+            .any(|m| (mantissa - m).abs() < 1e-6 * m);
+        if !nice {
+            return String::new();
+        }
+    }
+    let a = v.abs();
+    if a != 0.0 && !(1e-3..1e5).contains(&a) {
+        return format!("{v:.0e}");
+    }
+    let text = format!("{v:.4}");
+    let text = text.trim_end_matches('0').trim_end_matches('.');
+    if text == "-0" {
+        "0".into()
+    } else {
+        text.to_string()
     }
 }
 
@@ -258,6 +320,16 @@ mod tests {
         }
         // Three data circles plus one in the legend.
         assert_eq!(svg.matches("<circle").count(), 4);
+    }
+
+    #[test]
+    fn tick_labels() {
+        assert_eq!(tick(200.0, true), "200");
+        assert_eq!(tick(300.0, true), "");
+        assert_eq!(tick(0.05, true), "0.05");
+        assert_eq!(tick(1e-11, true), "1e-11");
+        assert_eq!(tick(0.30000000000000004, false), "0.3");
+        assert_eq!(tick(120.0, false), "120");
     }
 
     #[test]

@@ -299,7 +299,8 @@ fn charts(runs: &[MaterialRun]) -> (Chart, Chart) {
         "stiffness S(t) by Eq. 14 (MPa)",
     )
     .log_x()
-    .log_y();
+    .log_y()
+    .legend_lower_left();
     let mut d = Chart::new(
         "Simulated BBR: midspan deflection",
         "time t (s)",
@@ -338,6 +339,26 @@ fn charts(runs: &[MaterialRun]) -> (Chart, Chart) {
             );
         }
     }
+    // A relaxed fluid's key-time S can fall by orders of magnitude: keep three decades below
+    // the largest value on the chart (the files keep every number).
+    let all = |f: fn(&Curve) -> &Vec<f64>| -> Vec<f64> {
+        runs.iter()
+            .flat_map(|r| {
+                let mut v = f(&r.key_time.curve).clone();
+                if let Some(c) = &r.creep {
+                    v.extend(f(&c.method.curve));
+                }
+                v
+            })
+            .collect()
+    };
+    let stiff = all(|c| &c.stiffness_pa);
+    let s_max = stiff.iter().fold(300e6, |a: f64, &b| a.max(b)) * 1e-6;
+    let s_min = stiff.iter().fold(f64::INFINITY, |a: f64, &b| a.min(b)) * 1e-6;
+    s = s.with_y_range((s_min * 0.8).max(s_max * 1e-3), s_max * 1.25);
+    let defl = all(|c| &c.deflection_m);
+    let d_max = defl.iter().fold(4e-3, |a: f64, &b| a.max(b)) * 1e3;
+    d = d.with_y_range(0.05, d_max.min(50.0) * 1.25);
     s = s.series(
         "Superpave limit 300 MPa",
         vec![(t0, 300.0), (t1, 300.0)],
