@@ -4,12 +4,17 @@
 //! Flow: scene (TOML) -> [`model::Model`] -> engine -> [`result::RunResult`] ->
 //! [`measure::Measures`] -> report. Units are SI throughout.
 
+pub mod bbr;
+pub mod bbr_data;
 pub mod bond;
 pub mod bond_law;
+pub mod calibrate;
 pub mod cli;
 pub mod crosscheck;
+pub mod creep;
 pub mod engine;
 pub mod error;
+pub mod fit;
 pub mod lattice;
 pub mod measure;
 pub mod model;
@@ -18,6 +23,8 @@ pub mod plot;
 pub mod result;
 pub mod scene;
 pub mod solver;
+pub mod synthetic;
 pub mod theory;
+pub mod viscoelastic;
 
 pub use error::{Error, Result};

@@ -2,6 +2,9 @@
 
 pub mod bench;
 mod crosscheck;
+mod bbr;
+mod calibrate;
+mod fit;
 mod run;
 
 use clap::{Parser, Subcommand};
@@ -31,6 +34,15 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// Run a cross-check suite on every engine it names; write the agreement report.
     Crosscheck(crosscheck::CrosscheckArgs),
+    /// Fit Generalized Maxwell / Burgers / Generalized Kelvin models to BBR data (Tables 2-3,
+    /// Figs. 6-7); write fit.json, fit.csv, fit.svg and one <model>.json per model.
+    Fit(fit::FitArgs),
+    /// Simulated BBR test: key-time solves with E(t) on one factorization, S(t) (Eq. 14),
+    /// m(60), the Superpave check, and the true creep run of the same beam.
+    Bbr(bbr::BbrArgs),
+    /// The alpha calibration of Fig. 3 under each reading of Eqs. 6-7 and of Eq. 14's
+    /// dimensions, against the homogenised closed form.
+    Calibrate(calibrate::CalibrateArgs),
 }
 
 /// Runs a command; the returned code is the process exit status.
@@ -39,5 +51,8 @@ pub fn dispatch(cli: Cli) -> crate::Result<i32> {
         Command::Run(a) => run::main(a),
         Command::Bench(a) => bench::main(a),
         Command::Crosscheck(a) => crosscheck::main(a),
+        Command::Fit(a) => fit::main(a),
+        Command::Bbr(a) => bbr::main(a),
+        Command::Calibrate(a) => calibrate::main(a),
     }
 }

@@ -263,16 +263,45 @@ impl Factored {
         load_scale: f64,
         stiffness_scale: f64,
     ) -> (Vec<[f64; 3]>, Option<Vec<[f64; 3]>>) {
+        let mut forces = vec![[0.0; 3]; model.particles.len()];
+        for &(p, f) in &model.loads {
+            for a in 0..3 {
+                forces[p][a] += f[a] * load_scale;
+            }
+        }
+        self.solve_forces(model, &forces, None, stiffness_scale)
+    }
+
+    /// Solves K u = f for any forces (N) and moments (N m) per particle of the full model, with
+    /// every stiffness scaled by `stiffness_scale`: the step of a viscoelastic creep run, whose
+    /// load is the external force plus the bonds' remembered forces. Entries on fixed DOFs are
+    /// reactions and are ignored; `moments` is ignored for 3-DOF models. On a symmetry-reduced
+    /// factorization the load must have the model's symmetry (the reduced system sees only its
+    /// symmetric part); loads derived from the model's own symmetric answer do.
+    pub fn solve_forces(
+        &self,
+        model: &Model,
+        forces_n: &[[f64; 3]],
+        moments_nm: Option<&[[f64; 3]]>,
+        stiffness_scale: f64,
+    ) -> (Vec<[f64; 3]>, Option<Vec<[f64; 3]>>) {
         let n = self.stats.free_dofs;
+        let ndof = model.dofs_per_particle();
         let red = &self.reduction;
         let mut rhs = vec![0.0f64; n];
-        for &(p, f) in &model.loads {
+        for p in 0..model.particles.len() {
             let r = red.rep_of[p];
-            for a in 0..3 {
+            for a in 0..ndof {
                 let k = self.dof_of[r][a];
-                if k != FIXED {
-                    rhs[k] += red.sign[p][a] * f[a] * load_scale * self.scale[k];
+                if k == FIXED {
+                    continue;
                 }
+                let v = if a < 3 {
+                    forces_n[p][a]
+                } else {
+                    moments_nm.map(|m| m[p][a - 3]).unwrap_or(0.0)
+                };
+                rhs[k] += red.sign[p][a] * v * self.scale[k];
             }
         }
         let par = Par::rayon(0);
@@ -284,7 +313,6 @@ impl Factored {
             par,
             MemStack::new(&mut mem),
         );
-        let ndof = model.dofs_per_particle();
         let value = |p: usize, a: usize| -> f64 {
             let k = self.dof_of[red.rep_of[p]][a];
             if k == FIXED {
@@ -294,14 +322,9 @@ impl Factored {
             }
         };
         let np = model.particles.len();
-        let mut disp: Vec<[f64; 3]> = (0..np)
-            .map(|p| [value(p, 0), value(p, 1), value(p, 2)])
-            .collect();
-        let mut rot: Option<Vec<[f64; 3]>> = (ndof == 6).then(|| {
-            (0..np)
-                .map(|p| [value(p, 3), value(p, 4), value(p, 5)])
-                .collect()
-        });
+        let mut disp: Vec<[f64; 3]> = (0..np).map(|p| [value(p, 0), value(p, 1), value(p, 2)]).collect();
+        let mut rot: Option<Vec<[f64; 3]>> =
+            (ndof == 6).then(|| (0..np).map(|p| [value(p, 3), value(p, 4), value(p, 5)]).collect());
         if !red.dropped_pins.is_empty() {
             restore_pins(model, &mut disp, rot.as_deref_mut());
         }
