@@ -221,13 +221,11 @@ fn full_load(model: &str, nx: usize, ny: usize, nz: usize) {
 }
 
 #[test]
-#[ignore = "needs native-explicit (issue 3)"]
 fn parallel_bond_agrees_with_native_explicit_at_full_load() {
     full_load("parallel-bond", 20, 3, 4);
 }
 
 #[test]
-#[ignore = "needs native-explicit (issue 3)"]
 fn central_agrees_with_native_explicit_at_full_load() {
     full_load("central", 20, 3, 4);
 }

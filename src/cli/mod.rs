@@ -1,9 +1,9 @@
 //! The command line: one file per subcommand.
 
-pub mod bench;
-mod crosscheck;
 mod bbr;
+pub mod bench;
 mod calibrate;
+mod crosscheck;
 mod fit;
 mod run;
 

@@ -152,7 +152,10 @@ impl Factored {
                 MemStack::new(&mut mem),
                 Default::default(),
             )
-            .map_err(|e| Error::Numerical(format!("Cholesky factorization failed: {e:?}")))?;
+            .map_err(|e| {
+                let faer::linalg::solvers::LltError::NonPositivePivot { index } = e;
+                singular_error(model, &reduction, &dof_of, &[index])
+            })?;
         timer.lap("factor");
 
         let supernodal = matches!(
@@ -185,31 +188,12 @@ impl Factored {
         if collapsed.is_empty() {
             return Ok(());
         }
-        let mut by_dof: Vec<(usize, usize)> = Vec::new();
-        for (r, dofs) in self.dof_of.iter().enumerate() {
-            for (a, &k) in dofs.iter().enumerate() {
-                if k != FIXED && collapsed.binary_search(&k).is_ok() {
-                    by_dof.push((self.reduction.reps[r], a));
-                }
-            }
-        }
-        let shown: Vec<String> = by_dof
-            .iter()
-            .take(8)
-            .map(|&(p, a)| format!("{} of {}", DOF_NAMES[a], model.describe_particle(p)))
-            .collect();
-        Err(Error::Singular(format!(
-            "the stiffness matrix is singular: {} DOF(s) have no stiffness independent of the others \
-             (zero-energy modes, a mechanism{}); free DOFs: {}{}",
-            by_dof.len(),
-            if model.bond_model == crate::model::BondModel::Central {
-                ": central springs need the face diagonals to carry shear"
-            } else {
-                ""
-            },
-            shown.join(", "),
-            if by_dof.len() > shown.len() { ", ..." } else { "" }
-        )))
+        Err(singular_error(
+            model,
+            &self.reduction,
+            &self.dof_of,
+            &collapsed,
+        ))
     }
 
     /// Factor columns whose pivot was clamped by the regularization (sorted).
@@ -322,9 +306,14 @@ impl Factored {
             }
         };
         let np = model.particles.len();
-        let mut disp: Vec<[f64; 3]> = (0..np).map(|p| [value(p, 0), value(p, 1), value(p, 2)]).collect();
-        let mut rot: Option<Vec<[f64; 3]>> =
-            (ndof == 6).then(|| (0..np).map(|p| [value(p, 3), value(p, 4), value(p, 5)]).collect());
+        let mut disp: Vec<[f64; 3]> = (0..np)
+            .map(|p| [value(p, 0), value(p, 1), value(p, 2)])
+            .collect();
+        let mut rot: Option<Vec<[f64; 3]>> = (ndof == 6).then(|| {
+            (0..np)
+                .map(|p| [value(p, 3), value(p, 4), value(p, 5)])
+                .collect()
+        });
         if !red.dropped_pins.is_empty() {
             restore_pins(model, &mut disp, rot.as_deref_mut());
         }
@@ -396,6 +385,46 @@ fn restore_pins(model: &Model, disp: &mut [[f64; 3]], mut rot: Option<&mut [[f64
             }
         }
     }
+}
+
+/// The error for a factorization whose pivots at `columns` (sorted) collapsed or went negative.
+fn singular_error(
+    model: &Model,
+    reduction: &Reduction,
+    dof_of: &[[usize; 6]],
+    columns: &[usize],
+) -> Error {
+    let mut by_dof: Vec<(usize, usize)> = Vec::new();
+    for (r, dofs) in dof_of.iter().enumerate() {
+        for (a, &k) in dofs.iter().enumerate() {
+            if k != FIXED && columns.binary_search(&k).is_ok() {
+                by_dof.push((reduction.reps[r], a));
+            }
+        }
+    }
+    let shown: Vec<String> = by_dof
+        .iter()
+        .take(8)
+        .map(|&(p, a)| format!("{} of {}", DOF_NAMES[a], model.describe_particle(p)))
+        .collect();
+    let hint = match model.bond_model {
+        crate::model::BondModel::Central => ": central springs need the face diagonals to carry shear",
+        crate::model::BondModel::ParallelBond => {
+            ": without bending stiffness in the bonds (alpha = 0, or parallel_radius = \"literal-eq6\" whose \
+             parallel bond is 2.5e-4 R wide) neighbouring balls can counter-rotate like gears"
+        }
+    };
+    Error::Singular(format!(
+        "the stiffness matrix is singular: {} DOF(s) have no stiffness independent of the others \
+         (zero-energy modes, a mechanism{hint}); free DOFs: {}{}",
+        by_dof.len(),
+        shown.join(", "),
+        if by_dof.len() > shown.len() {
+            ", ..."
+        } else {
+            ""
+        }
+    ))
 }
 
 /// Flop count of the numeric factorization from the factor's column counts.
