@@ -38,12 +38,14 @@ OUTCOME_NON_FINITE = "non-finite"
 OUTCOME_INTERACTIONS = "interaction-count"
 OUTCOME_STALLED = "stalled"
 
-# Stall test: the run stops when the last window of steps did not lower the best residual by
-# STALL_GAIN. The window is a quarter of the steps so far (at least STALL_MIN_CHECKS checks), so
-# only a decay slower than a factor e per ~2500 checks could be cut; what stops is a residual
+# Stall test: the run stops when the last window of steps did not at least halve the best residual
+# (STALL_GAIN). The window is a quarter of the steps so far (at least STALL_MIN_CHECKS checks), so
+# only a decay slower than a factor 2 per third of the run could be cut; what stops is a residual
 # sitting at its round-off floor (each bond force carries ~kn * eps * |position| of noise, which a
-# tolerance set too low for a small load can never get under), where records become rare.
-STALL_GAIN = 0.98
+# tolerance set too low for a small load can never get under). The floor is noisy: a gain close
+# to 1 keeps finding new records in the noise and never stops (seen: 1.6e6 steps at a 2.3e-7
+# floor with a 2e-7 tolerance).
+STALL_GAIN = 0.5
 STALL_MIN_CHECKS = 50
 STALL_WINDOW_FRACTION = 0.25
 
