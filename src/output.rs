@@ -176,6 +176,30 @@ impl ResultFile {
             self.reaction_right_n,
             pct(e.reactions_vs_load)
         );
+        if let Some(red) = self.info.get("reduction") {
+            let planes: Vec<&str> = red["planes"]
+                .as_array()
+                .map(|a| a.iter().filter_map(|v| v.as_str()).collect())
+                .unwrap_or_default();
+            if planes.is_empty() {
+                s += "  full model solved (no symmetry found to use)\n";
+            } else {
+                s += &format!(
+                    "  solved on {} of {} balls by symmetry: {} (exact; --full-model solves them all)\n",
+                    red["representatives"],
+                    self.particles,
+                    planes.join(", ")
+                );
+            }
+            for note in red["notes"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .filter_map(|v| v.as_str())
+            {
+                s += &format!("    {note}\n");
+            }
+        }
         if let Some(r) = self.convergence.residual {
             s += &format!(
                 "  residual {:.3e}{}{}\n",

@@ -1,5 +1,14 @@
-//! Mirror symmetry: a scene symmetric about the midspan and mid-width planes is solved on one
-//! half or quarter of its particles, exactly.
+//! Symmetry: a scene symmetric about the midspan and mid-width planes is solved on one half or
+//! quarter of its particles, and a scene that is the same in every row across the width, whose
+//! bonds either lie in an x-z plane or point exactly across it (the parallel-bond lattice), is
+//! solved on one row of balls: a plane problem. Both are exact.
+//!
+//! Why the plane problem is exact: with loads and supports the same in every row, the field with
+//! u_y = theta_x = theta_z = 0 and the same (u_x, u_z, theta_y) in every row leaves the bonds along
+//! y unstrained (equal displacements, no relative rotation, and n x theta = 0 for n = y and theta
+//! along y), and bonds in an x-z plane produce no force out of it; so the in-plane answer of one
+//! row satisfies equilibrium of the whole beam and, the solution being unique, is the answer.
+//! A central lattice fails the check (its face diagonals cross rows at an angle).
 //!
 //! The symmetric load of a symmetric beam has a symmetric answer (up to the rigid motion the pins
 //! fix), so every particle's DOFs are its representative's with a sign: a reflection across the
@@ -62,15 +71,22 @@ impl Reduction {
     pub fn analyse(model: &Model) -> Reduction {
         let mut notes = Vec::new();
         let mut mirrors: Vec<Mirror> = Vec::new();
-        for axis in [0usize, 1] {
-            match Mirror::find(model, axis) {
+        match Mirror::find(model, 0) {
+            Ok(m) => mirrors.push(m),
+            Err(why) => notes.push(format!("{} plane not used: {why}", AXIS_PLANE[0])),
+        }
+        // Across the width: one row if the scene is a plane problem, else the mid-width mirror.
+        // Either alone would leave the x pin's rigid mode free: use them only with the midspan plane.
+        if !mirrors.is_empty() {
+            match Mirror::uniform_rows(model) {
                 Ok(m) => mirrors.push(m),
-                Err(why) => notes.push(format!("{} plane not used: {why}", AXIS_PLANE[axis])),
-            }
-            // The mid-width plane alone would leave the x pin asymmetric and x translation free:
-            // use it only together with the midspan plane.
-            if mirrors.is_empty() {
-                break;
+                Err(why) => {
+                    notes.push(format!("plane problem not used: {why}"));
+                    match Mirror::find(model, 1) {
+                        Ok(m) => mirrors.push(m),
+                        Err(why) => notes.push(format!("{} plane not used: {why}", AXIS_PLANE[1])),
+                    }
+                }
             }
         }
         if mirrors.is_empty() {
@@ -120,13 +136,12 @@ impl Reduction {
                     fixed[r][a] = false;
                 }
             }
-            // A particle on a mirror plane is its own image: DOFs the mirror flips vanish.
+            // A particle on a mirror plane is its own image: DOFs the mirror flips vanish. A plane
+            // problem has no out-of-plane DOFs at all.
             for m in &mirrors {
-                if m.image[p] == p {
-                    for a in 0..6 {
-                        if m.sign[a] < 0.0 {
-                            fixed[r][a] = true;
-                        }
+                for a in 0..6 {
+                    if m.forced_zero[a] || (m.image[p] == p && m.sign[a] < 0.0) {
+                        fixed[r][a] = true;
                     }
                 }
             }
@@ -137,10 +152,7 @@ impl Reduction {
             sign,
             reps,
             fixed,
-            planes: mirrors
-                .iter()
-                .map(|m| AXIS_PLANE[m.axis].to_string())
-                .collect(),
+            planes: mirrors.iter().map(|m| m.label.clone()).collect(),
             dropped_pins,
             notes,
             representatives,
@@ -151,13 +163,15 @@ impl Reduction {
 const AXIS_PLANE: [&str; 3] = ["midspan (x)", "mid-width (y)", "mid-height (z)"];
 
 struct Mirror {
-    axis: usize,
+    label: String,
     /// Mirror image of each particle.
     image: Vec<usize>,
     /// Whether the particle lies in the representative half (coordinate <= the plane).
     keeps: Vec<bool>,
     /// DOF signs of the reflection.
     sign: [f64; 6],
+    /// DOFs that vanish everywhere (the out-of-plane DOFs of a plane problem).
+    forced_zero: [bool; 6],
 }
 
 impl Mirror {
@@ -264,10 +278,115 @@ impl Mirror {
             .map(|p| p.position_m[axis] <= c + tol)
             .collect();
         Ok(Mirror {
-            axis,
+            label: AXIS_PLANE[axis].to_string(),
             image,
             keeps,
             sign,
+            forced_zero: [false; 6],
+        })
+    }
+
+    /// Every row across the width (iy) a copy of row 0, and every bond either inside an x-z plane
+    /// or exactly along y: the scene is a plane problem, solved on row 0.
+    fn uniform_rows(model: &Model) -> Result<Mirror, String> {
+        let n = model.particles.len();
+        let d = model.lattice.spacing_m;
+        let tol = 1e-9 * d;
+        let g = crate::lattice::Grid::of(&model.lattice);
+        if g.len() != n {
+            return Err("the particles are not the scene's lattice".into());
+        }
+        let image: Vec<usize> = model
+            .particles
+            .iter()
+            .map(|p| g.id(p.grid[0], 0, p.grid[2]))
+            .collect();
+        for (i, p) in model.particles.iter().enumerate() {
+            let q = &model.particles[image[i]];
+            if (p.position_m[0] - q.position_m[0]).abs() > tol
+                || (p.position_m[2] - q.position_m[2]).abs() > tol
+            {
+                return Err(format!(
+                    "{} is not a copy of its row-0 ball",
+                    model.describe_particle(i)
+                ));
+            }
+            if p.radius_m != q.radius_m {
+                return Err(format!(
+                    "{} differs in radius from its row-0 ball",
+                    model.describe_particle(i)
+                ));
+            }
+        }
+        let bonds: HashMap<(usize, usize), usize> = model
+            .bonds
+            .iter()
+            .enumerate()
+            .map(|(k, b)| ((b.i, b.j), k))
+            .collect();
+        for b in &model.bonds {
+            let nv = model.bond_normal(b);
+            let across = model.particles[b.i].grid[1] != model.particles[b.j].grid[1];
+            if across {
+                if nv[0].abs() > 1e-12 || nv[2].abs() > 1e-12 {
+                    return Err(format!(
+                        "bond {}-{} crosses rows at an angle (face diagonals couple the rows)",
+                        b.i, b.j
+                    ));
+                }
+                continue;
+            }
+            if nv[1].abs() > 1e-12 {
+                return Err(format!("bond {}-{} leaves its x-z plane", b.i, b.j));
+            }
+            let (i, j) = (image[b.i], image[b.j]);
+            let k = bonds
+                .get(&(i.min(j), i.max(j)))
+                .ok_or_else(|| format!("bond {}-{} has no copy in row 0", b.i, b.j))?;
+            if model.bonds[*k].stiffness != b.stiffness {
+                return Err(format!(
+                    "bond {}-{} differs in stiffness from its row-0 copy",
+                    b.i, b.j
+                ));
+            }
+        }
+        let pins: std::collections::HashSet<(usize, usize)> =
+            model.groups.pins.iter().copied().collect();
+        for p in 0..n {
+            for a in [0usize, 2, 4] {
+                let mine = model.fixed[p][a] && !pins.contains(&(p, a));
+                let theirs = model.fixed[image[p]][a] && !pins.contains(&(image[p], a));
+                if mine != theirs {
+                    return Err(format!(
+                        "support of {} differs from its row-0 ball",
+                        model.describe_particle(p)
+                    ));
+                }
+            }
+        }
+        let mut load = vec![[0.0; 3]; n];
+        for &(p, f) in &model.loads {
+            for a in 0..3 {
+                load[p][a] += f[a];
+            }
+        }
+        let small = 1e-12 * model.total_load_n.abs();
+        for p in 0..n {
+            if load[p][1].abs() > small
+                || (0..3).any(|a| (load[p][a] - load[image[p]][a]).abs() > small)
+            {
+                return Err(format!(
+                    "load on {} differs from its row-0 ball",
+                    model.describe_particle(p)
+                ));
+            }
+        }
+        Ok(Mirror {
+            label: "rows across the width (plane problem)".to_string(),
+            keeps: model.particles.iter().map(|p| p.grid[1] == 0).collect(),
+            image,
+            sign: [1.0; 6],
+            forced_zero: [false, true, false, true, false, true],
         })
     }
 }
@@ -290,11 +409,37 @@ mod tests {
     }
 
     #[test]
-    fn quarter_of_even_and_odd_beams() {
-        for (nx, ny, reps) in [(10, 4, 5 * 2 * 3), (11, 5, 6 * 3 * 3)] {
+    fn parallel_bond_beams_are_plane_problems() {
+        for (nx, ny, reps) in [(10, 4, 5 * 3), (11, 5, 6 * 3)] {
             let m = model(nx, ny);
             let r = Reduction::analyse(&m);
             assert_eq!(r.planes.len(), 2, "{:?}", r.notes);
+            assert!(r.planes[1].contains("plane problem"));
+            assert_eq!(r.representatives, reps);
+        }
+    }
+
+    #[test]
+    fn central_beams_are_quartered() {
+        for (nx, ny, reps) in [(10, 4, 5 * 2 * 3), (11, 5, 6 * 3 * 3)] {
+            let mut m = model(nx, ny);
+            let s = Scene::from_toml(
+                &format!(
+                    "[lattice]\nnx={nx}\nny={ny}\nnz=3\nspacing_m=0.001\n[material]\nyoungs_modulus_pa=1e8\n\
+                     [bond]\nmodel=\"central\"\n[load]\ntotal_force_n=1.0\n"
+                ),
+                "t",
+            )
+            .unwrap();
+            m = Model::from_scene(&s).unwrap_or(m);
+            let r = Reduction::analyse(&m);
+            assert_eq!(
+                r.planes,
+                vec!["midspan (x)", "mid-width (y)"],
+                "{:?}",
+                r.notes
+            );
+            assert!(r.notes[0].contains("at an angle"), "{:?}", r.notes);
             assert_eq!(r.representatives, reps);
             // Every pin is asymmetric under one of the two mirrors.
             assert_eq!(r.dropped_pins.len(), 3);
