@@ -182,7 +182,7 @@ impl ResultFile {
                 .map(|a| a.iter().filter_map(|v| v.as_str()).collect())
                 .unwrap_or_default();
             if planes.is_empty() {
-                s += "  full model solved (no symmetry found to use)\n";
+                s += "  full model solved\n";
             } else {
                 s += &format!(
                     "  solved on {} of {} balls by symmetry: {} (exact; --full-model solves them all)\n",

@@ -77,7 +77,9 @@ impl Factored {
             f.reduction.notes = reduction.notes;
             return Ok(f);
         }
-        Factored::build(model, Reduction::identity(model))
+        let mut f = Factored::build(model, Reduction::identity(model))?;
+        f.reduction.notes = vec!["model reduction turned off (--full-model)".into()];
+        Ok(f)
     }
 
     fn build(model: &Model, reduction: Reduction) -> Result<Factored> {
