@@ -81,3 +81,45 @@ fn a_broken_symmetry_falls_back_to_the_full_model() {
     let notes = r.info["reduction"]["notes"].to_string();
     assert!(notes.contains("stiffness"), "{notes}");
 }
+
+#[test]
+fn the_time_stepping_engines_run_the_plane_problem_row_exactly() {
+    // native-explicit on one row (through engine::run) against the exact solve of the whole beam,
+    // in the linear regime: the row must carry the beam's answer to the explicit tolerance.
+    use bbr_dem::engine::{self, RunOptions};
+    use bbr_dem::measure::Measures;
+    let m = model("model=\"parallel-bond\"\nalpha=1.0941", 24, 4, 3).with_load_scale(1e-3);
+    let exact = implicit::solve_with(&m, false).unwrap();
+    let explicit = engine::by_name("native-explicit").unwrap();
+    let row = engine::run(explicit.as_ref(), &m, &RunOptions::default()).unwrap();
+    assert_eq!(row.info["reduction"]["representatives"], 24 * 3);
+    assert_eq!(row.displacement_m.len(), m.particles.len());
+    let (a, b) = (Measures::of(&m, &row), Measures::of(&m, &exact));
+    // The explicit run stops at residual 1e-7 of the load; its error in the measures is of
+    // that order times the beam's condition, well below 1e-5 here (see tests/explicit.rs).
+    assert!((a.deflection_m / b.deflection_m - 1.0).abs() < 1e-5);
+    assert!((a.sigma11_bottom_pa / b.sigma11_bottom_pa - 1.0).abs() < 1e-5);
+    // Every row moves as row 0, and the bonds along y carry nothing.
+    for (p, q) in m.particles.iter().zip(&row.displacement_m) {
+        let r0 = m
+            .particles
+            .iter()
+            .position(|o| o.grid[0] == p.grid[0] && o.grid[1] == 0 && o.grid[2] == p.grid[2])
+            .unwrap();
+        assert_eq!(*q, row.displacement_m[r0]);
+    }
+    for (b, f) in m.bonds.iter().zip(&row.bond_forces) {
+        if m.particles[b.i].grid[1] != m.particles[b.j].grid[1] {
+            assert_eq!(f.force_on_i_n, [0.0; 3]);
+        }
+    }
+    // --full-model runs every ball.
+    let opts = RunOptions {
+        full_model: true,
+        ..RunOptions::default()
+    };
+    let full = engine::run(explicit.as_ref(), &m, &opts).unwrap();
+    assert!(full.info.get("reduction").is_none());
+    let c = Measures::of(&m, &full);
+    assert!((c.deflection_m / b.deflection_m - 1.0).abs() < 1e-5);
+}

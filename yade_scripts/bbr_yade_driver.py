@@ -45,9 +45,14 @@ OUTCOME_STALLED = "stalled"
 # tolerance set too low for a small load can never get under). The floor is noisy: a gain close
 # to 1 keeps finding new records in the noise and never stops (seen: 1.6e6 steps at a 2.3e-7
 # floor with a 2e-7 tolerance).
+# A slender beam under local damping can also decay slower than that while it is still far from
+# equilibrium (the paper beam's row: residual 5e-2 at 20,000 steps, deflection still rising 1 % per
+# quarter-run), so a stall also needs the midspan deflection to have stopped moving: less than
+# STALL_DEFLECTION_CHANGE (relative) over the window.
 STALL_GAIN = 0.5
 STALL_MIN_CHECKS = 50
 STALL_WINDOW_FRACTION = 0.25
+STALL_DEFLECTION_CHANGE = 1e-6
 
 # Exit status when the YADE library cannot be imported (the Rust side says how to install it).
 EXIT_NO_YADE = 4
@@ -260,7 +265,7 @@ def main(run_dir):
         elif res <= tol:
             run["outcome"] = OUTCOME_CONVERGED
             O.pause()
-        elif stalled(status["residual_history"]):
+        elif stalled(status["residual_history"], status["history"]):
             run["outcome"] = OUTCOME_STALLED
             O.pause()
 
@@ -305,8 +310,9 @@ def main(run_dir):
 CHECK = None
 
 
-def stalled(history):
-    """The stall test above, on [[step, residual], ...]: True when the residual stopped falling."""
+def stalled(history, deflections):
+    """The stall test above, on [[step, residual], ...] and [[step, deflection], ...]: True when
+    the residual stopped falling and the deflection stopped moving."""
     if len(history) < 2 * STALL_MIN_CHECKS:
         return False
     steps = history[-1][0]
@@ -315,7 +321,11 @@ def stalled(history):
     recent = [r for s, r in history if s >= start and r is not None]
     if not before or not recent:
         return False
-    return min(recent) > STALL_GAIN * min(before)
+    window = [d for s, d in deflections if s >= start and d is not None]
+    if not window or window[-1] == 0.0:
+        return False
+    moved = (max(window) - min(window)) / abs(window[-1])
+    return min(recent) > STALL_GAIN * min(before) and moved < STALL_DEFLECTION_CHANGE
 
 
 def run_check():

@@ -10,7 +10,7 @@ jobs:
   shard:
     runs-on: ubuntu-latest
     container: debian:12
-    timeout-minutes: 300
+    timeout-minutes: 350
     strategy:
       fail-fast: false
       matrix:

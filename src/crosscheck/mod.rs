@@ -156,11 +156,13 @@ pub fn run_engine(
         time_limit_s: case.time_limit_s,
         progress: false,
         mpi_ranks: 1,
-        full_model: false,
+        full_model: case.full_model,
         settings: case.settings.get(engine_name).cloned().unwrap_or_default(),
     };
     let start = std::time::Instant::now();
-    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| eng.run(model, &opts)));
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        engine::run(eng.as_ref(), model, &opts)
+    }));
     let wall = start.elapsed().as_secs_f64();
     match outcome {
         Ok(Ok(result)) => RunRecord::ran(&case.id, model, &result, wall),

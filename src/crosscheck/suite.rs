@@ -12,6 +12,7 @@
 //! tolerance = { deflection = 1e-5, sigma11_bottom = 1e-5 }
 //! theory = { eq8_discrete = 0.05, timoshenko_discrete = 0.05 }   # optional PASS/FAIL on theory
 //! not_applicable = { liggghts = "LIGGGHTS 3.8.0 has no rotational bond" }
+//! full_model = true                        # no plane-problem row for the explicit engines
 //! [case.settings.native-explicit]
 //! tolerance = "1e-10"
 //! ```
@@ -69,6 +70,8 @@ pub struct Case {
     pub settings: BTreeMap<String, BTreeMap<String, String>>,
     /// Wall-clock limit per engine run (s).
     pub time_limit_s: f64,
+    /// Run every engine on the full model (no plane-problem row, no symmetry reduction).
+    pub full_model: bool,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -99,6 +102,7 @@ struct RawCase {
     not_applicable: Option<BTreeMap<String, String>>,
     settings: Option<BTreeMap<String, BTreeMap<String, toml::Value>>>,
     time_limit_s: Option<f64>,
+    full_model: Option<bool>,
 }
 
 impl Suite {
@@ -254,6 +258,7 @@ impl Suite {
                 not_applicable,
                 settings,
                 time_limit_s,
+                full_model: rc.full_model.unwrap_or(false),
             });
         }
         Ok(Suite {

@@ -3,6 +3,7 @@
 
 pub mod liggghts;
 pub mod native;
+pub mod plane;
 pub mod yade;
 
 use crate::error::{Error, Result};
@@ -49,6 +50,11 @@ pub trait Engine: Sync {
     /// Ok when this engine can run the model; otherwise the reason it cannot.
     fn supports(&self, model: &Model) -> std::result::Result<(), String>;
     fn run(&self, model: &Model, opts: &RunOptions) -> Result<RunResult>;
+    /// Whether the engine reduces the model itself (the exact solver: mirrors and the plane
+    /// problem); the others are given the plane problem's one row by [`run`].
+    fn reduces_itself(&self) -> bool {
+        false
+    }
 }
 
 /// Names accepted by `--engine`.
@@ -71,14 +77,35 @@ pub fn by_name(name: &str) -> Result<Box<dyn Engine>> {
     }
 }
 
-/// Runs an engine after checking that it supports the model.
+/// Runs an engine after checking that it supports the model. Unless `opts.full_model`, a plane
+/// problem is run as its one row (exact; see [`plane`]) and the answer spread over the beam.
 pub fn run(engine: &dyn Engine, model: &Model, opts: &RunOptions) -> Result<RunResult> {
     engine.supports(model).map_err(|why| Error::Engine {
         engine: engine.name().into(),
         message: format!("cannot run this scene: {why}"),
         run_dir: None,
     })?;
-    engine.run(model, opts)
+    if opts.full_model || engine.reduces_itself() {
+        return engine.run(model, opts);
+    }
+    match plane::RowModel::of(model) {
+        Ok(row) => {
+            let result = engine.run(&row.model, opts)?;
+            Ok(row.expand(model, result))
+        }
+        Err(why) => {
+            let mut result = engine.run(model, opts)?;
+            result.info.insert(
+                "reduction".into(),
+                serde_json::json!({
+                    "planes": [],
+                    "representatives": model.particles.len(),
+                    "notes": [format!("plane problem not used: {why}")],
+                }),
+            );
+            Ok(result)
+        }
+    }
 }
 
 impl RunOptions {

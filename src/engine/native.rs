@@ -19,6 +19,9 @@ impl Engine for Implicit {
         opts.check_setting_keys(self.name(), &[])?;
         crate::solver::implicit::solve_with(model, !opts.full_model)
     }
+    fn reduces_itself(&self) -> bool {
+        true
+    }
 }
 
 /// Explicit DEM time stepping to static equilibrium, geometrically exact (see

@@ -160,6 +160,12 @@ impl Reduction {
     }
 }
 
+/// Ok when every row across the width is a copy of row 0 with bonds inside x-z planes or along
+/// y (a plane problem); otherwise why not.
+pub fn plane_problem(model: &Model) -> Result<(), String> {
+    Mirror::uniform_rows(model).map(|_| ())
+}
+
 const AXIS_PLANE: [&str; 3] = ["midspan (x)", "mid-width (y)", "mid-height (z)"];
 
 struct Mirror {
