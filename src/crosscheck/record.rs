@@ -83,6 +83,13 @@ impl RunRecord {
     pub fn ran(case: &str, model: &Model, result: &RunResult, wall_time_s: f64) -> RunRecord {
         let m = Measures::of(model, result);
         let steps = result.convergence.steps;
+        // A reduced run (the plane problem's row) steps fewer bonds than the model has.
+        let stepped_bonds = result
+            .info
+            .get("reduction")
+            .and_then(|r| r.get("bonds_stepped"))
+            .and_then(|b| b.as_u64())
+            .map_or(model.bonds.len(), |b| b as usize);
         RunRecord {
             case: case.into(),
             engine: result.engine.clone(),
@@ -103,7 +110,7 @@ impl RunRecord {
             wall_time_s: Some(wall_time_s),
             ns_per_bond_step: steps
                 .filter(|&s| s > 0)
-                .map(|s| wall_time_s * 1e9 / (s as f64 * model.bonds.len().max(1) as f64)),
+                .map(|s| wall_time_s * 1e9 / (s as f64 * stepped_bonds.max(1) as f64)),
             history: result.convergence.history.clone(),
             bonds: model.bonds.len(),
             particles: model.particles.len(),

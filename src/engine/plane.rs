@@ -165,6 +165,7 @@ impl RowModel {
             serde_json::json!({
                 "planes": ["rows across the width (plane problem)"],
                 "representatives": self.model.particles.len(),
+                "bonds_stepped": self.model.bonds.len(),
                 "notes": [format!(
                     "the engine ran one row of {} balls with 1/{} of the load; every row moves alike",
                     self.model.particles.len(),
