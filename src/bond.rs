@@ -88,6 +88,58 @@ pub fn parallel_bond(
     }
 }
 
+/// The two parts of one bond of the paper's model (Eqs. 3-7), kept apart where they break
+/// apart: the contact bond (kn = ks, Eq. 4) and the parallel bond with its geometry (Eqs. 5-7).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct BondParts {
+    /// Contact bond: kn, ks on the contact point; no bending or twisting spring.
+    pub contact: BondStiffness,
+    /// Parallel bond: kbar_n A, kbar_s A, kbar_n I, kbar_s J.
+    pub parallel: BondStiffness,
+    pub geometry: ParallelBond,
+}
+
+impl BondParts {
+    /// Their sum, the bond's small-strain stiffness.
+    pub fn total(&self) -> BondStiffness {
+        let (c, p) = (self.contact, self.parallel);
+        BondStiffness {
+            kn_n_per_m: c.kn_n_per_m + p.kn_n_per_m,
+            ks_n_per_m: c.ks_n_per_m + p.ks_n_per_m,
+            kb_nm_per_rad: c.kb_nm_per_rad + p.kb_nm_per_rad,
+            kt_nm_per_rad: c.kt_nm_per_rad + p.kt_nm_per_rad,
+        }
+    }
+}
+
+/// The contact bond and parallel bond of one bond (Eqs. 3-7).
+pub fn parallel_bond_model_parts(
+    e_pa: f64,
+    alpha: f64,
+    ra_m: f64,
+    rb_m: f64,
+    radius: ParallelRadius,
+    shear_ratio: f64,
+) -> BondParts {
+    let (ec, ep) = split_modulus(e_pa, alpha);
+    let k_contact = contact_bond_stiffness(ec, ra_m, rb_m);
+    let pb = parallel_bond(ep, ra_m, rb_m, radius, shear_ratio);
+    BondParts {
+        contact: BondStiffness {
+            kn_n_per_m: k_contact,
+            ks_n_per_m: k_contact,
+            ..Default::default()
+        },
+        parallel: BondStiffness {
+            kn_n_per_m: pb.kbar_n_pa_per_m * pb.area_m2,
+            ks_n_per_m: pb.kbar_s_pa_per_m * pb.area_m2,
+            kb_nm_per_rad: pb.kbar_n_pa_per_m * pb.inertia_m4,
+            kt_nm_per_rad: pb.kbar_s_pa_per_m * pb.polar_m4,
+        },
+        geometry: pb,
+    }
+}
+
 /// The total stiffness of a contact bond + parallel bond pair (DESIGN.md, Eqs. 3-7).
 pub fn parallel_bond_model_stiffness(
     e_pa: f64,
@@ -97,15 +149,7 @@ pub fn parallel_bond_model_stiffness(
     radius: ParallelRadius,
     shear_ratio: f64,
 ) -> BondStiffness {
-    let (ec, ep) = split_modulus(e_pa, alpha);
-    let k_contact = contact_bond_stiffness(ec, ra_m, rb_m);
-    let pb = parallel_bond(ep, ra_m, rb_m, radius, shear_ratio);
-    BondStiffness {
-        kn_n_per_m: k_contact + pb.kbar_n_pa_per_m * pb.area_m2,
-        ks_n_per_m: k_contact + pb.kbar_s_pa_per_m * pb.area_m2,
-        kb_nm_per_rad: pb.kbar_n_pa_per_m * pb.inertia_m4,
-        kt_nm_per_rad: pb.kbar_s_pa_per_m * pb.polar_m4,
-    }
+    parallel_bond_model_parts(e_pa, alpha, ra_m, rb_m, radius, shear_ratio).total()
 }
 
 /// Axis and face-diagonal spring constants (N/m) of the central lattice whose homogenised modulus

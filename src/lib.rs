@@ -14,6 +14,7 @@ pub mod creep;
 pub mod crosscheck;
 pub mod engine;
 pub mod error;
+pub mod failure_output;
 pub mod fit;
 pub mod lattice;
 pub mod measure;

@@ -15,7 +15,7 @@
 use crate::bond::{self, BondStiffness, Homogenised};
 use crate::error::{Error, Result};
 use crate::lattice::{self, BondKind, Grid};
-use crate::scene::{BondSpec, LatticeSpec, Scene};
+use crate::scene::{BondSpec, LatticeSpec, LoadControl, LoadHistory, Scene, Strength};
 use serde::Serialize;
 use std::f64::consts::PI;
 
@@ -126,6 +126,13 @@ pub struct Model {
     pub groups: Groups,
     pub beam: Beam,
     pub homogenised: Homogenised,
+    /// Bond strengths and the slip model (None: bonds never break).
+    pub strength: Option<Strength>,
+    /// The loading history at the load rows (None: the static `loads`).
+    pub history: Option<LoadHistory>,
+    /// Per particle, the factor on E of its layer (`[[material.layer]]`; 1 without layers): the
+    /// stiffness of contacts made during a run.
+    pub modulus_factor: Vec<f64>,
 }
 
 impl Model {
@@ -226,7 +233,20 @@ impl Model {
             .collect();
         let p = scene.load.total_force_n;
         let per_ball = p / load.len() as f64;
-        let loads = load.iter().map(|&id| (id, [0.0, 0.0, -per_ball])).collect();
+        // Under displacement control the load rows are driven, not loaded.
+        let driven = matches!(
+            scene.load.history,
+            Some(LoadHistory {
+                control: LoadControl::Displacement { .. },
+                ..
+            })
+        );
+        let loads = if driven {
+            Vec::new()
+        } else {
+            load.iter().map(|&id| (id, [0.0, 0.0, -per_ball])).collect()
+        };
+        let modulus_factor = particles.iter().map(|q| layer_factor(q.grid[2])).collect();
 
         let mut model = Model {
             name: scene.name.clone(),
@@ -256,6 +276,9 @@ impl Model {
                 spacing_m: d,
             },
             homogenised: bond::homogenised(&scene.bond, &scene.material, d),
+            strength: scene.strength,
+            history: scene.load.history,
+            modulus_factor,
         };
         model.groups.section = section_bonds(&model);
         if model.groups.section.is_empty() {
@@ -270,6 +293,12 @@ impl Model {
 
     pub fn dofs_per_particle(&self) -> usize {
         self.bond_model.dofs_per_particle()
+    }
+
+    /// Whether this is a failure scene (bond strengths or a loading history): `bbr-dem fail`
+    /// and the failure solver run it, the static engines refuse it.
+    pub fn is_failure_scene(&self) -> bool {
+        self.strength.is_some() || self.history.is_some()
     }
 
     /// Total DOFs before constraints.

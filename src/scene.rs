@@ -18,6 +18,27 @@
 //! [load]
 //! total_force_n = 0.98
 //! ```
+//!
+//! A scene that loads the beam to failure adds bond strengths and a loading history (both
+//! optional; see `solver::failure` for the physics and `bbr-dem fail` for the run):
+//!
+//! ```toml
+//! [strength]                  # omitted strengths are unbreakable
+//! contact_normal_n = 0.36     # contact bond tensile strength, a force (N)
+//! contact_shear_n = 0.36      # contact bond shear strength, a force (N)
+//! parallel_normal_pa = 1.6e6  # parallel bond: sigma = F_n/A + |M_b| Rbar/I breaks it above this (Pa)
+//! parallel_shear_pa = 1.6e6   # parallel bond: tau = |F_s|/A + |M_t| Rbar/J breaks it above this (Pa)
+//! friction = 0.5              # Coulomb coefficient mu of unbonded contacts and broken contact bonds
+//! [load]
+//! control = "displacement"    # the load rows move down at rate_m_per_s ...
+//! rate_m_per_s = 0.1
+//! final_displacement_m = 3e-3 # ... until they have moved this far (or give steps = N)
+//! # control = "force" with rate_n_per_s = R: the load rises at R (N/s) to total_force_n and is
+//! # held; it ends at final_displacement_m (load rows), at steps, or once static again.
+//! ```
+//!
+//! The central model takes `contact_normal_n` only (each central spring is a contact bond
+//! without shear); `friction` and the parallel-bond strengths apply to the parallel-bond model.
 
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -38,6 +59,8 @@ pub struct Scene {
     pub layers: Vec<Layer>,
     pub bond: BondSpec,
     pub load: Load,
+    /// Bond strengths and the slip model; None: an intact elastic lattice.
+    pub strength: Option<Strength>,
 }
 
 /// Simple cubic packing of equal balls touching their axis neighbours.
@@ -148,8 +171,56 @@ impl BondSpec {
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Load {
-    /// Total downward force at midspan, split equally over the load balls (N).
+    /// Total downward force at midspan, split equally over the load balls (N); 0 under
+    /// displacement control.
     pub total_force_n: f64,
+    /// How the load changes in time; None: the static load `total_force_n`, applied at once.
+    pub history: Option<LoadHistory>,
+}
+
+/// A loading history at the load rows (the top-layer balls of the middle column(s)).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LoadHistory {
+    pub control: LoadControl,
+    /// End when the load rows have moved down this far (m).
+    pub final_displacement_m: Option<f64>,
+    /// End after this many time steps.
+    pub steps: Option<u64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "control", rename_all = "kebab-case")]
+pub enum LoadControl {
+    /// The total force rises at `rate_n_per_s` (N/s) to `total_force_n`, then stays.
+    Force { rate_n_per_s: f64 },
+    /// The load rows move down at `rate_m_per_s` (m/s); the load is their reaction.
+    Displacement { rate_m_per_s: f64 },
+}
+
+/// Bond strengths and the slip model (Potyondy and Cundall 2004 for the parallel bond). A
+/// strength left out (None) never breaks.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct Strength {
+    /// Contact bond tensile strength, on the contact bond's normal force (N).
+    pub contact_normal_n: Option<f64>,
+    /// Contact bond shear strength, on the magnitude of its shear force (N).
+    pub contact_shear_n: Option<f64>,
+    /// Parallel bond normal strength on sigma = F_n/A + |M_b| Rbar/I (Pa).
+    pub parallel_normal_pa: Option<f64>,
+    /// Parallel bond shear strength on tau = |F_s|/A + |M_t| Rbar/J (Pa).
+    pub parallel_shear_pa: Option<f64>,
+    /// Coulomb friction coefficient mu of unbonded contacts (dimensionless).
+    pub friction: f64,
+}
+
+impl Strength {
+    /// Whether any bond can break.
+    pub fn can_break(&self) -> bool {
+        self.contact_normal_n.is_some()
+            || self.contact_shear_n.is_some()
+            || self.parallel_normal_pa.is_some()
+            || self.parallel_shear_pa.is_some()
+    }
 }
 
 // ---- raw, as written in the file -------------------------------------------------------------
@@ -163,6 +234,7 @@ struct RawScene {
     material: Option<RawMaterial>,
     bond: Option<RawBond>,
     load: Option<RawLoad>,
+    strength: Option<RawStrength>,
 }
 
 #[derive(Deserialize)]
@@ -213,6 +285,21 @@ struct RawBond {
 #[serde(deny_unknown_fields)]
 struct RawLoad {
     total_force_n: Option<f64>,
+    control: Option<String>,
+    rate_n_per_s: Option<f64>,
+    rate_m_per_s: Option<f64>,
+    final_displacement_m: Option<f64>,
+    steps: Option<i64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawStrength {
+    contact_normal_n: Option<f64>,
+    contact_shear_n: Option<f64>,
+    parallel_normal_pa: Option<f64>,
+    parallel_shear_pa: Option<f64>,
+    friction: Option<f64>,
 }
 
 /// Checks a real number against an interval and names the field when it fails.
@@ -335,10 +422,10 @@ impl Scene {
         )?;
         let material = validate_material(&c, raw_material)?;
         let bond = validate_bond(&c, c.required(raw.bond, "bond", "a [bond] table")?)?;
-        let load = c.required(raw.load, "load", "a [load] table")?;
-        let total = c.required(load.total_force_n, "load.total_force_n", "0 < N <= 1e6")?;
-        let load = Load {
-            total_force_n: c.positive(total, "load.total_force_n", 1e6, "N")?,
+        let load = validate_load(&c, c.required(raw.load, "load", "a [load] table")?)?;
+        let strength = match raw.strength {
+            Some(s) => Some(validate_strength(&c, s, &bond)?),
+            None => None,
         };
         Ok(Scene {
             name,
@@ -347,8 +434,144 @@ impl Scene {
             layers,
             bond,
             load,
+            strength,
         })
     }
+}
+
+fn validate_load(c: &Check, l: RawLoad) -> Result<Load> {
+    let control = l.control.as_deref().unwrap_or("force");
+    let only = |field: &str, given: bool, which: &str| -> Result<()> {
+        if given {
+            return Err(c.err(field, format!("applies only to control = \"{which}\"")));
+        }
+        Ok(())
+    };
+    let total_force_n = match control {
+        "force" => {
+            only(
+                "load.rate_m_per_s",
+                l.rate_m_per_s.is_some(),
+                "displacement",
+            )?;
+            let t = c.required(l.total_force_n, "load.total_force_n", "0 < N <= 1e6")?;
+            c.positive(t, "load.total_force_n", 1e6, "N")?
+        }
+        "displacement" => {
+            only("load.total_force_n", l.total_force_n.is_some(), "force")?;
+            only("load.rate_n_per_s", l.rate_n_per_s.is_some(), "force")?;
+            0.0
+        }
+        other => {
+            return Err(c.err(
+                "load.control",
+                format!("unknown control \"{other}\" (accepted: \"force\", \"displacement\")"),
+            ))
+        }
+    };
+    let control = match control {
+        "displacement" => {
+            let r = c.required(l.rate_m_per_s, "load.rate_m_per_s", "0 < m/s <= 1e3")?;
+            Some(LoadControl::Displacement {
+                rate_m_per_s: c.positive(r, "load.rate_m_per_s", 1e3, "m/s")?,
+            })
+        }
+        _ => match l.rate_n_per_s {
+            Some(r) => Some(LoadControl::Force {
+                rate_n_per_s: c.positive(r, "load.rate_n_per_s", 1e12, "N/s")?,
+            }),
+            None => None,
+        },
+    };
+    let final_displacement_m = match l.final_displacement_m {
+        Some(v) => Some(c.positive(v, "load.final_displacement_m", 10.0, "m")?),
+        None => None,
+    };
+    let steps = match l.steps {
+        Some(v) if (1..=1_000_000_000_000).contains(&v) => Some(v as u64),
+        Some(v) => {
+            return Err(c.err(
+                "load.steps",
+                format!("{v} is out of range (accepted: integer 1 <= load.steps <= 1e12)"),
+            ))
+        }
+        None => None,
+    };
+    let history = match control {
+        None => {
+            only(
+                "load.final_displacement_m",
+                final_displacement_m.is_some(),
+                "displacement\" or rate_n_per_s with control = \"force",
+            )?;
+            only(
+                "load.steps",
+                steps.is_some(),
+                "displacement\" or rate_n_per_s with control = \"force",
+            )?;
+            None
+        }
+        Some(control) => {
+            if final_displacement_m.is_none() && steps.is_none() {
+                return Err(c.err(
+                    "load.final_displacement_m",
+                    "a loading history needs an end (accepted: final_displacement_m = METRES and/or steps = N)",
+                ));
+            }
+            Some(LoadHistory {
+                control,
+                final_displacement_m,
+                steps,
+            })
+        }
+    };
+    Ok(Load {
+        total_force_n,
+        history,
+    })
+}
+
+fn validate_strength(c: &Check, s: RawStrength, bond: &BondSpec) -> Result<Strength> {
+    let central = matches!(bond, BondSpec::Central { .. });
+    if central {
+        for (field, given) in [
+            ("strength.contact_shear_n", s.contact_shear_n.is_some()),
+            (
+                "strength.parallel_normal_pa",
+                s.parallel_normal_pa.is_some(),
+            ),
+            ("strength.parallel_shear_pa", s.parallel_shear_pa.is_some()),
+            ("strength.friction", s.friction.is_some()),
+        ] {
+            if given {
+                return Err(c.err(
+                    field,
+                    "applies only to model = \"parallel-bond\" (central springs carry no shear; accepted for \"central\": contact_normal_n)",
+                ));
+            }
+        }
+    }
+    let force = |v: Option<f64>, field: &str| -> Result<Option<f64>> {
+        v.map(|v| c.positive(v, field, 1e6, "N")).transpose()
+    };
+    let stress = |v: Option<f64>, field: &str| -> Result<Option<f64>> {
+        v.map(|v| c.positive(v, field, 1e12, "Pa")).transpose()
+    };
+    let friction = match (s.friction, central) {
+        (Some(mu), _) => c.within(mu, "strength.friction", 0.0, 10.0)?,
+        (None, true) => 0.0,
+        (None, false) => return Err(c.err(
+            "strength.friction",
+            "missing (accepted: 0 <= friction <= 10, the Coulomb coefficient of unbonded contacts)",
+        )),
+    };
+    Ok(Strength {
+        contact_normal_n: force(s.contact_normal_n, "strength.contact_normal_n")?,
+        contact_shear_n: force(s.contact_shear_n, "strength.contact_shear_n")?,
+        parallel_normal_pa: stress(s.parallel_normal_pa, "strength.parallel_normal_pa")?,
+        parallel_shear_pa: stress(s.parallel_shear_pa, "strength.parallel_shear_pa")?,
+        friction,
+    })
 }
 
 fn validate_lattice(c: &Check, l: RawLattice) -> Result<LatticeSpec> {

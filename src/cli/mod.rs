@@ -4,6 +4,7 @@ mod bbr;
 pub mod bench;
 mod calibrate;
 mod crosscheck;
+mod fail;
 mod fit;
 mod run;
 
@@ -30,6 +31,9 @@ pub struct Cli {
 pub enum Command {
     /// Solve one scene on one engine; write result.json, particles.csv, bonds.csv, beam.vtk.
     Run(run::RunArgs),
+    /// Load a scene with bond strengths to failure (slip, breakage, new contacts); write the
+    /// load-deflection curve, failure.json, the broken bonds (CSV, VTK) and the energy balance.
+    Fail(fail::FailArgs),
     /// Benchmarks (throughput, time to tolerance).
     Bench(bench::BenchArgs),
     /// Run a cross-check suite on every engine it names; write the agreement report.
@@ -49,6 +53,7 @@ pub enum Command {
 pub fn dispatch(cli: Cli) -> crate::Result<i32> {
     match cli.command {
         Command::Run(a) => run::main(a),
+        Command::Fail(a) => fail::main(a),
         Command::Bench(a) => bench::main(a),
         Command::Crosscheck(a) => crosscheck::main(a),
         Command::Fit(a) => fit::main(a),

@@ -4,6 +4,7 @@
 pub mod liggghts;
 pub mod native;
 pub mod yade;
+pub mod yade_failure;
 
 use crate::error::{Error, Result};
 use crate::model::Model;
@@ -73,6 +74,15 @@ pub fn by_name(name: &str) -> Result<Box<dyn Engine>> {
 
 /// Runs an engine after checking that it supports the model.
 pub fn run(engine: &dyn Engine, model: &Model, opts: &RunOptions) -> Result<RunResult> {
+    if model.is_failure_scene() && engine.name() != crate::solver::explicit::NAME {
+        return Err(Error::Engine {
+            engine: engine.name().into(),
+            message: "cannot run this scene: it has bond strengths or a loading history, which \
+                      only native-explicit's failure path follows (run it with `bbr-dem fail`)"
+                .into(),
+            run_dir: None,
+        });
+    }
     engine.supports(model).map_err(|why| Error::Engine {
         engine: engine.name().into(),
         message: format!("cannot run this scene: {why}"),

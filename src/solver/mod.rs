@@ -3,6 +3,7 @@
 
 pub mod constraints;
 pub mod explicit;
+pub mod failure;
 pub mod implicit;
 pub mod ordering;
 pub mod symmetry;

@@ -14,14 +14,14 @@
 
 mod fire;
 mod forces;
-mod integrate;
-mod kernel;
+pub(crate) mod integrate;
+pub(crate) mod kernel;
 mod layout;
 mod mode;
 mod settings;
 mod shared;
-mod state;
-mod stiffness;
+pub(crate) mod state;
+pub(crate) mod stiffness;
 
 pub use settings::{Damping, Settings};
 
@@ -158,6 +158,11 @@ pub fn solve_observed(
     opts: &RunOptions,
     observer: &mut dyn FnMut(&Sample),
 ) -> Result<RunResult> {
+    // Only scenes that can break or load in time take the failure solver's general contact
+    // list; the intact static lattice keeps the fixed bond families below.
+    if crate::solver::failure::applies(model) {
+        return crate::solver::failure::solve_as_engine(model, s, opts);
+    }
     crate::solver::constraints::check_rigid_modes(model)?;
     let mut timer = Timer::start();
     let rotations = model.bond_model == BondModel::ParallelBond;
@@ -511,14 +516,14 @@ static EMPTY6: [Vec<f64>; 6] = [
 ];
 
 /// A progress bar that appears only once a run has lasted `QUIET_S`.
-struct Progress {
+pub(crate) struct Progress {
     enabled: bool,
     total: u64,
     bar: std::cell::RefCell<Option<indicatif::ProgressBar>>,
 }
 
 impl Progress {
-    fn new(enabled: bool, total: u64) -> Self {
+    pub(crate) fn new(enabled: bool, total: u64) -> Self {
         Progress {
             enabled,
             total,
@@ -526,6 +531,10 @@ impl Progress {
         }
     }
     fn tick(&self, elapsed_s: f64, step: u64, residual: f64) {
+        self.tick_with(elapsed_s, step, || format!("residual {residual:.2e}"));
+    }
+    /// Draws the bar at `step` with the message `msg` (only built when drawn).
+    pub(crate) fn tick_with(&self, elapsed_s: f64, step: u64, msg: impl FnOnce() -> String) {
         if !self.enabled || elapsed_s < QUIET_S {
             return;
         }
@@ -542,9 +551,9 @@ impl Progress {
             b
         });
         bar.set_position(step);
-        bar.set_message(format!("residual {residual:.2e}"));
+        bar.set_message(msg());
     }
-    fn finish(&self) {
+    pub(crate) fn finish(&self) {
         if let Some(b) = self.bar.borrow_mut().take() {
             b.finish_and_clear();
         }

@@ -1,0 +1,84 @@
+//! `bbr-dem fail SCENE`: load a beam with bond strengths through its loading history to failure;
+//! write the load-deflection curve, the broken bonds and the energy balance.
+
+use crate::engine::{self, RunOptions};
+use crate::error::{Error, Result};
+use crate::failure_output::{self, FailureFile};
+use crate::model::Model;
+use crate::scene::Scene;
+use crate::solver::failure::{self, FailureSettings};
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Args)]
+#[command(
+    long_about = "Runs the explicit solver's failure path on a scene with a [strength] table (bond \
+                  strengths, friction) and/or a loading history in [load] (control = \"force\" with \
+                  rate_n_per_s, or control = \"displacement\" with rate_m_per_s; end at \
+                  final_displacement_m and/or steps). See src/scene.rs for the fields.\n\n\
+                  Writes into --out: failure.json (peak load, first break: bond, position, load, \
+                  step; energy terms; neighbour-search cost), load_deflection.csv and .svg, \
+                  breaks.csv (one row per broken part), broken_per_step.csv, broken_bonds.vtk \
+                  (break points with their step: the crack path in ParaView) and beam.vtk (final \
+                  state).\n\n\
+                  Settings (--set key=value): those of native-explicit (damping: local by default \
+                  here, viscous or none; local_coefficient 0.8; dt_safety 0.5 by default here; \
+                  mass_scaling false by default here; tolerance; max_steps) and skin (neighbour \
+                  search skin as a fraction of the largest ball diameter, 0.2), stop_below_peak \
+                  (end once the load has fallen below this fraction of its peak after a break; 0: \
+                  off), samples (most curve points kept, 2000), start_periods (the displacement \
+                  drive speeds up from rest over this many periods of the estimated lowest bending \
+                  mode, 2), stop_after_breaks (end once this many bond parts broke; 0: off)."
+)]
+pub struct FailArgs {
+    /// Scene file (TOML) with [strength] and/or a loading history, e.g.
+    /// compare/scenes/strength_parallel.toml.
+    pub scene: PathBuf,
+    /// Output directory (created).
+    #[arg(long, default_value = "out/fail")]
+    pub out: PathBuf,
+    /// Wall-clock limit (s).
+    #[arg(long, default_value_t = 3600.0)]
+    pub time_limit: f64,
+    /// Setting, repeatable: --set key=value (see above).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub settings: Vec<String>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+pub fn main(a: FailArgs) -> Result<i32> {
+    if !a.time_limit.is_finite() || a.time_limit <= 0.0 {
+        return Err(Error::input(
+            "--time-limit",
+            "time_limit",
+            format!("{} is out of range (accepted: > 0 s)", a.time_limit),
+        ));
+    }
+    let start = std::time::Instant::now();
+    let scene = Scene::load(&a.scene)?;
+    let model = Model::from_scene(&scene)?;
+    if !failure::applies(&model) {
+        return Err(Error::input(
+            a.scene.display().to_string(),
+            "strength",
+            "this scene has neither a [strength] table nor a loading history in [load] \
+             (accepted: [strength] with at least one strength, or load.control with a rate); \
+             a static scene runs with `bbr-dem run`",
+        ));
+    }
+    let opts = RunOptions {
+        time_limit_s: a.time_limit,
+        progress: !a.quiet,
+        settings: engine::parse_settings(&a.settings)?,
+        ..Default::default()
+    };
+    let fs = FailureSettings::from_options(&opts)?;
+    let run = failure::run(&model, &fs, &opts)?;
+    let file = FailureFile::new(&model, &run, start.elapsed().as_secs_f64());
+    failure_output::write_all(&a.out, &model, &run, &file)?;
+    print!("{}", file.summary());
+    println!("  files in {}", a.out.display());
+    Ok(0)
+}

@@ -1,0 +1,71 @@
+//! The failure path against YADE's CohFrict with fragile cohesion: the same beam driven down at
+//! midspan, the first bond to break, the step and the load at which it breaks. Runs with
+//! `cargo test --release --features crosscheck --test failure_crosscheck` (about a minute each).
+#![cfg(feature = "crosscheck")]
+
+use bbr_dem::engine::{yade_failure, RunOptions};
+use bbr_dem::model::Model;
+use bbr_dem::scene::Scene;
+use bbr_dem::solver::explicit;
+use bbr_dem::solver::failure::{self, FailureSettings};
+
+fn compare(scene: &str) {
+    let model = Model::from_scene(&Scene::load(std::path::Path::new(scene)).unwrap()).unwrap();
+    let mut opts = RunOptions::default();
+    opts.settings.insert("stop_after_breaks".into(), "1".into());
+    let fs = FailureSettings::from_options(&opts).unwrap();
+    let plan = explicit::plan(&model, &fs.base).unwrap();
+    let ours = failure::run(&model, &fs, &opts).unwrap();
+    let b = ours.breaks.first().expect("bbr-dem: a bond broke");
+    let dir = tempfile::Builder::new()
+        .prefix("bbr-dem-yade-failure-")
+        .tempdir()
+        .unwrap()
+        .keep();
+    let start_s = failure::drive_start_s(&fs, &plan);
+    let yade = yade_failure::first_break(
+        &model,
+        plan.dt_s,
+        fs.base.local_coefficient,
+        start_s,
+        b.step * 2 + 1000,
+        &dir,
+    )
+    .unwrap();
+    let y = yade.first_break.expect("YADE: a bond broke");
+    let ours_at_step: Vec<usize> = ours
+        .breaks
+        .iter()
+        .filter(|x| x.step == b.step)
+        .map(|x| x.bond)
+        .collect();
+    let yade_bonds: Vec<usize> = y.bonds.iter().map(|x| x.0).collect();
+    eprintln!(
+        "{scene}: bbr-dem first break bonds {ours_at_step:?} at step {} load {:.6e} N; YADE bonds {yade_bonds:?} at step {} load {:.6e} N ({:.1} s); run dir {}",
+        b.step, b.load_n, y.step, y.load_n, yade.wall_s, dir.display()
+    );
+    assert!(
+        yade_bonds.contains(&b.bond),
+        "YADE broke {yade_bonds:?}, bbr-dem {}",
+        b.bond
+    );
+    let steps = (y.step as f64 - b.step as f64).abs() / b.step as f64;
+    assert!(steps < 0.01, "step {} vs {}", y.step, b.step);
+    assert!(
+        (y.load_n / b.load_n - 1.0).abs() < 0.01,
+        "load {} vs {}",
+        y.load_n,
+        b.load_n
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn yade_breaks_the_same_first_parallel_bond_model_bond_at_the_same_load() {
+    compare("compare/scenes/crosscheck_failure_parallel.toml");
+}
+
+#[test]
+fn yade_breaks_the_same_first_central_spring_at_the_same_load() {
+    compare("compare/scenes/crosscheck_failure_central.toml");
+}
