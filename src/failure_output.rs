@@ -33,6 +33,8 @@ pub struct FailureFile {
     pub simulated_time_s: f64,
     pub stop: String,
     pub wall_time_s: f64,
+    /// (phase, wall seconds) of the solver: setup, time stepping.
+    pub timings_s: Vec<(String, f64)>,
     pub damping: String,
 }
 
@@ -69,6 +71,7 @@ impl FailureFile {
                 .unwrap_or(0.0),
             stop: run.stop.clone(),
             wall_time_s,
+            timings_s: run.result.timings_s.clone(),
             damping: info
                 .get("damping")
                 .and_then(|v| v.as_str())
@@ -95,9 +98,10 @@ impl FailureFile {
         );
         match &self.first_break {
             Some(b) => {
+                let x = b.reference_position_m;
                 s += &format!(
-                    "  first break: bond {} ({:?} {:?}) at ({:.4e}, {:.4e}, {:.4e}) m, load {:.6e} N, step {}\n",
-                    b.bond, b.part, b.mode, b.position_m[0], b.position_m[1], b.position_m[2], b.load_n, b.step
+                    "  first break: bond {} ({:?} {:?}) at ({:.4e}, {:.4e}, {:.4e}) m of the undeformed beam, load {:.6e} N, step {}\n",
+                    b.bond, b.part, b.mode, x[0], x[1], x[2], b.load_n, b.step
                 );
             }
             None => s += "  no bond broke\n",
@@ -185,6 +189,9 @@ pub fn write_breaks_csv(path: &Path, run: &FailureRun) -> Result<()> {
         "x_m",
         "y_m",
         "z_m",
+        "x0_m",
+        "y0_m",
+        "z0_m",
         "load_n",
         "deflection_m",
         "released_j",
@@ -204,6 +211,9 @@ pub fn write_breaks_csv(path: &Path, run: &FailureRun) -> Result<()> {
             num(b.position_m[0]),
             num(b.position_m[1]),
             num(b.position_m[2]),
+            num(b.reference_position_m[0]),
+            num(b.reference_position_m[1]),
+            num(b.reference_position_m[2]),
             num(b.load_n),
             num(b.deflection_m),
             num(b.released_j),

@@ -150,6 +150,8 @@ pub struct BreakEvent {
     pub strength: f64,
     /// Contact point at the break (m, current configuration).
     pub position_m: [f64; 3],
+    /// The same point in the undeformed beam (m): where on the lattice the bond sits.
+    pub reference_position_m: [f64; 3],
     /// Total load at that step (N) and the midspan deflection (m).
     pub load_n: f64,
     pub deflection_m: f64,
@@ -342,7 +344,11 @@ fn check_parts(k: usize, parts: &BondStiffness, total: &BondStiffness) -> Result
 /// Runs `model` through its loading history with slip and breakage.
 pub fn run(model: &Model, fs: &FailureSettings, opts: &RunOptions) -> Result<FailureRun> {
     let s = &fs.base;
-    crate::solver::constraints::check_rigid_modes(model)?;
+    let can_break = model.strength.is_some_and(|s| s.can_break());
+    // Where contacts can form, a ball free of bonds is no error: it moves until it touches.
+    if !can_break {
+        crate::solver::constraints::check_rigid_modes(model)?;
+    }
     let mut timer = Timer::start();
     let rot = model.bond_model == BondModel::ParallelBond;
     let n = model.particles.len();
@@ -372,7 +378,6 @@ pub fn run(model: &Model, fs: &FailureSettings, opts: &RunOptions) -> Result<Fai
     let friction = Friction {
         mu: strength.friction,
     };
-    let can_break = model.strength.is_some_and(|s| s.can_break());
     let radius: Vec<f64> = model.particles.iter().map(|p| p.radius_m).collect();
     let r_max = radius.iter().cloned().fold(0.0, f64::max);
     let mut search = SearchStats {
@@ -605,6 +610,9 @@ pub fn run(model: &Model, fs: &FailureSettings, opts: &RunOptions) -> Result<Fai
             let xi = model.particles[c.i].position_m;
             let position_m =
                 std::array::from_fn(|a| xi[a] + st.u[a][c.i] + e.arm_i_m * e.normal[a]);
+            let xj = model.particles[c.j].position_m;
+            let share = radius[c.i] / (radius[c.i] + radius[c.j]);
+            let reference_position_m = std::array::from_fn(|a| xi[a] + share * (xj[a] - xi[a]));
             energy.dissipated_breakage_j += released;
             breaks.push(BreakEvent {
                 step,
@@ -617,6 +625,7 @@ pub fn run(model: &Model, fs: &FailureSettings, opts: &RunOptions) -> Result<Fai
                 value: x.value,
                 strength: x.strength,
                 position_m,
+                reference_position_m,
                 load_n: load,
                 deflection_m: deflection,
                 released_j: released,

@@ -180,6 +180,43 @@ fn a_parallel_bond_breaks_in_bending_at_its_strength() {
     assert_broke_at(&b, f_break, inc, sigma_c * inc / f_break);
 }
 
+#[test]
+fn the_neighbour_search_makes_a_contact_that_carries_the_load() {
+    // Ball 1 starts unbonded, a 5 % gap above ball 0, and is pushed down onto it: the search
+    // finds the pair, the contact (Eq. 4's kn) carries the load in compression, and the ball
+    // settles at gap + F / kn below its start.
+    let f = 0.01;
+    let strength = Strength {
+        contact_normal_n: Some(1.0),
+        friction: 0.5,
+        ..Default::default()
+    };
+    let r = D / 2.0;
+    let gap = 0.05 * D;
+    let mut m = two_balls([0.0, 0.0, 1.0 + gap / D], true, strength, 1.0, f);
+    m.bonds.clear();
+    m.fixed[1] = [true, true, false, true, true, true];
+    // No bond bounds the step: give one (about 0.1 of the contact's critical step).
+    let mut o = quiet();
+    o.settings.insert("dt".into(), "2e-7".into());
+    let fs = FailureSettings::from_options(&o).unwrap();
+    m.history = Some(LoadHistory {
+        control: LoadControl::Force {
+            rate_n_per_s: f / 2e-3,
+        },
+        final_displacement_m: Some(10.0 * gap),
+        steps: Some(2_000_000),
+    });
+    let run = run(&m, &fs, &o).unwrap();
+    assert_eq!(run.search.contacts_made, 1);
+    assert!(run.stop.starts_with("static"), "{}", run.stop);
+    let (ec, _) = bond::split_modulus(E, ALPHA);
+    let kn = bond::contact_bond_stiffness(ec, r, r);
+    let uz = run.result.displacement_m[1][2];
+    let want = -(gap + f / kn);
+    assert!((uz / want - 1.0).abs() < 1e-3, "uz {uz} vs {want}");
+}
+
 fn small_beam(strength: &str, control: &str) -> Model {
     let scene = Scene::from_toml(
         &format!(
