@@ -7,6 +7,7 @@
 //!   (Coulomb slip); for the central model the contact part is the whole spring (no shear);
 //! - the parallel part (parallel-bond model only): the parallel bond (Eqs. 5-7) until it breaks,
 //!   then nothing.
+//!
 //! A pair that the neighbour search finds and that is not a bond is a contact of the frictional
 //! kind from the start.
 //!

@@ -236,11 +236,14 @@ pub fn drive_start_s(fs: &FailureSettings, plan: &explicit::StepPlan) -> f64 {
             .map_or(0.0, |w| 2.0 * std::f64::consts::PI / w)
 }
 
+/// (kn, ks) of a new contact between balls i and j (N/m).
+type NewContact = Box<dyn Fn(&Model, usize, usize) -> (f64, f64) + Sync>;
+
 /// Contact and parallel parts of every bond, with the stiffness of contacts made later.
 struct Parts {
     contacts: Vec<Contact>,
     /// (kn, ks) of a new contact between balls i and j (N/m).
-    new_contact: Box<dyn Fn(&Model, usize, usize) -> (f64, f64) + Sync>,
+    new_contact: NewContact,
 }
 
 fn parts_of(model: &Model) -> Result<Parts> {
@@ -301,7 +304,7 @@ fn parts_of(model: &Model) -> Result<Parts> {
             parallel,
         ));
     }
-    let new_contact: Box<dyn Fn(&Model, usize, usize) -> (f64, f64) + Sync> = match model.spec {
+    let new_contact: NewContact = match model.spec {
         BondSpec::ParallelBond { alpha, .. } => Box::new(move |m: &Model, i: usize, j: usize| {
             // The contact model of the unbonded balls: Eq. 4's kn = ks with Ec of Eq. 3.
             let (ec, _) = bond::split_modulus(pair_modulus(m, i, j), alpha);
