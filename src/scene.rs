@@ -24,15 +24,15 @@
 //!
 //! ```toml
 //! [strength]                  # omitted strengths are unbreakable
-//! contact_normal_n = 0.36     # contact bond tensile strength, a force (N)
-//! contact_shear_n = 0.36      # contact bond shear strength, a force (N)
-//! parallel_normal_pa = 1.6e6  # parallel bond: sigma = F_n/A + |M_b| Rbar/I breaks it above this (Pa)
-//! parallel_shear_pa = 1.6e6   # parallel bond: tau = |F_s|/A + |M_t| Rbar/J breaks it above this (Pa)
+//! contact_normal_n = 0.26     # contact bond tensile strength, a force (N)
+//! contact_shear_n = 0.26      # contact bond shear strength, a force (N)
+//! parallel_normal_pa = 0.8e6  # parallel bond: sigma = F_n/A + |M_b| Rbar/I breaks it above this (Pa)
+//! parallel_shear_pa = 0.8e6   # parallel bond: tau = |F_s|/A + |M_t| Rbar/J breaks it above this (Pa)
 //! friction = 0.5              # Coulomb coefficient mu of unbonded contacts and broken contact bonds
 //! [load]
 //! control = "displacement"    # the load rows move down at rate_m_per_s ...
-//! rate_m_per_s = 0.1
-//! final_displacement_m = 3e-3 # ... until they have moved this far (or give steps = N)
+//! rate_m_per_s = 0.02
+//! final_displacement_m = 4e-4 # ... until they have moved this far (or give steps = N)
 //! # control = "force" with rate_n_per_s = R: the load rises at R (N/s) to total_force_n and is
 //! # held; it ends at final_displacement_m (load rows), at steps, or once static again.
 //! ```

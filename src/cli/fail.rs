@@ -10,9 +10,8 @@ use crate::solver::failure::{self, FailureSettings};
 use clap::Args;
 use std::path::PathBuf;
 
-#[derive(Args)]
-#[command(
-    long_about = "Runs the explicit solver's failure path on a scene with a [strength] table (bond \
+/// What `bbr-dem fail --help` says beyond the one-line summary.
+pub const LONG_ABOUT: &str = "Runs the explicit solver's failure path on a scene with a [strength] table (bond \
                   strengths, friction) and/or a loading history in [load] (control = \"force\" with \
                   rate_n_per_s, or control = \"displacement\" with rate_m_per_s; end at \
                   final_displacement_m and/or steps). See src/scene.rs for the fields.\n\n\
@@ -28,8 +27,9 @@ use std::path::PathBuf;
                   (end once the load has fallen below this fraction of its peak after a break; 0: \
                   off), samples (most curve points kept, 2000), start_periods (the displacement \
                   drive speeds up from rest over this many periods of the estimated lowest bending \
-                  mode, 2), stop_after_breaks (end once this many bond parts broke; 0: off)."
-)]
+                  mode, 2), stop_after_breaks (end once this many bond parts broke; 0: off).";
+
+#[derive(Args)]
 pub struct FailArgs {
     /// Scene file (TOML) with [strength] and/or a loading history, e.g.
     /// compare/scenes/strength_parallel.toml.

@@ -33,6 +33,7 @@ pub enum Command {
     Run(run::RunArgs),
     /// Load a scene with bond strengths to failure (slip, breakage, new contacts); write the
     /// load-deflection curve, failure.json, the broken bonds (CSV, VTK) and the energy balance.
+    #[command(long_about = fail::LONG_ABOUT)]
     Fail(fail::FailArgs),
     /// Benchmarks (throughput, time to tolerance).
     Bench(bench::BenchArgs),

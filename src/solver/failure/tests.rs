@@ -334,3 +334,13 @@ fn bad_strength_input_names_the_field() {
         assert_eq!(err.field(), Some(field), "{text}: {err}");
     }
 }
+
+#[test]
+fn engines_other_than_native_explicit_refuse_a_failure_scene() {
+    let m = small_beam(BREAKABLE, DRIVEN);
+    for name in ["native-implicit", "yade", "liggghts"] {
+        let e = crate::engine::by_name(name).unwrap();
+        let err = crate::engine::run(e.as_ref(), &m, &quiet()).unwrap_err();
+        assert!(err.to_string().contains("bbr-dem fail"), "{name}: {err}");
+    }
+}
