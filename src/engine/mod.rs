@@ -5,6 +5,7 @@ pub mod liggghts;
 pub mod native;
 pub mod plane;
 pub mod yade;
+pub mod yade_failure;
 
 use crate::error::{Error, Result};
 use crate::model::Model;
@@ -80,6 +81,15 @@ pub fn by_name(name: &str) -> Result<Box<dyn Engine>> {
 /// Runs an engine after checking that it supports the model. Unless `opts.full_model`, a plane
 /// problem is run as its one row (exact; see [`plane`]) and the answer spread over the beam.
 pub fn run(engine: &dyn Engine, model: &Model, opts: &RunOptions) -> Result<RunResult> {
+    if model.is_failure_scene() && engine.name() != crate::solver::explicit::NAME {
+        return Err(Error::Engine {
+            engine: engine.name().into(),
+            message: "cannot run this scene: it has bond strengths or a loading history, which \
+                      only native-explicit's failure path follows (run it with `bbr-dem fail`)"
+                .into(),
+            run_dir: None,
+        });
+    }
     engine.supports(model).map_err(|why| Error::Engine {
         engine: engine.name().into(),
         message: format!("cannot run this scene: {why}"),

@@ -29,6 +29,9 @@ impl RowModel {
         if full.lattice.ny < 2 {
             return Err("the beam is one row wide already".into());
         }
+        if full.is_failure_scene() {
+            return Err("bonds can break (a crack need not stay uniform across the width)".into());
+        }
         crate::solver::symmetry::plane_problem(full)?;
         let mut sub_of = vec![usize::MAX; full.particles.len()];
         let mut particles = Vec::new();
@@ -140,6 +143,15 @@ impl RowModel {
             groups,
             beam,
             homogenised: full.homogenised,
+            strength: None,
+            history: None,
+            modulus_factor: full
+                .modulus_factor
+                .iter()
+                .zip(&full.particles)
+                .filter(|(_, q)| q.grid[1] == 0)
+                .map(|(f, _)| *f)
+                .collect(),
         };
         Ok(RowModel {
             model,
