@@ -23,6 +23,7 @@ pub mod plot;
 pub mod result;
 pub mod scene;
 pub mod solver;
+pub mod study;
 pub mod synthetic;
 pub mod theory;
 pub mod viscoelastic;

@@ -99,8 +99,8 @@ impl Theory {
         let rot = bond_bending_rigidity_nm2(model);
         let ei_forces = h.e_x_pa * inertia * fi;
         let force_share = ei_forces / (ei_forces + rot);
-        // P l^3 / (48 (E I_lattice + sum KB d)), written with an effective inertia.
-        let eb_d = euler_bernoulli_m(p, b.span_m, h.e_x_pa, inertia * fi / force_share);
+        // P l^3 / (48 (E I_lattice + sum KB d)); a one-layer beam (I_lattice = 0) bends by KB alone.
+        let eb_d = euler_bernoulli_m(p, b.span_m, 1.0, ei_forces + rot);
         let shear = if h.g_pa > 0.0 {
             timoshenko_shear_m(p, b.span_m, h.g_pa, b.width_m * b.height_m)
         } else {

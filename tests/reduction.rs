@@ -19,7 +19,11 @@ fn model(bond: &str, nx: usize, ny: usize, nz: usize) -> Model {
 
 fn max_rel(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
     let scale = b.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-    a.iter().flatten().zip(b.iter().flatten()).fold(0.0f64, |m, (x, y)| m.max((x - y).abs())) / scale
+    a.iter()
+        .flatten()
+        .zip(b.iter().flatten())
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+        / scale
 }
 
 #[test]
@@ -56,7 +60,11 @@ fn the_plane_problem_gives_the_full_3d_answer() {
     let (ra, rb) = (reduced.rotation_rad.unwrap(), full.rotation_rad.unwrap());
     assert!(max_rel(&ra, &rb) < 1e-9);
     // The out-of-plane DOFs of the full answer are zero to round-off: the plane problem holds.
-    let umax = full.displacement_m.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    let umax = full
+        .displacement_m
+        .iter()
+        .flatten()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
     assert!(full.displacement_m.iter().all(|u| u[1].abs() < 1e-9 * umax));
 }
 
@@ -66,7 +74,10 @@ fn a_broken_symmetry_falls_back_to_the_full_model() {
     let mut m = model("model=\"parallel-bond\"\nalpha=1.0941", 12, 3, 3);
     m.bonds[5].stiffness = m.bonds[5].stiffness.scaled(3.0);
     let r = implicit::solve(&m).unwrap();
-    assert_eq!(r.info["reduction"]["planes"].as_array().map(|a| a.len()), Some(0));
+    assert_eq!(
+        r.info["reduction"]["planes"].as_array().map(|a| a.len()),
+        Some(0)
+    );
     let notes = r.info["reduction"]["notes"].to_string();
     assert!(notes.contains("stiffness"), "{notes}");
 }

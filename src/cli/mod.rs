@@ -6,6 +6,7 @@ mod calibrate;
 mod crosscheck;
 mod fit;
 mod run;
+mod study;
 
 use clap::{Parser, Subcommand};
 
@@ -43,6 +44,9 @@ pub enum Command {
     /// The alpha calibration of Fig. 3 under each reading of Eqs. 6-7 and of Eq. 14's
     /// dimensions, against the homogenised closed form.
     Calibrate(calibrate::CalibrateArgs),
+    /// Studies across engines: `speed-error SUITE` (time, memory and error of every engine and
+    /// setting) and `stability` (hard cases, each with its defined outcome checked).
+    Study(study::StudyArgs),
 }
 
 /// Runs a command; the returned code is the process exit status.
@@ -54,5 +58,6 @@ pub fn dispatch(cli: Cli) -> crate::Result<i32> {
         Command::Fit(a) => fit::main(a),
         Command::Bbr(a) => bbr::main(a),
         Command::Calibrate(a) => calibrate::main(a),
+        Command::Study(a) => study::main(a, cli.threads),
     }
 }

@@ -65,6 +65,72 @@ pub fn check_rigid_modes(model: &Model) -> Result<()> {
     Ok(())
 }
 
+/// Refuses a central-spring model that is a mechanism by counting alone, before any step: a
+/// spring constrains one DOF, so fewer springs than free DOFs leave at least the difference as
+/// zero-energy modes (Maxwell's counting rule; J. C. Maxwell, Phil. Mag. 27, 294 (1864)), and a
+/// ball whose springs and supports span fewer than three directions is free across them. A
+/// parallel bond constrains all six relative DOFs of its pair, so a connected bonded beam passes
+/// both tests; it is checked by `check_rigid_modes` alone. The count is necessary, not
+/// sufficient: the exact solve's pivot check (`implicit`) still catches the rest.
+pub fn check_mechanism(model: &Model) -> Result<()> {
+    if model.bond_model != crate::model::BondModel::Central {
+        return Ok(());
+    }
+    let free = model.free_dofs();
+    let springs = model.bonds.len();
+    let no_diagonals = !model
+        .bonds
+        .iter()
+        .any(|b| b.kind == crate::lattice::BondKind::FaceDiagonal);
+    if springs < free {
+        let modes = if no_diagonals {
+            "shear of every lattice cell in the xy, xz and yz planes (there are no face-diagonal \
+             springs to resist it: central springs need the face diagonals to carry shear)"
+        } else {
+            "internal deformations the springs do not stretch"
+        };
+        return Err(Error::Singular(format!(
+            "the central-spring lattice is a mechanism: {springs} springs for {free} free DOFs leave at \
+             least {} zero-energy modes (Maxwell's count); free modes: {modes}",
+            free - springs
+        )));
+    }
+    // Per ball: the directions its springs and supports hold, sum n n^T + sum e_a e_a^T.
+    let mut local = vec![nalgebra::Matrix3::<f64>::zeros(); model.particles.len()];
+    for b in &model.bonds {
+        let (xi, xj) = (
+            model.particles[b.i].position_m,
+            model.particles[b.j].position_m,
+        );
+        let d = nalgebra::Vector3::new(xj[0] - xi[0], xj[1] - xi[1], xj[2] - xi[2]);
+        let n = d / d.norm().max(1e-300);
+        let nn = n * n.transpose();
+        local[b.i] += nn;
+        local[b.j] += nn;
+    }
+    for (p, m) in local.iter_mut().enumerate() {
+        for a in 0..3 {
+            if model.fixed[p][a] {
+                m[(a, a)] += 1.0;
+            }
+        }
+        let eig = SymmetricEigen::new(*m);
+        if let Some(k) = (0..3).find(|&k| eig.eigenvalues[k] < 1e-9) {
+            let v = eig.eigenvectors.column(k);
+            return Err(Error::Singular(format!(
+                "the central-spring lattice is a mechanism: {} is free to move along \
+                 ({:.3}, {:.3}, {:.3}), a direction none of its springs or supports holds; free \
+                 modes: translation of that ball along it",
+                model.describe_particle(p),
+                v[0],
+                v[1],
+                v[2]
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Descriptions of the rigid modes of `comp` that no fixed DOF resists.
 fn free_rigid_modes(model: &Model, comp: &[usize], ndof: usize) -> Vec<String> {
     let mut c = [0.0; 3];
@@ -173,6 +239,16 @@ mod tests {
         )
         .unwrap();
         Model::from_scene(&s).unwrap()
+    }
+
+    #[test]
+    fn central_springs_without_diagonals_are_a_mechanism() {
+        let err = check_mechanism(&model("model=\"central\"\ndiagonals=false"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("mechanism") && err.contains("shear"), "{err}");
+        check_mechanism(&model("model=\"central\"")).unwrap();
+        check_mechanism(&model("model=\"parallel-bond\"\nalpha=1.0")).unwrap();
     }
 
     #[test]

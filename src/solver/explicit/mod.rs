@@ -159,6 +159,8 @@ pub fn solve_observed(
     observer: &mut dyn FnMut(&Sample),
 ) -> Result<RunResult> {
     crate::solver::constraints::check_rigid_modes(model)?;
+    // Time stepping a mechanism drifts without end: refuse it before the first step.
+    crate::solver::constraints::check_mechanism(model)?;
     let mut timer = Timer::start();
     let rotations = model.bond_model == BondModel::ParallelBond;
     let plan = plan(model, s)?;
