@@ -32,6 +32,9 @@ pub struct SpeedErrorArgs {
     /// Run only the cases whose id contains this text (ids: FAMILY_ENGINE_rRmm_SETTINGS).
     #[arg(long)]
     pub only: Option<String>,
+    /// Run nothing: redraw the table and SVGs from OUT/speed_error.json.
+    #[arg(long)]
+    pub replot: bool,
 }
 
 #[derive(Args)]
@@ -45,6 +48,13 @@ pub struct StabilityArgs {
 
 pub fn main(a: StudyArgs, threads: Option<usize>) -> Result<i32> {
     match a.which {
+        Which::SpeedError(s) if s.replot => {
+            let mut rep = speed_error::read_report(&s.out.join("speed_error.json"))?;
+            speed_error::finish(&mut rep);
+            speed_error::write_all(&s.out, &rep)?;
+            println!("redrew {}", s.out.display());
+            Ok(0)
+        }
         Which::SpeedError(s) => {
             let suite = Suite::load(&s.suite)?;
             let exe = std::env::current_exe().map_err(|e| Error::io("bbr-dem executable", e))?;

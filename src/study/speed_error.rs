@@ -16,11 +16,9 @@ use super::child;
 use super::suite::{CaseSpec, Family, Suite};
 use crate::engine;
 use crate::error::{Error, Result};
-use crate::model::Model;
 use crate::plot::{Chart, Mark};
 use crate::scene::Scene;
-use serde::Serialize;
-use std::collections::BTreeMap;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -30,7 +28,7 @@ pub const PLOT_FLOOR: f64 = 1e-12;
 /// A run is killed this long after its own time limit (the engines stop themselves at it).
 const KILL_GRACE_S: f64 = 60.0;
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Row {
     pub id: String,
     pub family: String,
@@ -67,9 +65,12 @@ impl Row {
     }
 }
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Report {
     pub suite: String,
+    /// This process's own peak resident set (MiB): a child's figure cannot be below it (a
+    /// spawned process starts from its parent's high-water mark).
+    pub study_peak_rss_mib: f64,
     pub description: String,
     pub command: String,
     pub host_threads: usize,
@@ -111,9 +112,9 @@ fn case_id(cs: &CaseSpec, radius_mm: f64) -> String {
 /// Runs every case of `suite`; writes the report files after each run.
 pub fn run_suite(suite: &Suite, opts: &StudyOptions) -> Result<Report> {
     std::fs::create_dir_all(opts.out.join("cases")).map_err(|e| Error::io(&opts.out, e))?;
-    let mut models: BTreeMap<PathBuf, Model> = BTreeMap::new();
     let mut rep = Report {
         suite: suite.name.clone(),
+        study_peak_rss_mib: 0.0,
         description: suite.description.clone(),
         command: opts.command.clone(),
         host_threads: std::thread::available_parallelism()
@@ -152,19 +153,20 @@ pub fn run_suite(suite: &Suite, opts: &StudyOptions) -> Result<Report> {
             .iter()
             .find(|r| r.radius_mm == *radius_mm)
             .expect("validated radius");
-        if !models.contains_key(&res.scene) {
-            let scene = Scene::load(&res.scene)?;
-            models.insert(res.scene.clone(), Model::from_scene(&scene)?);
-        }
-        let model = &models[&res.scene];
+        // Only the scene here, never the model: a child's peak memory (wait4's ru_maxrss) starts
+        // from this process's high-water mark, so this one must stay small.
+        let particles = Scene::load(&res.scene)?.lattice.particle_count();
         let id = case_id(cs, *radius_mm);
-        eprint!(
-            "[{}/{}] {id} ({} balls) ... ",
-            k + 1,
-            runs.len(),
-            model.particles.len()
-        );
-        let row = run_one(cs, &id, res.scene.as_path(), *radius_mm, model, opts)?;
+        eprint!("[{}/{}] {id} ({particles} balls) ... ", k + 1, runs.len());
+        let row = run_one(
+            cs,
+            &id,
+            res.scene.as_path(),
+            *radius_mm,
+            fam.load_scale,
+            particles,
+            opts,
+        )?;
         eprintln!(
             "{}{}",
             row.status,
@@ -173,6 +175,7 @@ pub fn run_suite(suite: &Suite, opts: &StudyOptions) -> Result<Report> {
                 .unwrap_or_default()
         );
         rep.rows.push(row);
+        rep.study_peak_rss_mib = own_peak_rss_mib();
         finish(&mut rep);
         write_all(&opts.out, &rep)?;
     }
@@ -184,7 +187,8 @@ fn run_one(
     id: &str,
     scene: &Path,
     radius_mm: f64,
-    model: &Model,
+    load_scale: f64,
+    particles: usize,
     opts: &StudyOptions,
 ) -> Result<Row> {
     let mut row = Row {
@@ -193,7 +197,7 @@ fn run_one(
         engine: cs.engine.clone(),
         label: cs.label.clone(),
         radius_mm,
-        particles: model.particles.len(),
+        particles,
         full_model: cs.full_model,
         status: String::new(),
         reason: String::new(),
@@ -211,12 +215,7 @@ fn run_one(
         time_limit_s: cs.time_limit_s,
         exact_default: cs.is_reference_solver(),
     };
-    let eng = engine::by_name(&cs.engine)?;
-    if let Err(why) = eng.supports(model) {
-        row.status = "skipped".into();
-        row.reason = format!("not applicable: {why}");
-        return Ok(row);
-    }
+    engine::by_name(&cs.engine)?;
     let dir = opts.out.join("cases").join(id);
     std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
     let _ = std::fs::remove_file(dir.join("result.json"));
@@ -234,7 +233,9 @@ fn run_one(
         .arg("--time-limit")
         .arg(cs.time_limit_s.to_string())
         .arg("--mpi")
-        .arg(cs.mpi_ranks.to_string());
+        .arg(cs.mpi_ranks.to_string())
+        .arg("--load-scale")
+        .arg(load_scale.to_string());
     if cs.full_model {
         cmd.arg("--full-model");
     }
@@ -267,6 +268,9 @@ fn run_one(
         if log_text.contains("is not installed") {
             row.status = "skipped".into();
             row.reason = format!("engine missing: {last}");
+        } else if let Some(why) = last.split_once("cannot run this scene: ") {
+            row.status = "skipped".into();
+            row.reason = format!("not applicable: {}", why.1);
         } else {
             row.status = "failed".into();
             row.reason = format!("{last} (log: {})", log.display());
@@ -302,6 +306,13 @@ fn run_one(
             .to_string();
     }
     Ok(row)
+}
+
+fn own_peak_rss_mib() -> f64 {
+    // SAFETY: getrusage fills a plain struct for this process.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) };
+    usage.ru_maxrss as f64 / 1024.0
 }
 
 /// Fills the errors against the exact answers and marks the Pareto fronts.
@@ -355,6 +366,16 @@ pub fn pareto_front(points: &[(f64, f64)]) -> Vec<bool> {
         .collect()
 }
 
+/// Reads a report written by `write_all` (to redraw it with `--replot`).
+pub fn read_report(path: &Path) -> Result<Report> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    serde_json::from_str(&text).map_err(|e| Error::Input {
+        file: path.display().to_string(),
+        field: "(json)".into(),
+        message: e.to_string(),
+    })
+}
+
 pub fn write_all(dir: &Path, rep: &Report) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     crate::output::write_json(&dir.join("speed_error.json"), rep)?;
@@ -369,7 +390,12 @@ pub fn write_all(dir: &Path, rep: &Report) -> Result<()> {
     let md = dir.join("speed_error.md");
     std::fs::write(&md, markdown(rep)).map_err(|e| Error::io(&md, e))?;
     for fam in &rep.families {
-        chart(rep, fam).write_svg(&dir.join(format!("speed_error_{}.svg", fam.id)))?;
+        let svg = dir.join(format!("speed_error_{}.svg", fam.id));
+        let c = chart(rep, fam);
+        // Until the reference and one other run are in, there is nothing to draw.
+        if c.series.iter().any(|s| !s.points.is_empty()) {
+            c.write_svg(&svg)?;
+        }
     }
     Ok(())
 }
@@ -396,17 +422,26 @@ pub fn chart(rep: &Report, fam: &Family) -> Chart {
     let point = |r: &Row| -> Option<(f64, f64)> {
         Some((r.wall_s?, r.error_vs_reference?.max(PLOT_FLOOR)))
     };
+    // One line per engine; the full model of the exact solve is a line of its own, since it is
+    // the same answer at another cost.
     for eng in crate::crosscheck::suite::SUITE_ENGINES {
-        let mut pts: Vec<(f64, f64)> = ok
-            .iter()
-            .filter(|r| r.engine == *eng)
-            .filter_map(|r| point(r))
-            .collect();
-        if pts.is_empty() {
-            continue;
+        for full in [false, true] {
+            let mut pts: Vec<(f64, f64)> = ok
+                .iter()
+                .filter(|r| r.engine == *eng && r.full_model == full)
+                .filter_map(|r| point(r))
+                .collect();
+            if pts.is_empty() {
+                continue;
+            }
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let label = if full {
+                format!("{eng} --full-model")
+            } else {
+                eng.to_string()
+            };
+            chart = chart.series(&label, pts, Mark::LineAndPoints);
         }
-        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-        chart = chart.series(eng, pts, Mark::LineAndPoints);
     }
     let mut front: Vec<(f64, f64)> = ok
         .iter()
@@ -432,17 +467,19 @@ pub fn markdown(rep: &Report) -> String {
         "# Speed against error: {}\n\n{}\n\nCommand: `{}` ({} hardware threads). Errors are relative \
          (absolute values): S (Eq. 14) against the exact solve at the finest resolution and at the \
          run's own resolution, and the midspan deflection against Timoshenko with the discrete section. \
-         Wall time is the child process's, spawn to exit; memory its peak resident set. `*` marks the \
-         Pareto front (no other run is both faster and more accurate).\n",
+         Wall time is the child process's, spawn to exit; memory its peak resident set (or its largest \
+         descendant's; the study process's own {:.0} MiB is the floor of that figure). `*` marks the Pareto \
+         front of each family (no other run is both faster and more accurate).\n",
         rep.suite,
         rep.description,
         rep.command,
-        rep.host_threads
+        rep.host_threads,
+        rep.study_peak_rss_mib
     );
     for fam in &rep.families {
         s += &format!(
-            "\n## {}\n\n{}\n\n| engine | settings | R (mm) | balls | status | wall (s) | peak mem (MiB) | steps | residual | S (Pa) | err vs finest exact | err vs exact same R | err vs theory | front |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
-            fam.id, fam.description
+            "\n## {}\n\n{} Load: {} x the scene's.\n\n| engine | settings | R (mm) | balls | status | wall (s) | peak mem (MiB) | steps | residual | S (Pa) | err vs finest exact | err vs exact same R | err vs theory | front |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+            fam.id, fam.description, fam.load_scale
         );
         for r in rep.rows.iter().filter(|r| r.family == fam.id) {
             let settings = match (r.label.as_str(), r.full_model) {

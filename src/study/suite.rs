@@ -6,6 +6,7 @@
 //! time_limit_s = 300                 # default per case run (s)
 //! [[family]]
 //! id = "parallel"
+//! load_scale = 1.0                   # optional factor on the scenes' load
 //! resolutions = [ { radius_mm = 1.0, scene = "../scenes/paper_r1mm.toml" },
 //!                 { radius_mm = 0.25, scene = "../scenes/paper.toml" } ]
 //! [[case]]
@@ -27,19 +28,22 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Resolution {
     /// Ball radius R of this resolution (mm).
     pub radius_mm: f64,
     pub scene: PathBuf,
 }
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Family {
     pub id: String,
     pub description: String,
     /// Coarsest first.
     pub resolutions: Vec<Resolution>,
+    /// Factor on the scenes' load (`--load-scale`): 1 is the scene's load, small values put the
+    /// geometrically exact engines in the regime of the small-strain exact solve.
+    pub load_scale: f64,
 }
 
 impl Family {
@@ -97,6 +101,7 @@ struct RawFamily {
     id: Option<String>,
     description: Option<String>,
     resolutions: Option<Vec<RawResolution>>,
+    load_scale: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -172,10 +177,15 @@ impl Suite {
                 resolutions.push(Resolution { radius_mm, scene });
             }
             resolutions.sort_by(|a, b| b.radius_mm.total_cmp(&a.radius_mm));
+            let load_scale = match rf.load_scale {
+                Some(v) => c.positive(v, &at("load_scale"), 1e3, "(factor on the scene's load)")?,
+                None => 1.0,
+            };
             families.push(Family {
                 id,
                 description: rf.description.unwrap_or_default(),
                 resolutions,
+                load_scale,
             });
         }
         let raw_cases = c.required(raw.case, "case", "one or more [[case]] tables")?;

@@ -1,0 +1,133 @@
+//! `bbr-dem study speed-error` on a tiny suite: every case a child process, errors against the
+//! finest exact answer, a skipped engine with its reason, the table and the SVG.
+
+use std::path::Path;
+use std::process::Command;
+
+fn scene(dir: &Path, name: &str, n: [usize; 3], spacing_m: f64) {
+    std::fs::write(
+        dir.join(name),
+        format!(
+            "[lattice]\nnx = {}\nny = {}\nnz = {}\nspacing_m = {spacing_m}\n[material]\nyoungs_modulus_pa = 192.8e6\n\
+             [bond]\nmodel = \"parallel-bond\"\nalpha = 1.0941\n[load]\ntotal_force_n = 0.1\n",
+            n[0], n[1], n[2]
+        ),
+    )
+    .unwrap();
+}
+
+#[test]
+fn a_tiny_suite_gives_errors_against_the_finest_exact_answer() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    scene(d, "coarse.toml", [12, 2, 2], 0.001);
+    scene(d, "fine.toml", [24, 4, 4], 0.0005);
+    std::fs::write(
+        d.join("suite.toml"),
+        r#"
+name = "tiny"
+time_limit_s = 60
+[[family]]
+id = "beam"
+load_scale = 1e-3
+resolutions = [ { radius_mm = 0.5, scene = "coarse.toml" }, { radius_mm = 0.25, scene = "fine.toml" } ]
+[[case]]
+family = "beam"
+engine = "native-implicit"
+label = ""
+[[case]]
+family = "beam"
+engine = "native-implicit"
+label = ""
+full_model = true
+[[case]]
+family = "beam"
+engine = "native-explicit"
+label = "fire2 tol 1e-8"
+radii_mm = [0.25]
+settings = { damping = "fire2", tolerance = "1e-8" }
+[[case]]
+family = "beam"
+engine = "liggghts"
+radii_mm = [0.25]
+"#,
+    )
+    .unwrap();
+    let out = d.join("out");
+    let st = Command::new(env!("CARGO_BIN_EXE_bbr-dem"))
+        .args(["study", "speed-error"])
+        .arg(d.join("suite.toml"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let rep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("speed_error.json")).unwrap())
+            .unwrap();
+    let rows = rep["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 6, "{rows:#?}");
+    let row = |id: &str| {
+        rows.iter()
+            .find(|r| r["id"] == id)
+            .unwrap_or_else(|| panic!("no row {id}: {rows:#?}"))
+    };
+    let err = |id: &str, k: &str| row(id)[k].as_f64().unwrap_or_else(|| panic!("{id}.{k}"));
+    // The reference against itself, and the full model against the reduced one (tested to 1e-9).
+    assert_eq!(
+        err("beam_native-implicit_r0.25mm", "error_vs_reference"),
+        0.0
+    );
+    assert!(err("beam_native-implicit_r0.25mm_full", "error_vs_reference") < 1e-9);
+    // The coarse beam differs from the fine one by its discretisation, far above round-off.
+    assert!(err("beam_native-implicit_r0.5mm", "error_vs_reference") > 1e-6);
+    // The explicit run at 1e-3 of the load: within 10 x its residual tolerance plus the
+    // geometric terms of the exact answer, of the order of the bonds' rotation 4 delta / span
+    // (~3e-6 here: delta / span ~ 7e-4 at 0.1 N, times 1e-3).
+    let id = "beam_native-explicit_r0.25mm_damping-fire2_tolerance-1e-8";
+    assert_eq!(row(id)["status"], "ok");
+    assert!(
+        err(id, "error_vs_exact_same_r") < 1e-7 + 1e-5,
+        "{}",
+        row(id)
+    );
+    assert!(err(id, "peak_rss_mib") > 0.0 && err(id, "wall_s") > 0.0);
+    // LIGGGHTS cannot run a parallel-bond beam: skipped, with the reason.
+    let lig = row("beam_liggghts_r0.25mm");
+    assert_eq!(lig["status"], "skipped");
+    assert!(lig["reason"].as_str().unwrap().contains("not applicable"));
+    // The exact reference is the fastest run with no error: it alone is on the front unless a
+    // coarser exact solve is faster.
+    assert_eq!(row("beam_native-implicit_r0.25mm")["pareto"], true);
+    assert_eq!(row(id)["pareto"], false);
+    let svg = std::fs::read_to_string(out.join("speed_error_beam.svg")).unwrap();
+    assert!(svg.contains("Pareto front") && svg.contains("native-explicit"));
+    let csv = std::fs::read_to_string(out.join("speed_error.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 7);
+}
+
+#[test]
+fn a_suite_without_a_reference_is_refused_naming_the_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    scene(d, "fine.toml", [12, 2, 2], 0.001);
+    let text = r#"
+[[family]]
+id = "beam"
+resolutions = [ { radius_mm = 0.5, scene = "fine.toml" } ]
+[[case]]
+family = "beam"
+engine = "native-explicit"
+"#;
+    let err = bbr_dem::study::suite::Suite::from_toml(text, "suite.toml", d)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("case") && err.contains("no reference"),
+        "{err}"
+    );
+}
