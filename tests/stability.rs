@@ -52,7 +52,7 @@ fn a_step_above_the_bound_is_refused_and_never_gives_a_wrong_number_when_forced(
         assert!(o.observed.starts_with("refused"), "{id}: {}", o.observed);
         if let Some(err) = o.values.get("forced_relative_error") {
             // A forced run that returned a number returned the exact one.
-            assert!(*err <= 1e-6, "{id}: {}", o.observed);
+            assert!(*err <= value(&o, "tolerance"), "{id}: {}", o.observed);
         }
     }
 }

@@ -328,6 +328,7 @@ fn dt_case(id: &str, factor: f64, damping: &str) -> Result<Outcome> {
     let exact = implicit::solve(&model)?;
     let d_exact = deflection(&model, &exact);
     let tol = linear_tolerance(&model, RESIDUAL_TOLERANCE, &exact);
+    o.value("tolerance", tol);
     let forced_outcome = match explicit_run(&model, &forced) {
         Err(Error::Numerical(m)) if m.contains("diverged") => Some(format!(
             "forced: diverged with a named error ({})",
