@@ -203,6 +203,10 @@ fn at_100x_the_bbr_load_native_explicit_and_yade_agree() {
         deflections.push(Measures::of(&model, &r).deflection_m);
     }
     let diff = (deflections[0] / deflections[1] - 1.0).abs();
+    eprintln!(
+        "native-explicit {:e} m, yade {:e} m: {diff:e}",
+        deflections[0], deflections[1]
+    );
     assert!(
         diff <= stability::LARGE_DEFLECTION_AGREEMENT,
         "native-explicit {:e} m vs yade {:e} m: {diff:e}",
