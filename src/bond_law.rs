@@ -8,9 +8,12 @@
 //! Its relative displacement (rotations included) is
 //!   delta = u_j - u_i + rho_i n x theta_i + rho_j n x theta_j,
 //! the relative rotation is omega = theta_j - theta_i, and
-//!   F_i = Kc delta,  Kc = KN n n^T + KS (I - n n^T)                 (force on i; F_j = -F_i)
+//!   F_i = Kc delta,  Kc = KN n n^T + alpha0 KS (I - n n^T)          (force on i; F_j = -F_i)
 //!   M_i^spring = Kr omega,  Kr = KB (I - n n^T) + KT n n^T          (spring moment on i)
 //!   M_i = rho_i n x F_i + M_i^spring,  M_j = (-rho_j n) x F_j - M_i^spring.
+//! alpha0 = (R_i + R_j)/L0 is 1 for touching balls; for balls with a gap it is the small-strain
+//! limit of the shear increment of YADE's CohFrict law without granular ratcheting, which the
+//! explicit solver and YADE step (`solver::explicit::kernel`), so all engines solve one problem.
 //! These are -dU/dq of U = delta.Kc.delta/2 + omega.Kr.omega/2, so the stiffness matrix is
 //! B^T Kc B + C^T Kr C with delta = B q, omega = C q.
 
@@ -74,6 +77,12 @@ pub fn contact_arms(model: &Model, b: &Bond) -> (f64, f64) {
     (ri * s, rj * s)
 }
 
+/// The shear stiffness the bond law applies, alpha0 KS with alpha0 = (R_i + R_j)/L0 (N/m).
+pub fn shear_stiffness(model: &Model, b: &Bond) -> f64 {
+    let (ri, rj) = (model.particles[b.i].radius_m, model.particles[b.j].radius_m);
+    b.stiffness.ks_n_per_m * (ri + rj) / b.rest_length_m
+}
+
 /// Kc v (or Kr v with the roles of the two constants given): k_par n (n.v) + k_perp (v - n (n.v)).
 fn split_apply(n: [f64; 3], k_par: f64, k_perp: f64, v: [f64; 3]) -> [f64; 3] {
     let vn = dot(n, v);
@@ -101,7 +110,7 @@ pub fn bond_force(
         omega = sub(rot[b.j], rot[b.i]);
     }
     BondForce {
-        force_on_i_n: split_apply(n, k.kn_n_per_m, k.ks_n_per_m, delta),
+        force_on_i_n: split_apply(n, k.kn_n_per_m, shear_stiffness(model, b), delta),
         moment_on_i_nm: if rot.is_some() {
             split_apply(n, k.kt_nm_per_rad, k.kb_nm_per_rad, omega)
         } else {
@@ -147,7 +156,7 @@ pub fn bond_stiffness_matrix(model: &Model, b: &Bond, dofs: usize) -> [[f64; 12]
     let n = model.bond_normal(b);
     let k = &b.stiffness;
     let mut out = [[0.0; 12]; 12];
-    let kc = split_matrix(n, k.kn_n_per_m, k.ks_n_per_m);
+    let kc = split_matrix(n, k.kn_n_per_m, shear_stiffness(model, b));
     if dofs == 3 {
         // delta = u_j - u_i: B = [-I, I].
         for r in 0..3 {

@@ -110,9 +110,6 @@ fn with_polydisperse_balls_the_smallest_set_the_step_and_the_run_converges() {
 }
 
 #[test]
-#[ignore = "known defect: on balls that do not touch (polydisperse or perturbed lattices) native-explicit's \
-            YADE-style shear increment, scaled by (R_i + R_j) / |r|, is not the exact solve's law with arms \
-            L0 R_i / (R_i + R_j): the answers differ by 2.8 % here (study stability reports it)"]
 fn with_polydisperse_balls_the_explicit_run_matches_the_exact_solve() {
     assert_converges("polydisperse_ratio_3");
 }

@@ -16,11 +16,13 @@
 //! dtheta the displacement and rotation of the last step. Bending and twisting act on the rotation
 //! vector psi of q_i q_j^* (YADE's ScGeom6D::precomputeRotations with identity initial
 //! orientations): M_i = -(kt (psi.n) n + kb (psi - (psi.n) n)). The force acts at the contact
-//! point at R_i + e/2 from centre i (YADE: radius1 - penetrationDepth/2 when r0 = R_i + R_j).
+//! point at |r| R_i / (R_i + R_j) from centre i (YADE's radius1 - penetrationDepth/2 for equal
+//! balls; for unequal ones YADE's point would make the law non-symmetric where balls have a gap).
 //!
 //! In small strain these reduce to `bond_law`: psi = theta_i - theta_j, so M_i = Kr (theta_j -
-//! theta_i), and the accumulated shear is KS (I - n n)(u_j - u_i + R_i n x theta_i + R_j n x
-//! theta_j).
+//! theta_i), and the accumulated shear is alpha0 KS (I - n n)(u_j - u_i + rho_i n x theta_i +
+//! rho_j n x theta_j), alpha0 = (R_i + R_j)/L0 and rho_i = R_i / alpha0 (1 and R_i for touching
+//! balls).
 
 use super::layout::Family;
 
@@ -337,8 +339,12 @@ pub fn bonded_slot<const EXACT: bool>(c: &BondedConst, x: &BondedIn) -> BondedOu
         -(kt * twist * n[2] + kb * bend[2]),
     ];
     let nf = cross(n, f);
-    let arm_i = c.ri + 0.5 * e;
-    let arm_j = c.rj + 0.5 * e;
+    // The contact point divides the current bond in the ratio of the radii: the arms the shear
+    // increment above uses (R_i / alpha), so the law's small-strain limit is `bond_law`'s
+    // symmetric stiffness, and the arms add up to |r| (no spurious torque) also for balls with a
+    // gap. For equal balls this is YADE's radius1 - penetrationDepth/2.
+    let arm_i = c.ri / alpha;
+    let arm_j = c.rj / alpha;
     let ti = [
         arm_i * nf[0] + spring[0],
         arm_i * nf[1] + spring[1],
