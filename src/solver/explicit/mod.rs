@@ -161,6 +161,22 @@ pub fn solve_observed(
     // Only scenes that can break or load in time take the failure solver's general contact
     // list; the intact static lattice keeps the fixed bond families below.
     if crate::solver::failure::applies(model) {
+        // ... unless the static load cannot break any bond: then the intact lattice is the
+        // whole model (issue 8: model only what a scene needs).
+        if let Some(screen) = crate::solver::failure::screen::screen(model)? {
+            if screen.no_bond_can_break {
+                let intact = Model {
+                    strength: None,
+                    ..model.clone()
+                };
+                let mut r = solve_observed(&intact, s, opts, observer)?;
+                r.info.insert(
+                    "strength_screen".into(),
+                    serde_json::to_value(screen).unwrap_or_default(),
+                );
+                return Ok(r);
+            }
+        }
         return crate::solver::failure::solve_as_engine(model, s, opts);
     }
     crate::solver::constraints::check_rigid_modes(model)?;

@@ -22,6 +22,7 @@
 pub mod cells;
 pub mod contact;
 pub mod history;
+pub mod screen;
 pub mod strength;
 
 use crate::bond::{self, BondStiffness};
