@@ -44,10 +44,12 @@ fn compare(scene: &str) {
         "{scene}: bbr-dem first break bonds {ours_at_step:?} at step {} load {:.6e} N; YADE bonds {yade_bonds:?} at step {} load {:.6e} N ({:.1} s); run dir {}",
         b.step, b.load_n, y.step, y.load_n, yade.wall_s, dir.display()
     );
+    // The beam is symmetric about midspan: a mirror pair of bonds reaches its strength in the
+    // same step, and round-off decides whether one or both break in it. The first breaks must
+    // share a bond.
     assert!(
-        yade_bonds.contains(&b.bond),
-        "YADE broke {yade_bonds:?}, bbr-dem {}",
-        b.bond
+        yade_bonds.iter().any(|k| ours_at_step.contains(k)),
+        "YADE broke {yade_bonds:?}, bbr-dem {ours_at_step:?}"
     );
     let steps = (y.step as f64 - b.step as f64).abs() / b.step as f64;
     assert!(steps < 0.01, "step {} vs {}", y.step, b.step);
