@@ -245,11 +245,17 @@ fn a_diverging_run_is_reported_as_non_finite() {
     // Four times the stable step: the highest mode grows about 14-fold per step.
     let m = beam("parallel-bond", 8, 2, 2);
     let yade = engine::by_name("yade").unwrap();
-    let opts = options(&[
-        ("dt_safety", "4"),
-        ("damping", "0"),
-        ("check_interval", "20"),
-    ]);
+    // The whole 3-D beam: its one-row plane problem has a looser Gershgorin bound, and 4x it
+    // is still stable there (an undamped oscillation that never converges).
+    let opts = RunOptions {
+        full_model: true,
+        time_limit_s: 120.0,
+        ..options(&[
+            ("dt_safety", "4"),
+            ("damping", "0"),
+            ("check_interval", "20"),
+        ])
+    };
     let e = engine::run(yade.as_ref(), &m, &opts).unwrap_err();
     assert!(e.to_string().contains("non-finite"), "{e}");
     let dir = kept(&e);
