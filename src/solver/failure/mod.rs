@@ -247,11 +247,14 @@ struct Parts {
     new_contact: NewContact,
 }
 
+/// The modulus of a bond between balls i and j: E times the harmonic mean of their layers'
+/// factors (Pa).
+pub(crate) fn pair_modulus(m: &Model, i: usize, j: usize) -> f64 {
+    let (fa, fb) = (m.modulus_factor[i], m.modulus_factor[j]);
+    m.youngs_modulus_pa * 2.0 * fa * fb / (fa + fb)
+}
+
 fn parts_of(model: &Model) -> Result<Parts> {
-    let pair_modulus = |m: &Model, i: usize, j: usize| -> f64 {
-        let (fa, fb) = (m.modulus_factor[i], m.modulus_factor[j]);
-        m.youngs_modulus_pa * 2.0 * fa * fb / (fa + fb)
-    };
     if model.modulus_factor.len() != model.particles.len() {
         return Err(Error::Other(format!(
             "the model has {} layer factors for {} particles",

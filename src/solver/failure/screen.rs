@@ -53,7 +53,7 @@ pub fn screen(model: &Model) -> Result<Option<Screen>> {
                 parallel_shear_ratio,
             } => {
                 let (pi, pj) = (&model.particles[b.i], &model.particles[b.j]);
-                let e = model.youngs_modulus_pa * layer_factor(model, b.i, b.j);
+                let e = super::pair_modulus(model, b.i, b.j);
                 let p = bond::parallel_bond_model_parts(
                     e,
                     alpha,
@@ -93,14 +93,6 @@ pub fn screen(model: &Model) -> Result<Option<Screen>> {
         dynamic_factor: DYNAMIC_FACTOR,
         no_bond_can_break: peak.0 * DYNAMIC_FACTOR < 1.0,
     }))
-}
-
-/// The harmonic mean of the two balls' layer factors, as the failure path's contacts use it.
-fn layer_factor(model: &Model, i: usize, j: usize) -> f64 {
-    match (model.modulus_factor.get(i), model.modulus_factor.get(j)) {
-        (Some(&a), Some(&b)) => 2.0 * a * b / (a + b),
-        _ => 1.0,
-    }
 }
 
 fn norm(v: [f64; 3]) -> f64 {
