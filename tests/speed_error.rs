@@ -100,10 +100,25 @@ radii_mm = [0.25]
     let lig = row("beam_liggghts_r0.25mm");
     assert_eq!(lig["status"], "skipped");
     assert!(lig["reason"].as_str().unwrap().contains("not applicable"));
-    // The exact reference is the fastest run with no error: it alone is on the front unless a
-    // coarser exact solve is faster.
+    // The exact reference has no error, so nothing dominates it: it is on the front. Every other
+    // run is on it exactly when no run is both at least as fast and at least as accurate (one of
+    // them strictly); which runs those are depends on the wall times, so it is derived from them.
     assert_eq!(row("beam_native-implicit_r0.25mm")["pareto"], true);
-    assert_eq!(row(id)["pareto"], false);
+    let ok: Vec<&serde_json::Value> = rows.iter().filter(|r| r["status"] == "ok").collect();
+    for r in &ok {
+        let (t, e) = (
+            r["wall_s"].as_f64().unwrap(),
+            r["error_vs_reference"].as_f64().unwrap(),
+        );
+        let dominated = ok.iter().any(|o| {
+            let (t2, e2) = (
+                o["wall_s"].as_f64().unwrap(),
+                o["error_vs_reference"].as_f64().unwrap(),
+            );
+            t2 <= t && e2 <= e && (t2 < t || e2 < e)
+        });
+        assert_eq!(r["pareto"], !dominated, "{r}");
+    }
     let svg = std::fs::read_to_string(out.join("speed_error_beam.svg")).unwrap();
     assert!(svg.contains("Pareto front") && svg.contains("native-explicit"));
     let csv = std::fs::read_to_string(out.join("speed_error.csv")).unwrap();
