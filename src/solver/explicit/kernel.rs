@@ -355,8 +355,13 @@ pub fn bonded_slot<const EXACT: bool>(c: &BondedConst, x: &BondedIn) -> BondedOu
         arm_j * nf[1] - spring[1],
         arm_j * nf[2] - spring[2],
     ];
+    // The shear spring acts on the arms' relative displacement with stiffness alpha ks (see the
+    // increment above), so it stores |F_s|^2 / (2 alpha ks).
     let pe = 0.5
-        * (fnorm * e + dot(shear, shear) * c.inv_ks + kb * dot(bend, bend) + kt * twist * twist);
+        * (fnorm * e
+            + dot(shear, shear) * c.inv_ks / alpha
+            + kb * dot(bend, bend)
+            + kt * twist * twist);
     BondedOut {
         f,
         ti,
