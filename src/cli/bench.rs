@@ -52,6 +52,9 @@ pub struct ExplicitArgs {
     /// Skip the time-to-tolerance table.
     #[arg(long)]
     pub no_convergence: bool,
+    /// Only the beams whose name contains this text, e.g. "parallel" or "102x12x6 central".
+    #[arg(long)]
+    pub only: Option<String>,
     /// Paper scene file (for the paper beam).
     #[arg(long, default_value = "compare/scenes/paper.toml")]
     pub paper: std::path::PathBuf,
@@ -234,6 +237,15 @@ pub fn explicit_suite(a: &ExplicitArgs) -> Result<i32> {
             paper_beam(&a.paper, "parallel-bond")?,
         ));
     }
+    if let Some(only) = &a.only {
+        beams.retain(|(name, _)| name.contains(only.as_str()));
+        if beams.is_empty() {
+            return Err(Error::Other(format!(
+                "--only {only:?} matches no beam (102x12x6 central, 102x12x6 parallel-bond, \
+                 paper central, paper parallel-bond)"
+            )));
+        }
+    }
     if !a.no_throughput {
         println!(
             "\n| beam | balls | bonds | steps | ns per bond update per core (wall x threads) | (CPU time) |"
@@ -254,7 +266,8 @@ pub fn explicit_suite(a: &ExplicitArgs) -> Result<i32> {
         }
     }
     if !a.no_convergence {
-        let m = &beams[0].1;
+        let central = beam_102("central")?;
+        let m = &central;
         let (s, opts) = settings(&[
             ("damping", "fire2".into()),
             ("tolerance", format!("{:e}", a.reference_tolerance)),

@@ -21,15 +21,24 @@ use rayon::prelude::*;
 /// Particle ids per block; chunk boundaries are multiples of it.
 pub const BLOCK: usize = 128;
 
-/// Totals of one force pass over the free DOFs (rotational parts included).
+/// The totals a force pass adds beyond the residual: each is a pass over every ball, so only
+/// the damping that reads them asks for them.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Wants {
+    /// `fv` and `f2m` (FIRE).
+    pub power: bool,
+    /// `uf` and `mu2` (viscous damping's Rayleigh quotient).
+    pub rayleigh: bool,
+}
+
+/// Totals of one force pass over the free DOFs (rotational parts included); those not in the
+/// pass's `Wants` stay zero.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Sums {
     /// sum F.v + T.w (W).
     pub fv: f64,
     /// sum F^2/m + T^2/I.
     pub f2m: f64,
-    /// sum m v^2 + I w^2 (J, twice the kinetic energy).
-    pub mv2: f64,
     /// sum F^2 + (T/R)^2 (N^2), the residual's numerator.
     pub res2: f64,
     /// Potential energy of the bonds (J), on energy passes.
@@ -45,7 +54,6 @@ impl Sums {
     fn add(&mut self, o: &Sums) {
         self.fv += o.fv;
         self.f2m += o.f2m;
-        self.mv2 += o.mv2;
         self.res2 += o.res2;
         self.pe += o.pe;
         self.uf += o.uf;
@@ -182,7 +190,7 @@ impl Forces {
 
     /// Forces and moments on every particle at the current configuration, into `st.f`, `st.t`;
     /// advances the bond state by one generation. `energy` adds the bonds' potential energy.
-    pub fn compute(&mut self, st: &mut State, sx: &Statics, energy: bool) -> Sums {
+    pub fn compute(&mut self, st: &mut State, sx: &Statics, energy: bool, wants: Wants) -> Sums {
         let (s0, s1) = self.state.split_at_mut(1);
         let (cur_state, next_state) = if self.cur == 0 {
             (&s0[0], &mut s1[0])
@@ -221,6 +229,7 @@ impl Forces {
             t: [SharedMut::new(tx), SharedMut::new(ty), SharedMut::new(tz)],
             sx,
             energy,
+            wants,
         };
         let run: fn(&Ctx, &mut Chunk) = pick_chunk_fn();
         self.chunks.par_iter_mut().for_each(|ch| run(&ctx, ch));
@@ -259,6 +268,7 @@ struct Ctx<'a> {
     t: [SharedMut<'a>; 3],
     sx: &'a Statics,
     energy: bool,
+    wants: Wants,
 }
 
 fn simd_level() -> &'static str {
@@ -275,17 +285,19 @@ fn simd_level() -> &'static str {
 }
 
 /// The chunk routine compiled for the widest vector unit this CPU has. All variants give the same
-/// bits: no fused multiply-add is formed (Rust never contracts a*b+c on its own).
+/// bits: fused multiply-adds appear only where the kernels write `mul_add` (Rust never contracts
+/// a*b+c on its own), and they are rounded once on every instruction set (the generic variant
+/// calls the C library's fma, slowly).
 fn pick_chunk_fn() -> fn(&Ctx, &mut Chunk) {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::is_x86_feature_detected!("avx512f") {
+        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma") {
             return |c, ch| {
                 // SAFETY: the CPU has AVX-512F (checked above).
                 unsafe { chunk_avx512(c, ch) }
             };
         }
-        if std::is_x86_feature_detected!("avx2") {
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
             return |c, ch| {
                 // SAFETY: the CPU has AVX2 (checked above).
                 unsafe { chunk_avx2(c, ch) }
@@ -296,13 +308,13 @@ fn pick_chunk_fn() -> fn(&Ctx, &mut Chunk) {
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,avx")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,avx,fma")]
 unsafe fn chunk_avx512(c: &Ctx, ch: &mut Chunk) {
     chunk_body(c, ch)
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,avx")]
+#[target_feature(enable = "avx2,avx,fma")]
 unsafe fn chunk_avx2(c: &Ctx, ch: &mut Chunk) {
     chunk_body(c, ch)
 }
@@ -456,28 +468,35 @@ fn gather(c: &Ctx, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
         }
     }
     let sx = c.sx;
+    let w = c.wants;
     let mut s = Sums::default();
     for a in 0..3 {
         // SAFETY: particles [p0, p1) belong to this chunk alone.
         let f = unsafe { c.f[a].range(p0, p1) };
         mul_into(f, &af[a][..], &sx.free_t[a][p0..p1]);
-        s.fv += dot_lanes(f, &c.v[a][p0..p1]);
-        s.f2m += weighted_square_lanes(f, &sx.inv_m[a][p0..p1]);
-        s.mv2 += weighted_square_lanes(&c.v[a][p0..p1], &sx.mass[p0..p1]);
         s.res2 += dot_lanes(f, f);
-        s.uf += dot_lanes(f, &c.u[a][p0..p1]);
-        s.mu2 += weighted_square_lanes(&c.u[a][p0..p1], &sx.mass[p0..p1]);
+        if w.power {
+            s.fv += dot_lanes(f, &c.v[a][p0..p1]);
+            s.f2m += weighted_square_lanes(f, &sx.inv_m[a][p0..p1]);
+        }
+        if w.rayleigh {
+            s.uf += dot_lanes(f, &c.u[a][p0..p1]);
+            s.mu2 += weighted_square_lanes(&c.u[a][p0..p1], &sx.mass[p0..p1]);
+        }
         if rot {
             // SAFETY: as above.
             let t = unsafe { c.t[a].range(p0, p1) };
             mul_into(t, &at[a][..], &sx.free_r[a][p0..p1]);
-            s.fv += dot_lanes(t, &c.w[a][p0..p1]);
-            s.f2m += weighted_square_lanes(t, &sx.inv_i[a][p0..p1]);
-            s.mv2 += weighted_square_lanes(&c.w[a][p0..p1], &sx.inertia[p0..p1]);
             s.res2 += weighted_square_lanes(t, &sx.inv_radius2[p0..p1]);
-            // Small rotations: theta = 2 (q_x, q_y, q_z).
-            s.uf += 2.0 * dot_lanes(t, &c.q[1 + a][p0..p1]);
-            s.mu2 += 4.0 * weighted_square_lanes(&c.q[1 + a][p0..p1], &sx.inertia[p0..p1]);
+            if w.power {
+                s.fv += dot_lanes(t, &c.w[a][p0..p1]);
+                s.f2m += weighted_square_lanes(t, &sx.inv_i[a][p0..p1]);
+            }
+            if w.rayleigh {
+                // Small rotations: theta = 2 (q_x, q_y, q_z).
+                s.uf += 2.0 * dot_lanes(t, &c.q[1 + a][p0..p1]);
+                s.mu2 += 4.0 * weighted_square_lanes(&c.q[1 + a][p0..p1], &sx.inertia[p0..p1]);
+            }
         }
     }
     s

@@ -59,26 +59,65 @@ pub struct Ends<'a> {
     pub j: [&'a [f64]; 3],
 }
 
-/// Largest |r^2/r0^2 - 1| for which 1/|r| and 1/(|r| + r0) come from Newton iterations started
-/// at 1/r0 (four iterations reach full precision up to a 3 % stretch); beyond it a run is
-/// evaluated with sqrt and division.
-const NEWTON_LIMIT: f64 = 0.06;
+/// Largest |x|, x = |r|^2/r0^2 - 1, for which the stretch series below are used: ten terms leave
+/// a relative truncation error below 4e-18 up to a 1 % stretch. Beyond it a run is evaluated
+/// again with a square root and a division.
+const SERIES_STRETCH_LIMIT: f64 = 0.02;
 
-/// 1/|r| and 1/(|r| + r0) from |r|^2 by Newton's iteration, valid within NEWTON_LIMIT. Pipelines
-/// far better than a square root and a division, whose unit is the bottleneck otherwise.
+/// (1 - (1 + x)^(-1/2)) / x = sum A_k x^k with A_k = -binom(-1/2, k + 1): with
+/// c = x A(x), e / |r| = c and r0 / |r| = 1 - c. Exact binary fractions.
+const INV_SQRT_SERIES: [f64; 10] = [
+    1.0 / 2.0,
+    -3.0 / 8.0,
+    5.0 / 16.0,
+    -35.0 / 128.0,
+    63.0 / 256.0,
+    -231.0 / 1024.0,
+    429.0 / 2048.0,
+    -6435.0 / 32768.0,
+    12155.0 / 65536.0,
+    -46189.0 / 262144.0,
+];
+
+/// ((1 + x)^(1/2) - 1) / x = sum B_k x^k with B_k = binom(1/2, k + 1): e = r0 x B(x).
+const SQRT_SERIES: [f64; 10] = [
+    1.0 / 2.0,
+    -1.0 / 8.0,
+    1.0 / 16.0,
+    -5.0 / 128.0,
+    7.0 / 256.0,
+    -21.0 / 1024.0,
+    33.0 / 2048.0,
+    -429.0 / 32768.0,
+    715.0 / 65536.0,
+    -2431.0 / 262144.0,
+];
+
+/// A degree-9 polynomial by Estrin's scheme: a few fused multiply-adds deep instead of nine, and
+/// no square root or division, whose unit is the bottleneck of these loops otherwise. Fused
+/// multiply-adds are rounded once, so every instruction set gives the same bits.
 #[inline(always)]
-fn newton_inverses(r2: f64, r0: f64, inv_r0: f64) -> (f64, f64, f64) {
-    let mut y = inv_r0;
-    for _ in 0..4 {
-        y *= 1.5 - 0.5 * r2 * y * y;
-    }
-    let rl = r2 * y;
-    let d = rl + r0;
-    let mut z = 0.5 * inv_r0;
-    for _ in 0..4 {
-        z *= 2.0 - d * z;
-    }
-    (y, rl, z)
+fn series(c: &[f64; 10], x: f64) -> f64 {
+    let x2 = x * x;
+    let x4 = x2 * x2;
+    let x8 = x4 * x4;
+    let q0 = c[1].mul_add(x, c[0]);
+    let q1 = c[3].mul_add(x, c[2]);
+    let q2 = c[5].mul_add(x, c[4]);
+    let q3 = c[7].mul_add(x, c[6]);
+    let q4 = c[9].mul_add(x, c[8]);
+    let r0 = q1.mul_add(x2, q0);
+    let r1 = q3.mul_add(x2, q2);
+    q4.mul_add(x8, r1.mul_add(x4, r0))
+}
+
+/// 2 D.du + du.du = |r|^2 - r0^2 without the cancellation.
+#[inline(always)]
+fn stretch_numerator(two_d: &[f64; 3], du: [f64; 3]) -> f64 {
+    du[0].mul_add(
+        two_d[0] + du[0],
+        du[1].mul_add(two_d[1] + du[1], du[2] * (two_d[2] + du[2])),
+    )
 }
 
 /// Central law on a run of slots: force on i into `out`, potential energy into `pe` when given.
@@ -124,6 +163,7 @@ fn central_loop<const PE: bool, const EXACT: bool>(
     let pe = &mut pe[..pl];
     let inv_r0 = 1.0 / c.r0;
     let inv_r02 = inv_r0 * inv_r0;
+    let r02 = c.r0 * c.r0;
     let mut beyond = false;
     for k in 0..n {
         let dux = ujx[k] - uix[k];
@@ -132,24 +172,25 @@ fn central_loop<const PE: bool, const EXACT: bool>(
         let rx = c.d[0] + dux;
         let ry = c.d[1] + duy;
         let rz = c.d[2] + duz;
-        let r2 = rx * rx + ry * ry + rz * rz;
-        // 2 D.du + du.du = |r|^2 - r0^2 without the cancellation.
-        let num = dux * (c.two_d[0] + dux) + duy * (c.two_d[1] + duy) + duz * (c.two_d[2] + duz);
-        // k e / |r| with e = num / (|r| + r0).
+        let num = stretch_numerator(&c.two_d, [dux, duy, duz]);
+        // k e / |r|.
         let s = if EXACT {
+            let r2 = rx * rx + ry * ry + rz * rz;
             let rl = r2.sqrt();
             mask[k] * c.kn * num / (r2 + c.r0 * rl)
         } else {
-            beyond |= (num * inv_r02).abs() > NEWTON_LIMIT;
-            let (y, _, z) = newton_inverses(r2, c.r0, inv_r0);
-            mask[k] * c.kn * num * y * z
+            // A ghost slot (mask 0) joins two balls that need not be close: its stretch is
+            // taken as zero, so that it neither sends its run to the exact path nor overflows.
+            let x = mask[k] * num * inv_r02;
+            beyond |= x.abs() > SERIES_STRETCH_LIMIT;
+            c.kn * (x * series(&INV_SQRT_SERIES, x))
         };
         ox[k] = s * rx;
         oy[k] = s * ry;
         oz[k] = s * rz;
         if PE {
-            // |F|^2 / (2 k) = k e^2 / 2.
-            pe[k] = 0.5 * s * s * r2 * c.inv_kn;
+            // |F|^2 / (2 k) = k e^2 / 2, |r|^2 = r0^2 + num.
+            pe[k] = 0.5 * s * s * (r02 + num) * c.inv_kn;
         }
     }
     EXACT || !beyond
@@ -249,17 +290,21 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 pub fn bonded_slot<const EXACT: bool>(c: &BondedConst, x: &BondedIn) -> BondedOut {
     let du = x.du;
     let r = [c.d[0] + du[0], c.d[1] + du[1], c.d[2] + du[2]];
-    let r2 = dot(r, r);
-    let num =
-        du[0] * (c.two_d[0] + du[0]) + du[1] * (c.two_d[1] + du[1]) + du[2] * (c.two_d[2] + du[2]);
-    let (inv_rl, e, stretch) = if EXACT {
-        let rl = r2.sqrt();
+    let num = stretch_numerator(&c.two_d, du);
+    // A ghost slot (mask 0) is taken at zero stretch (see `central_loop`).
+    let xs = x.mask * num * c.inv_r0 * c.inv_r0;
+    // 1/|r| and the elongation e = |r| - r0.
+    let (inv_rl, e) = if EXACT {
+        let rl = dot(r, r).sqrt();
         let sum = rl + c.r0;
         let t = 1.0 / (rl * sum);
-        (t * sum, num * t * rl, 0.0)
+        (t * sum, num * t * rl)
     } else {
-        let (y, _, z) = newton_inverses(r2, c.r0, c.inv_r0);
-        (y, num * z, (num * c.inv_r0 * c.inv_r0).abs())
+        let cc = xs * series(&INV_SQRT_SERIES, xs);
+        (
+            (1.0 - cc) * c.inv_r0,
+            c.r0 * (xs * series(&SQRT_SERIES, xs)),
+        )
     };
     let n = [r[0] * inv_rl, r[1] * inv_rl, r[2] * inv_rl];
 
@@ -370,7 +415,7 @@ pub fn bonded_slot<const EXACT: bool>(c: &BondedConst, x: &BondedIn) -> BondedOu
         shear,
         normal: n,
         pe,
-        large: !EXACT && (s2v > SERIES_LIMIT_SQ || stretch > NEWTON_LIMIT),
+        large: !EXACT && (x.mask * s2v > SERIES_LIMIT_SQ || xs.abs() > SERIES_STRETCH_LIMIT),
     }
 }
 

@@ -31,7 +31,7 @@ use crate::error::{Error, Result};
 use crate::model::{BondModel, Model};
 use crate::result::{Convergence, Kinematics, RunResult, Timer};
 use fire::Fire;
-use forces::Forces;
+use forces::{Forces, Wants};
 use integrate::Rule;
 use kernel::{bonded_slot, BondedConst, BondedIn};
 use layout::{Layout, GHOST};
@@ -156,7 +156,19 @@ pub fn solve_observed(
     model: &Model,
     s: &Settings,
     opts: &RunOptions,
-    observer: &mut dyn FnMut(&Sample),
+    observer: &mut (dyn FnMut(&Sample) + Send),
+) -> Result<RunResult> {
+    // The time loop runs on a worker of the pool, so that its parallel passes start there: a
+    // pass started from outside the pool wakes a worker and puts the caller to sleep, twice per
+    // pass, which cost 20 % of the run on a one-thread pool on this machine (perf).
+    rayon::scope(|_| solve_in_pool(model, s, opts, observer))
+}
+
+fn solve_in_pool(
+    model: &Model,
+    s: &Settings,
+    opts: &RunOptions,
+    observer: &mut (dyn FnMut(&Sample) + Send),
 ) -> Result<RunResult> {
     // Only scenes that can break or load in time take the failure solver's general contact
     // list; the intact static lattice keeps the fixed bond families below.
@@ -169,7 +181,7 @@ pub fn solve_observed(
                     strength: None,
                     ..model.clone()
                 };
-                let mut r = solve_observed(&intact, s, opts, observer)?;
+                let mut r = solve_in_pool(&intact, s, opts, observer)?;
                 r.info.insert(
                     "strength_screen".into(),
                     serde_json::to_value(screen).unwrap_or_default(),
@@ -238,12 +250,16 @@ pub fn solve_observed(
     let mut mv2_half = 0.0;
     let mut work_max: f64 = 0.0;
     let mut residual;
+    let wants = Wants {
+        power: fire.is_some(),
+        rayleigh: s.damping == Damping::Viscous,
+    };
     let mut step: u64 = 0;
     let mut time_s = 0.0;
     let stop: &str;
     loop {
         let energy = step.is_multiple_of(s.energy_every);
-        let sums = forces.compute(&mut st, &statics, energy);
+        let sums = forces.compute(&mut st, &statics, energy, wants);
         residual = if load_norm > 0.0 {
             sums.res2.sqrt() / load_norm
         } else {
@@ -347,7 +363,8 @@ pub fn solve_observed(
             Damping::Fire | Damping::Fire2 => fire
                 .as_mut()
                 .expect("FIRE state")
-                .step(sums.fv, sums.f2m, sums.mv2),
+                // The velocities are those the last update left, whose m v^2 it summed.
+                .step(sums.fv, sums.f2m, mv2_half),
         };
         mv2_half = integrate::update(&mut st, &statics, h, rule);
         time_s += h;
