@@ -131,9 +131,11 @@ impl Forces {
             fam_off.push(soff);
             soff += f.len;
         }
-        // Enough chunks to keep every thread busy, few enough that halos stay small.
+        // One chunk per thread: every chunk but the first evaluates again the slots of a halo
+        // as long as the largest id shift (a whole layer of the lattice), which cost a quarter of
+        // the pass with four chunks on one thread.
         let blocks = n.div_ceil(BLOCK).max(1);
-        let want = (4 * threads.max(1)).min(blocks);
+        let want = threads.max(1).min(blocks);
         let per = blocks.div_ceil(want.max(1));
         let mut chunks = Vec::new();
         let mut b = 0;
@@ -310,21 +312,22 @@ fn pick_chunk_fn() -> fn(&Ctx, &mut Chunk) {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,avx,fma")]
 unsafe fn chunk_avx512(c: &Ctx, ch: &mut Chunk) {
-    chunk_body(c, ch)
+    chunk_body::<true>(c, ch)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,avx,fma")]
 unsafe fn chunk_avx2(c: &Ctx, ch: &mut Chunk) {
-    chunk_body(c, ch)
+    chunk_body::<false>(c, ch)
 }
 
 fn chunk_generic(c: &Ctx, ch: &mut Chunk) {
-    chunk_body(c, ch)
+    chunk_body::<false>(c, ch)
 }
 
+/// WIDE: compiled with AVX-512F (the bonded law then runs eight slots per register).
 #[inline(always)]
-fn chunk_body(c: &Ctx, ch: &mut Chunk) {
+fn chunk_body<const WIDE: bool>(c: &Ctx, ch: &mut Chunk) {
     let max_shift = c.layout.max_shift;
     let mut b = (ch.start.saturating_sub(max_shift) / BLOCK) * BLOCK;
     while b < ch.end {
@@ -365,7 +368,7 @@ fn chunk_body(c: &Ctx, ch: &mut Chunk) {
                         })
                     });
                     let out = ring_parts::<9>(&mut ch.ring, c.ring_off[fi], r, pos, len);
-                    bonded_run(
+                    bonded_run::<WIDE>(
                         &c.bonded_c[fi],
                         &side(i0),
                         &side(j0),

@@ -69,8 +69,18 @@ pub fn update(st: &mut State, sx: &Statics, dt: f64, rule: Rule) -> f64 {
                     .into_iter()
                     .enumerate()
                 {
-                    advance(uu, vv, ss, &f[a][p0..p1], &sx.inv_m[a][p0..p1], dt, rule);
-                    e += weighted_square_lanes(vv, &sx.mass[p0..p1]);
+                    e += translate(
+                        Translate {
+                            u: uu,
+                            v: vv,
+                            step: ss,
+                            f: &f[a][p0..p1],
+                            inv_m: &sx.inv_m[a][p0..p1],
+                            mass: &sx.mass[p0..p1],
+                        },
+                        dt,
+                        rule,
+                    );
                 }
                 e
             })
@@ -103,21 +113,22 @@ pub fn update(st: &mut State, sx: &Statics, dt: f64, rule: Rule) -> f64 {
                 .map(|(k, (((wx, wy, wz), (px, py, pz)), (q0, q1, q2, q3)))| {
                     let p0 = k * chunk;
                     let p1 = p0 + wx.len();
-                    let mut e = 0.0;
-                    for (a, (ww, pp)) in [
-                        (&mut *wx, &mut *px),
-                        (&mut *wy, &mut *py),
-                        (&mut *wz, &mut *pz),
-                    ]
-                    .into_iter()
-                    .enumerate()
-                    {
-                        // The rotation "displacement" is not kept: only its step (the spin).
-                        spin_only(pp, ww, &t[a][p0..p1], &sx.inv_i[a][p0..p1], dt, rule);
-                        e += weighted_square_lanes(ww, &sx.inertia[p0..p1]);
-                    }
-                    turn(q0, q1, q2, q3, px, py, pz);
-                    e
+                    rotate(
+                        Rotate {
+                            w: [wx, wy, wz],
+                            spin: [px, py, pz],
+                            q: [q0, q1, q2, q3],
+                            t: [&t[0][p0..p1], &t[1][p0..p1], &t[2][p0..p1]],
+                            inv_i: [
+                                &sx.inv_i[0][p0..p1],
+                                &sx.inv_i[1][p0..p1],
+                                &sx.inv_i[2][p0..p1],
+                            ],
+                            inertia: &sx.inertia[p0..p1],
+                        },
+                        dt,
+                        rule,
+                    )
                 })
                 .collect();
             for (a, b) in out.iter_mut().zip(er) {
@@ -205,7 +216,120 @@ fn local_damped(a: f64, v: f64, dt: f64, d: f64) -> f64 {
     a * (1.0 - d * sign)
 }
 
-/// q <- exp(phi) q, normalised, phi the rotation vector of the step.
+/// One component of the translational update of a chunk of balls.
+struct Translate<'a> {
+    u: &'a mut [f64],
+    v: &'a mut [f64],
+    step: &'a mut [f64],
+    f: &'a [f64],
+    inv_m: &'a [f64],
+    mass: &'a [f64],
+}
+
+/// The rotational update of a chunk of balls.
+struct Rotate<'a, 'b> {
+    w: [&'b mut [f64]; 3],
+    spin: [&'b mut [f64]; 3],
+    q: [&'b mut [f64]; 4],
+    t: [&'a [f64]; 3],
+    inv_i: [&'a [f64]; 3],
+    inertia: &'a [f64],
+}
+
+#[inline(always)]
+fn translate_body(x: Translate, dt: f64, rule: Rule) -> f64 {
+    advance(x.u, x.v, x.step, x.f, x.inv_m, dt, rule);
+    weighted_square_lanes(x.v, x.mass)
+}
+
+#[inline(always)]
+fn rotate_body(x: Rotate, dt: f64, rule: Rule) -> f64 {
+    let Rotate {
+        w,
+        mut spin,
+        q,
+        t,
+        inv_i,
+        inertia,
+    } = x;
+    let mut e = 0.0;
+    for (a, (ww, pp)) in w.into_iter().zip(spin.iter_mut()).enumerate() {
+        // The rotation "displacement" is not kept: only its step (the spin).
+        spin_only(pp, ww, t[a], inv_i[a], dt, rule);
+        e += weighted_square_lanes(ww, inertia);
+    }
+    let [q0, q1, q2, q3] = q;
+    let [px, py, pz] = spin;
+    turn(q0, q1, q2, q3, px, py, pz);
+    e
+}
+
+// The update loops compiled for the widest vector unit this CPU has (as the force pass; see
+// `forces::pick_chunk_fn` for why every variant gives the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,avx,fma")]
+unsafe fn translate_avx512(x: Translate, dt: f64, rule: Rule) -> f64 {
+    translate_body(x, dt, rule)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx,fma")]
+unsafe fn translate_avx2(x: Translate, dt: f64, rule: Rule) -> f64 {
+    translate_body(x, dt, rule)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,avx,fma")]
+unsafe fn rotate_avx512(x: Rotate, dt: f64, rule: Rule) -> f64 {
+    rotate_body(x, dt, rule)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx,fma")]
+unsafe fn rotate_avx2(x: Rotate, dt: f64, rule: Rule) -> f64 {
+    rotate_body(x, dt, rule)
+}
+
+fn translate(x: Translate, dt: f64, rule: Rule) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has AVX-512F and FMA (checked above).
+            return unsafe { translate_avx512(x, dt, rule) };
+        }
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has AVX2 and FMA (checked above).
+            return unsafe { translate_avx2(x, dt, rule) };
+        }
+    }
+    translate_body(x, dt, rule)
+}
+
+fn rotate(x: Rotate, dt: f64, rule: Rule) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has AVX-512F and FMA (checked above).
+            return unsafe { rotate_avx512(x, dt, rule) };
+        }
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has AVX2 and FMA (checked above).
+            return unsafe { rotate_avx2(x, dt, rule) };
+        }
+    }
+    rotate_body(x, dt, rule)
+}
+
+/// Largest |phi|^2 of a step's rotation for which `exp_map`'s series is used.
+const EXP_SERIES_LIMIT_SQ: f64 = 1e-4;
+
+/// q <- exp(phi) q, normalised, phi the rotation vector of the step. The common case (every
+/// step rotation within the series' range) runs without branches, square roots or divisions,
+/// so that it vectorises: the product of two unit quaternions is unit to rounding, and two
+/// Newton steps of 1/sqrt(|r|^2) from 1 restore the norm to full precision (their error is
+/// O((|r|^2 - 1)^4), against a departure of a few ulps). A chunk with a larger step rotation
+/// takes the general formula.
+#[inline(always)]
 fn turn(
     q0: &mut [f64],
     q1: &mut [f64],
@@ -215,30 +339,57 @@ fn turn(
     py: &[f64],
     pz: &[f64],
 ) {
-    for k in 0..q0.len() {
-        let phi = [px[k], py[k], pz[k]];
-        let d = exp_map(phi);
-        let q = [q0[k], q1[k], q2[k], q3[k]];
-        let r = quat_mul(d, q);
-        let norm = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + r[3] * r[3]).sqrt();
-        q0[k] = r[0] / norm;
-        q1[k] = r[1] / norm;
-        q2[k] = r[2] / norm;
-        q3[k] = r[3] / norm;
+    let n = q0.len();
+    let (q1, q2, q3) = (&mut q1[..n], &mut q2[..n], &mut q3[..n]);
+    let (px, py, pz) = (&px[..n], &py[..n], &pz[..n]);
+    let mut large = false;
+    for k in 0..n {
+        large |= px[k] * px[k] + py[k] * py[k] + pz[k] * pz[k] >= EXP_SERIES_LIMIT_SQ;
     }
+    if large {
+        for k in 0..n {
+            let d = exp_map([px[k], py[k], pz[k]]);
+            let r = quat_mul(d, [q0[k], q1[k], q2[k], q3[k]]);
+            let norm = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + r[3] * r[3]).sqrt();
+            q0[k] = r[0] / norm;
+            q1[k] = r[1] / norm;
+            q2[k] = r[2] / norm;
+            q3[k] = r[3] / norm;
+        }
+        return;
+    }
+    for k in 0..n {
+        let phi = [px[k], py[k], pz[k]];
+        let (c, s) = exp_series(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2]);
+        let d = [c, s * phi[0], s * phi[1], s * phi[2]];
+        let r = quat_mul(d, [q0[k], q1[k], q2[k], q3[k]]);
+        let n2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + r[3] * r[3];
+        let y = 1.5 - 0.5 * n2;
+        let y = y * (1.5 - 0.5 * n2 * y * y);
+        q0[k] = r[0] * y;
+        q1[k] = r[1] * y;
+        q2[k] = r[2] * y;
+        q3[k] = r[3] * y;
+    }
+}
+
+/// cos(|phi|/2) and sin(|phi|/2)/|phi| from |phi|^2 below EXP_SERIES_LIMIT_SQ: half angle
+/// h < 5e-3, series to h^6 (error below 1e-20).
+#[inline(always)]
+fn exp_series(a2: f64) -> (f64, f64) {
+    let h2 = 0.25 * a2;
+    (
+        1.0 - h2 / 2.0 + h2 * h2 / 24.0 - h2 * h2 * h2 / 720.0,
+        0.5 * (1.0 - h2 / 6.0 + h2 * h2 / 120.0 - h2 * h2 * h2 / 5040.0),
+    )
 }
 
 /// Unit quaternion of the rotation vector phi.
 #[inline(always)]
 pub fn exp_map(phi: [f64; 3]) -> [f64; 4] {
     let a2 = phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2];
-    let (c, s) = if a2 < 1e-4 {
-        // half angle h = |phi|/2 < 5e-3: cos h and sin(h)/|phi| to h^6 (error below 1e-20).
-        let h2 = 0.25 * a2;
-        (
-            1.0 - h2 / 2.0 + h2 * h2 / 24.0 - h2 * h2 * h2 / 720.0,
-            0.5 * (1.0 - h2 / 6.0 + h2 * h2 / 120.0 - h2 * h2 * h2 / 5040.0),
-        )
+    let (c, s) = if a2 < EXP_SERIES_LIMIT_SQ {
+        exp_series(a2)
     } else {
         let a = a2.sqrt();
         ((0.5 * a).cos(), (0.5 * a).sin() / a)

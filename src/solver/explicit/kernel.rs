@@ -24,6 +24,7 @@
 //! rho_j n x theta_j), alpha0 = (R_i + R_j)/L0 and rho_i = R_i / alpha0 (1 and R_i for touching
 //! balls).
 
+use super::lane::Lane;
 use super::layout::Family;
 
 /// Largest |v| of the relative-rotation quaternion for which the series of 2 asin(s)/s is used
@@ -97,15 +98,16 @@ const SQRT_SERIES: [f64; 10] = [
 /// no square root or division, whose unit is the bottleneck of these loops otherwise. Fused
 /// multiply-adds are rounded once, so every instruction set gives the same bits.
 #[inline(always)]
-fn series(c: &[f64; 10], x: f64) -> f64 {
+fn series<L: Lane>(c: &[f64; 10], x: L) -> L {
+    let k = L::splat;
     let x2 = x * x;
     let x4 = x2 * x2;
     let x8 = x4 * x4;
-    let q0 = c[1].mul_add(x, c[0]);
-    let q1 = c[3].mul_add(x, c[2]);
-    let q2 = c[5].mul_add(x, c[4]);
-    let q3 = c[7].mul_add(x, c[6]);
-    let q4 = c[9].mul_add(x, c[8]);
+    let q0 = k(c[1]).mul_add(x, k(c[0]));
+    let q1 = k(c[3]).mul_add(x, k(c[2]));
+    let q2 = k(c[5]).mul_add(x, k(c[4]));
+    let q3 = k(c[7]).mul_add(x, k(c[6]));
+    let q4 = k(c[9]).mul_add(x, k(c[8]));
     let r0 = q1.mul_add(x2, q0);
     let r1 = q3.mul_add(x2, q2);
     q4.mul_add(x8, r1.mul_add(x4, r0))
@@ -113,7 +115,7 @@ fn series(c: &[f64; 10], x: f64) -> f64 {
 
 /// 2 D.du + du.du = |r|^2 - r0^2 without the cancellation.
 #[inline(always)]
-fn stretch_numerator(two_d: &[f64; 3], du: [f64; 3]) -> f64 {
+fn stretch_numerator<L: Lane>(two_d: &[L; 3], du: [L; 3]) -> L {
     du[0].mul_add(
         two_d[0] + du[0],
         du[1].mul_add(two_d[1] + du[1], du[2] * (two_d[2] + du[2])),
@@ -235,45 +237,46 @@ impl BondedConst {
     }
 }
 
-/// What one bonded slot reads.
+/// What one bonded slot (or eight, see `lane`) reads.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct BondedIn {
+pub struct BondedIn<L = f64> {
     /// u_j - u_i (m).
-    pub du: [f64; 3],
+    pub du: [L; 3],
     /// Displacement of i and j over the last step (m).
-    pub step_i: [f64; 3],
-    pub step_j: [f64; 3],
+    pub step_i: [L; 3],
+    pub step_j: [L; 3],
     /// Rotation vectors of i and j over the last step (rad).
-    pub spin_i: [f64; 3],
-    pub spin_j: [f64; 3],
+    pub spin_i: [L; 3],
+    pub spin_j: [L; 3],
     /// Orientations (w, x, y, z).
-    pub qi: [f64; 4],
-    pub qj: [f64; 4],
+    pub qi: [L; 4],
+    pub qj: [L; 4],
     /// Shear force on i and bond normal after the previous step.
-    pub shear: [f64; 3],
-    pub normal: [f64; 3],
-    pub mask: f64,
+    pub shear: [L; 3],
+    pub normal: [L; 3],
+    pub mask: L,
 }
 
-/// What one bonded slot gives.
+/// What one bonded slot (or eight) gives.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct BondedOut {
+pub struct BondedOut<L = f64> {
     /// Force on i (N).
-    pub f: [f64; 3],
+    pub f: [L; 3],
     /// Moment on i and on j about their centres (N m).
-    pub ti: [f64; 3],
-    pub tj: [f64; 3],
+    pub ti: [L; 3],
+    pub tj: [L; 3],
     /// Spring moment (bending + twisting) on i (N m).
-    pub spring: [f64; 3],
-    pub shear: [f64; 3],
-    pub normal: [f64; 3],
-    pub pe: f64,
-    /// The relative rotation was beyond the series' range (recompute with EXACT).
+    pub spring: [L; 3],
+    pub shear: [L; 3],
+    pub normal: [L; 3],
+    pub pe: L,
+    /// The relative rotation or the stretch was beyond the series' range (recompute with
+    /// EXACT).
     pub large: bool,
 }
 
 #[inline(always)]
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+fn cross<L: Lane>(a: [L; 3], b: [L; 3]) -> [L; 3] {
     [
         a[1] * b[2] - a[2] * b[1],
         a[2] * b[0] - a[0] * b[2],
@@ -281,59 +284,70 @@ fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     ]
 }
 #[inline(always)]
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+fn dot<L: Lane>(a: [L; 3], b: [L; 3]) -> L {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
+#[inline(always)]
+fn scale<L: Lane>(s: L, a: [L; 3]) -> [L; 3] {
+    [s * a[0], s * a[1], s * a[2]]
+}
+#[inline(always)]
+fn sub3<L: Lane>(a: [L; 3], b: [L; 3]) -> [L; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
 
-/// The bonded law on one slot. EXACT evaluates 2 asin(s)/s with atan2 instead of the series.
+/// The bonded law on one slot. EXACT evaluates 2 asin(s)/s with atan2 and the stretch with a
+/// square root instead of the series.
 #[inline(always)]
 pub fn bonded_slot<const EXACT: bool>(c: &BondedConst, x: &BondedIn) -> BondedOut {
+    bonded_lanes::<EXACT, f64>(c, x)
+}
+
+/// The bonded law on one slot per lane of L.
+#[inline(always)]
+pub fn bonded_lanes<const EXACT: bool, L: Lane>(c: &BondedConst, x: &BondedIn<L>) -> BondedOut<L> {
+    let k = L::splat;
     let du = x.du;
-    let r = [c.d[0] + du[0], c.d[1] + du[1], c.d[2] + du[2]];
-    let num = stretch_numerator(&c.two_d, du);
+    let r = [k(c.d[0]) + du[0], k(c.d[1]) + du[1], k(c.d[2]) + du[2]];
+    let num = stretch_numerator(&[k(c.two_d[0]), k(c.two_d[1]), k(c.two_d[2])], du);
     // A ghost slot (mask 0) is taken at zero stretch (see `central_loop`).
-    let xs = x.mask * num * c.inv_r0 * c.inv_r0;
-    // 1/|r| and the elongation e = |r| - r0.
-    let (inv_rl, e) = if EXACT {
-        let rl = dot(r, r).sqrt();
-        let sum = rl + c.r0;
-        let t = 1.0 / (rl * sum);
-        (t * sum, num * t * rl)
+    let xs = x.mask * num * k(c.inv_r0 * c.inv_r0);
+    // 1/|r|, |r| and the elongation e = |r| - r0.
+    let (inv_rl, rl, e) = if EXACT {
+        let rl = dot(r, r).map2(k(0.0), |a, _| a.sqrt());
+        let sum = rl + k(c.r0);
+        let t = (rl * sum).map2(k(0.0), |a, _| 1.0 / a);
+        (t * sum, rl, num * t * rl)
     } else {
         let cc = xs * series(&INV_SQRT_SERIES, xs);
-        (
-            (1.0 - cc) * c.inv_r0,
-            c.r0 * (xs * series(&SQRT_SERIES, xs)),
-        )
+        let e = k(c.r0) * (xs * series(&SQRT_SERIES, xs));
+        ((k(1.0) - cc) * k(c.inv_r0), k(c.r0) + e, e)
     };
-    let n = [r[0] * inv_rl, r[1] * inv_rl, r[2] * inv_rl];
+    let n = scale(inv_rl, r);
 
     // Shear force carried with the bond (YADE's ScGeom::rotate, first order).
     let no = x.normal;
     let axis = cross(no, n);
     let s0 = x.shear;
-    let s1c = cross(s0, axis);
-    let s1 = [s0[0] - s1c[0], s0[1] - s1c[1], s0[2] - s1c[2]];
-    let spin = 0.5 * (dot(no, x.spin_i) + dot(no, x.spin_j));
-    let tw = [spin * no[0], spin * no[1], spin * no[2]];
-    let s2c = cross(s1, tw);
-    let s2 = [s1[0] - s2c[0], s1[1] - s2c[1], s1[2] - s2c[2]];
+    let s1 = sub3(s0, cross(s0, axis));
+    let spin = k(0.5) * (dot(no, x.spin_i) + dot(no, x.spin_j));
+    let s2 = sub3(s1, cross(s1, scale(spin, no)));
     // Shear increment without granular ratcheting.
-    let alpha = (c.ri + c.rj) * inv_rl;
+    let alpha = k(c.ri + c.rj) * inv_rl;
     let ai = cross(n, x.spin_i);
     let aj = cross(n, x.spin_j);
-    let mut inc = [0.0; 3];
+    let mut inc = [k(0.0); 3];
     for a in 0..3 {
-        inc[a] = alpha * (x.step_j[a] - x.step_i[a]) + c.ri * ai[a] + c.rj * aj[a];
+        inc[a] = alpha * (x.step_j[a] - x.step_i[a]) + k(c.ri) * ai[a] + k(c.rj) * aj[a];
     }
     let inc_n = dot(inc, n);
-    let ks = c.ks * x.mask;
-    let mut shear = [0.0; 3];
+    let ks = k(c.ks) * x.mask;
+    let mut shear = [k(0.0); 3];
     for a in 0..3 {
         shear[a] = s2[a] + ks * (inc[a] - inc_n * n[a]);
     }
 
-    let fnorm = c.kn * x.mask * e;
+    let fnorm = k(c.kn) * x.mask * e;
     let f = [
         fnorm * n[0] + shear[0],
         fnorm * n[1] + shear[1],
@@ -345,39 +359,38 @@ pub fn bonded_slot<const EXACT: bool>(c: &BondedConst, x: &BondedIn) -> BondedOu
     let vi = [qi[1], qi[2], qi[3]];
     let vj = [qj[1], qj[2], qj[3]];
     let vx = cross(vi, vj);
-    let mut w = qi[0] * qj[0] + dot(vi, vj);
-    let mut v = [
+    let w = qi[0] * qj[0] + dot(vi, vj);
+    let v = [
         qj[0] * vi[0] - qi[0] * vj[0] - vx[0],
         qj[0] * vi[1] - qi[0] * vj[1] - vx[1],
         qj[0] * vi[2] - qi[0] * vj[2] - vx[2],
     ];
     // q and -q are the same rotation: take the angle in [-pi, pi].
-    let sign = if w < 0.0 { -1.0 } else { 1.0 };
-    w *= sign;
-    for a in 0..3 {
-        v[a] *= sign;
-    }
+    let sign = w.sign_of();
+    let w = sign * w;
+    let v = scale(sign, v);
     let s2v = dot(v, v);
     let factor = if EXACT {
-        let s = s2v.sqrt();
-        if s > 0.0 {
-            2.0 * s.atan2(w) / s
-        } else {
-            2.0
-        }
+        s2v.map2(w, |s2, w| {
+            let s = s2.sqrt();
+            if s > 0.0 {
+                2.0 * s.atan2(w) / s
+            } else {
+                2.0
+            }
+        })
     } else {
         // 2 asin(s)/s = 2 (1 + s^2/6 + 3 s^4/40 + 5 s^6/112 + 35 s^8/1152 + ...)
-        2.0 + s2v * (1.0 / 3.0 + s2v * (3.0 / 20.0 + s2v * (5.0 / 56.0 + s2v * (35.0 / 576.0))))
+        let p = k(5.0 / 56.0) + s2v * k(35.0 / 576.0);
+        let p = k(3.0 / 20.0) + s2v * p;
+        let p = k(1.0 / 3.0) + s2v * p;
+        k(2.0) + s2v * p
     };
-    let psi = [factor * v[0], factor * v[1], factor * v[2]];
+    let psi = scale(factor, v);
     let twist = dot(psi, n);
-    let bend = [
-        psi[0] - twist * n[0],
-        psi[1] - twist * n[1],
-        psi[2] - twist * n[2],
-    ];
-    let kb = c.kb * x.mask;
-    let kt = c.kt * x.mask;
+    let bend = sub3(psi, scale(twist, n));
+    let kb = k(c.kb) * x.mask;
+    let kt = k(c.kt) * x.mask;
     let spring = [
         -(kt * twist * n[0] + kb * bend[0]),
         -(kt * twist * n[1] + kb * bend[1]),
@@ -385,11 +398,12 @@ pub fn bonded_slot<const EXACT: bool>(c: &BondedConst, x: &BondedIn) -> BondedOu
     ];
     let nf = cross(n, f);
     // The contact point divides the current bond in the ratio of the radii: the arms the shear
-    // increment above uses (R_i / alpha), so the law's small-strain limit is `bond_law`'s
-    // symmetric stiffness, and the arms add up to |r| (no spurious torque) also for balls with a
-    // gap. For equal balls this is YADE's radius1 - penetrationDepth/2.
-    let arm_i = c.ri / alpha;
-    let arm_j = c.rj / alpha;
+    // increment above uses (R_i / alpha = |r| R_i / (R_i + R_j)), so the law's small-strain
+    // limit is `bond_law`'s symmetric stiffness, and the arms add up to |r| (no spurious
+    // torque) also for balls with a gap. For equal balls this is YADE's radius1 -
+    // penetrationDepth/2.
+    let arm_i = k(c.ri / (c.ri + c.rj)) * rl;
+    let arm_j = k(c.rj / (c.ri + c.rj)) * rl;
     let ti = [
         arm_i * nf[0] + spring[0],
         arm_i * nf[1] + spring[1],
@@ -402,9 +416,9 @@ pub fn bonded_slot<const EXACT: bool>(c: &BondedConst, x: &BondedIn) -> BondedOu
     ];
     // The shear spring acts on the arms' relative displacement with stiffness alpha ks (see the
     // increment above), so it stores |F_s|^2 / (2 alpha ks).
-    let pe = 0.5
+    let pe = k(0.5)
         * (fnorm * e
-            + dot(shear, shear) * c.inv_ks / alpha
+            + dot(shear, shear) * k(c.inv_ks / (c.ri + c.rj)) * rl
             + kb * dot(bend, bend)
             + kt * twist * twist);
     BondedOut {
@@ -415,7 +429,9 @@ pub fn bonded_slot<const EXACT: bool>(c: &BondedConst, x: &BondedIn) -> BondedOu
         shear,
         normal: n,
         pe,
-        large: !EXACT && (x.mask * s2v > SERIES_LIMIT_SQ || xs.abs() > SERIES_STRETCH_LIMIT),
+        large: !EXACT
+            && ((x.mask * s2v).any_above(SERIES_LIMIT_SQ)
+                || xs.abs().any_above(SERIES_STRETCH_LIMIT)),
     }
 }
 
@@ -428,10 +444,12 @@ pub struct BondedSide<'a> {
 }
 
 /// Bonded law on a run of slots. `state_in` is (shear, normal) per slot, `state_out` receives
-/// the new values when given (only the owner of a slot stores them).
+/// the new values when given (only the owner of a slot stores them). WIDE runs whole groups of
+/// eight slots in AVX-512 registers (only from code compiled with AVX-512F, on a CPU that has
+/// it), the rest one by one, with the same bits.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub fn bonded_run(
+pub fn bonded_run<const WIDE: bool>(
     c: &BondedConst,
     si: &BondedSide,
     sj: &BondedSide,
@@ -442,177 +460,124 @@ pub fn bonded_run(
     pe: Option<&mut [f64]>,
 ) {
     let n = mask.len();
-    let mut dummy_state: [&mut [f64]; 6] = Default::default();
-    let mut dummy_pe: &mut [f64] = &mut [];
-    let large = match (state_out, pe) {
-        (Some(so), Some(p)) => {
-            bonded_loop::<true, true, false>(c, si, sj, mask, &state_in, out, so, p)
-        }
-        (Some(so), None) => {
-            bonded_loop::<true, false, false>(c, si, sj, mask, &state_in, out, so, dummy_pe)
-        }
-        (None, Some(p)) => {
-            bonded_loop::<false, true, false>(c, si, sj, mask, &state_in, out, dummy_state, p)
-        }
-        (None, None) => bonded_loop::<false, false, false>(
-            c,
-            si,
-            sj,
-            mask,
-            &state_in,
-            out,
-            std::mem::take(&mut dummy_state),
-            std::mem::take(&mut dummy_pe),
-        ),
+    let mut no_state: [&mut [f64]; 6] = Default::default();
+    let mut no_pe: &mut [f64] = &mut [];
+    let (store, so) = match state_out {
+        Some(so) => (true, so),
+        None => (false, std::mem::take(&mut no_state)),
     };
-    debug_assert!(n == mask.len());
-    let _ = large;
-}
-
-/// Lanes per group: inputs are copied into small local arrays first, so that the compiler sees
-/// no possible aliasing between the many input and output slices and vectorises the lane loop.
-const LANES: usize = 8;
-
-#[inline(always)]
-fn lanes_in(dst: &mut [f64; LANES], src: &[f64]) {
-    if src.len() == LANES {
-        dst.copy_from_slice(src);
-    } else {
-        dst[..src.len()].copy_from_slice(src);
+    let (want_pe, p) = match pe {
+        Some(p) => (true, p),
+        None => (false, std::mem::take(&mut no_pe)),
+    };
+    let mut run = Run {
+        c,
+        si,
+        sj,
+        mask,
+        state_in: &state_in,
+        out,
+        state_out: so,
+        pe: p,
+        store,
+        want_pe,
+    };
+    if !run.pass::<WIDE, false>(n) {
+        run.pass::<WIDE, true>(n);
     }
 }
 
-#[inline(always)]
-fn lanes_out(dst: &mut [f64], src: &[f64; LANES]) {
-    if dst.len() == LANES {
-        dst.copy_from_slice(src);
-    } else {
-        let m = dst.len();
-        dst.copy_from_slice(&src[..m]);
-    }
+/// One bonded run's slices.
+struct Run<'r, 'a> {
+    c: &'r BondedConst,
+    si: &'r BondedSide<'a>,
+    sj: &'r BondedSide<'a>,
+    mask: &'r [f64],
+    state_in: &'r [&'a [f64]; 6],
+    out: [&'r mut [f64]; 9],
+    state_out: [&'r mut [f64]; 6],
+    pe: &'r mut [f64],
+    store: bool,
+    want_pe: bool,
 }
 
-/// Returns whether a slot's relative rotation was beyond the series (then the whole run is
-/// evaluated again with the exact formula, still storing everything).
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn bonded_loop<const STORE: bool, const PE: bool, const EXACT: bool>(
-    c: &BondedConst,
-    si: &BondedSide,
-    sj: &BondedSide,
-    mask: &[f64],
-    state_in: &[&[f64]; 6],
-    out: [&mut [f64]; 9],
-    state_out: [&mut [f64]; 6],
-    pe: &mut [f64],
-) -> bool {
-    let n = mask.len();
-    let mut large = false;
-    let [o0, o1, o2, o3, o4, o5, o6, o7, o8] = out;
-    let [s0, s1, s2, s3, s4, s5] = state_out;
-    let mut k0 = 0;
-    while k0 < n {
-        let m = LANES.min(n - k0);
-        // Inputs, lane-major; unused lanes stay a harmless bond at rest with mask 0.
-        let mut inp = [[0.0f64; LANES]; 30];
-        for l in 0..LANES {
-            inp[15][l] = 1.0; // q_i w
-            inp[19][l] = 1.0; // q_j w
-            inp[27][l] = 1.0; // normal x
-        }
-        let rng = k0..k0 + m;
-        for a in 0..3 {
-            let (uj, ui) = (&sj.u[a][rng.clone()], &si.u[a][rng.clone()]);
-            if m == LANES {
-                for l in 0..LANES {
-                    inp[a][l] = uj[l] - ui[l];
+impl Run<'_, '_> {
+    /// Every slot of the run; without EXACT returns false (results unusable) when a slot was
+    /// beyond the series.
+    #[inline(always)]
+    fn pass<const WIDE: bool, const EXACT: bool>(&mut self, n: usize) -> bool {
+        let mut k = 0;
+        #[cfg(target_arch = "x86_64")]
+        if WIDE {
+            while k + 8 <= n {
+                if !self.group::<EXACT, super::lane::F64x8>(k) && !EXACT {
+                    return false;
                 }
-            } else {
-                for l in 0..m {
-                    inp[a][l] = uj[l] - ui[l];
-                }
-            }
-            lanes_in(&mut inp[3 + a], &si.step[a][rng.clone()]);
-            lanes_in(&mut inp[6 + a], &sj.step[a][rng.clone()]);
-            lanes_in(&mut inp[9 + a], &si.spin[a][rng.clone()]);
-            lanes_in(&mut inp[12 + a], &sj.spin[a][rng.clone()]);
-            lanes_in(&mut inp[24 + a], &state_in[a][rng.clone()]);
-            lanes_in(&mut inp[27 + a], &state_in[3 + a][rng.clone()]);
-        }
-        for a in 0..4 {
-            lanes_in(&mut inp[15 + a], &si.q[a][rng.clone()]);
-            lanes_in(&mut inp[19 + a], &sj.q[a][rng.clone()]);
-        }
-        lanes_in(&mut inp[23], &mask[rng.clone()]);
-        let mut res = [[0.0f64; LANES]; 16];
-        let mut big = [false; LANES];
-        for l in 0..LANES {
-            let g = |i: usize| inp[i][l];
-            let x = BondedIn {
-                du: [g(0), g(1), g(2)],
-                step_i: [g(3), g(4), g(5)],
-                step_j: [g(6), g(7), g(8)],
-                spin_i: [g(9), g(10), g(11)],
-                spin_j: [g(12), g(13), g(14)],
-                qi: [g(15), g(16), g(17), g(18)],
-                qj: [g(19), g(20), g(21), g(22)],
-                mask: g(23),
-                shear: [g(24), g(25), g(26)],
-                normal: [g(27), g(28), g(29)],
-            };
-            let r = bonded_slot::<EXACT>(c, &x);
-            for a in 0..3 {
-                res[a][l] = r.f[a];
-                res[3 + a][l] = r.ti[a];
-                res[6 + a][l] = r.tj[a];
-                res[9 + a][l] = r.shear[a];
-                res[12 + a][l] = r.normal[a];
-            }
-            res[15][l] = r.pe;
-            big[l] = r.large;
-        }
-        large |= big.iter().any(|&b| b);
-        for (o, r) in [
-            (&mut *o0, &res[0]),
-            (&mut *o1, &res[1]),
-            (&mut *o2, &res[2]),
-            (&mut *o3, &res[3]),
-            (&mut *o4, &res[4]),
-            (&mut *o5, &res[5]),
-            (&mut *o6, &res[6]),
-            (&mut *o7, &res[7]),
-            (&mut *o8, &res[8]),
-        ] {
-            lanes_out(&mut o[rng.clone()], r);
-        }
-        if STORE {
-            for (o, r) in [
-                (&mut *s0, &res[9]),
-                (&mut *s1, &res[10]),
-                (&mut *s2, &res[11]),
-                (&mut *s3, &res[12]),
-                (&mut *s4, &res[13]),
-                (&mut *s5, &res[14]),
-            ] {
-                lanes_out(&mut o[rng.clone()], r);
+                k += 8;
             }
         }
-        if PE {
-            lanes_out(&mut pe[rng.clone()], &res[15]);
+        while k < n {
+            if !self.group::<EXACT, f64>(k) && !EXACT {
+                return false;
+            }
+            k += 1;
         }
-        k0 += LANES;
+        true
     }
-    if !EXACT && large {
-        return bonded_loop::<STORE, PE, true>(
-            c,
-            si,
-            sj,
-            mask,
-            state_in,
-            [o0, o1, o2, o3, o4, o5, o6, o7, o8],
-            [s0, s1, s2, s3, s4, s5],
-            pe,
-        );
+
+    /// Slots k.. (one per lane of L); false when one was beyond the series.
+    #[inline(always)]
+    fn group<const EXACT: bool, L: Lane>(&mut self, k: usize) -> bool {
+        let g = |s: &[f64]| L::get(s, k);
+        let g3 = |s: &[&[f64]; 3]| [g(s[0]), g(s[1]), g(s[2])];
+        let (si, sj) = (self.si, self.sj);
+        let (ui, uj) = (g3(&si.u), g3(&sj.u));
+        let x = BondedIn {
+            du: [uj[0] - ui[0], uj[1] - ui[1], uj[2] - ui[2]],
+            step_i: g3(&si.step),
+            step_j: g3(&sj.step),
+            spin_i: g3(&si.spin),
+            spin_j: g3(&sj.spin),
+            qi: [g(si.q[0]), g(si.q[1]), g(si.q[2]), g(si.q[3])],
+            qj: [g(sj.q[0]), g(sj.q[1]), g(sj.q[2]), g(sj.q[3])],
+            mask: g(self.mask),
+            shear: [
+                g(self.state_in[0]),
+                g(self.state_in[1]),
+                g(self.state_in[2]),
+            ],
+            normal: [
+                g(self.state_in[3]),
+                g(self.state_in[4]),
+                g(self.state_in[5]),
+            ],
+        };
+        let r = bonded_lanes::<EXACT, L>(self.c, &x);
+        if r.large && !EXACT {
+            return false;
+        }
+        let vals = [
+            r.f[0], r.f[1], r.f[2], r.ti[0], r.ti[1], r.ti[2], r.tj[0], r.tj[1], r.tj[2],
+        ];
+        for (o, v) in self.out.iter_mut().zip(vals) {
+            v.put(o, k);
+        }
+        if self.store {
+            let st = [
+                r.shear[0],
+                r.shear[1],
+                r.shear[2],
+                r.normal[0],
+                r.normal[1],
+                r.normal[2],
+            ];
+            for (o, v) in self.state_out.iter_mut().zip(st) {
+                v.put(o, k);
+            }
+        }
+        if self.want_pe {
+            r.pe.put(self.pe, k);
+        }
+        true
     }
-    large
 }

@@ -16,6 +16,7 @@ mod fire;
 mod forces;
 pub(crate) mod integrate;
 pub(crate) mod kernel;
+mod lane;
 mod layout;
 mod mode;
 mod settings;

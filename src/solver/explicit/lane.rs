@@ -1,0 +1,191 @@
+//! One number or eight: the arithmetic the bonded law is written in, so that one source gives a
+//! scalar law (run tails, reports, the failure solver) and an eight-lane AVX-512 law (the force
+//! pass), with the same bits. Every operation is an IEEE operation rounded once (no estimates),
+//! so a lane computes exactly what the scalar code computes.
+//!
+//! The compiler does not vectorise the whole bonded law on its own: its forty-odd inputs and
+//! outputs per slot defeat the loop vectoriser's alias checks, and a lane-array copy of them
+//! stalled on store forwarding (a third of the pass, by perf).
+
+use std::ops::{Add, Mul, Neg, Sub};
+
+pub trait Lane:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Neg<Output = Self>
+{
+    fn splat(x: f64) -> Self;
+    /// self * a + b, rounded once.
+    fn mul_add(self, a: Self, b: Self) -> Self;
+    fn abs(self) -> Self;
+    /// -1 where self < 0, 1 elsewhere.
+    fn sign_of(self) -> Self;
+    /// Whether some lane of self is above `limit`.
+    fn any_above(self, limit: f64) -> bool;
+    /// Lane by lane f(self, other), for the rare exact paths.
+    fn map2(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self;
+    /// Lanes from s[k..].
+    fn get(s: &[f64], k: usize) -> Self;
+    /// Lanes into s[k..].
+    fn put(self, s: &mut [f64], k: usize);
+}
+
+impl Lane for f64 {
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f64::mul_add(self, a, b)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn sign_of(self) -> Self {
+        if self < 0.0 {
+            -1.0
+        } else {
+            1.0
+        }
+    }
+    #[inline(always)]
+    fn any_above(self, limit: f64) -> bool {
+        self > limit
+    }
+    #[inline(always)]
+    fn map2(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        f(self, other)
+    }
+    #[inline(always)]
+    fn get(s: &[f64], k: usize) -> Self {
+        s[k]
+    }
+    #[inline(always)]
+    fn put(self, s: &mut [f64], k: usize) {
+        s[k] = self;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+pub use avx512::F64x8;
+
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use super::Lane;
+    use std::arch::x86_64::*;
+    use std::ops::{Add, Mul, Neg, Sub};
+
+    /// Eight f64 lanes in one AVX-512 register. Only built inside functions compiled with
+    /// AVX-512F enabled, after the CPU was checked for it (`forces::pick_chunk_fn`).
+    #[derive(Clone, Copy)]
+    pub struct F64x8(__m512d);
+
+    impl F64x8 {
+        /// Lanes from s[0..8].
+        #[inline(always)]
+        pub fn load(s: &[f64]) -> Self {
+            assert!(s.len() >= 8);
+            // SAFETY: eight readable f64 (asserted); callers run with AVX-512F (type contract).
+            F64x8(unsafe { _mm512_loadu_pd(s.as_ptr()) })
+        }
+        /// Lanes into s[0..8].
+        #[inline(always)]
+        pub fn store(self, s: &mut [f64]) {
+            assert!(s.len() >= 8);
+            // SAFETY: as `load`.
+            unsafe { _mm512_storeu_pd(s.as_mut_ptr(), self.0) }
+        }
+        #[inline(always)]
+        fn to_array(self) -> [f64; 8] {
+            let mut a = [0.0; 8];
+            self.store(&mut a);
+            a
+        }
+    }
+
+    macro_rules! binop {
+        ($tr:ident, $f:ident, $intr:ident) => {
+            impl $tr for F64x8 {
+                type Output = F64x8;
+                #[inline(always)]
+                fn $f(self, o: F64x8) -> F64x8 {
+                    // SAFETY: AVX-512F (type contract).
+                    F64x8(unsafe { $intr(self.0, o.0) })
+                }
+            }
+        };
+    }
+    binop!(Add, add, _mm512_add_pd);
+    binop!(Sub, sub, _mm512_sub_pd);
+    binop!(Mul, mul, _mm512_mul_pd);
+
+    impl Neg for F64x8 {
+        type Output = F64x8;
+        #[inline(always)]
+        fn neg(self) -> F64x8 {
+            // SAFETY: AVX-512F (type contract). 0 - x would turn -0 into +0; a sign flip is
+            // what scalar negation does.
+            F64x8(unsafe {
+                _mm512_castsi512_pd(_mm512_xor_si512(
+                    _mm512_castpd_si512(self.0),
+                    _mm512_set1_epi64(i64::MIN),
+                ))
+            })
+        }
+    }
+
+    impl Lane for F64x8 {
+        #[inline(always)]
+        fn splat(x: f64) -> Self {
+            // SAFETY: AVX-512F (type contract).
+            F64x8(unsafe { _mm512_set1_pd(x) })
+        }
+        #[inline(always)]
+        fn mul_add(self, a: Self, b: Self) -> Self {
+            // SAFETY: AVX-512F (type contract).
+            F64x8(unsafe { _mm512_fmadd_pd(self.0, a.0, b.0) })
+        }
+        #[inline(always)]
+        fn abs(self) -> Self {
+            // SAFETY: AVX-512F (type contract).
+            F64x8(unsafe {
+                _mm512_castsi512_pd(_mm512_and_si512(
+                    _mm512_castpd_si512(self.0),
+                    _mm512_set1_epi64(i64::MAX),
+                ))
+            })
+        }
+        #[inline(always)]
+        fn sign_of(self) -> Self {
+            // SAFETY: AVX-512F (type contract).
+            unsafe {
+                let neg = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(self.0, _mm512_setzero_pd());
+                F64x8(_mm512_mask_blend_pd(
+                    neg,
+                    _mm512_set1_pd(1.0),
+                    _mm512_set1_pd(-1.0),
+                ))
+            }
+        }
+        #[inline(always)]
+        fn any_above(self, limit: f64) -> bool {
+            // SAFETY: AVX-512F (type contract).
+            unsafe { _mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, _mm512_set1_pd(limit)) != 0 }
+        }
+        #[inline(always)]
+        fn map2(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+            let (a, b) = (self.to_array(), other.to_array());
+            let r: [f64; 8] = std::array::from_fn(|l| f(a[l], b[l]));
+            F64x8::load(&r)
+        }
+        #[inline(always)]
+        fn get(s: &[f64], k: usize) -> Self {
+            F64x8::load(&s[k..k + 8])
+        }
+        #[inline(always)]
+        fn put(self, s: &mut [f64], k: usize) {
+            self.store(&mut s[k..k + 8])
+        }
+    }
+}
