@@ -429,8 +429,35 @@ fn gather(c: &Ctx, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
         let r = c.ring_len[fi];
         let off = c.ring_off[fi];
         let ring = &ch.ring[off..off + c.comps * r];
-        // i ends: + F, + T_i.
         let (lo, hi) = fam.i_end();
+        let (jl, jh) = fam.j_end();
+        if lo <= p0 && p1 <= hi && jl <= p0 && p1 <= jh {
+            // The family has an i end and a j end on every ball of the block (the common
+            // case): one pass adds both, reading and writing the sums once.
+            let (pi, pj) = ((p0 - lo) & (r - 1), (p0 - jl) & (r - 1));
+            let mut cuts = [0, (r - pi).min(m), (r - pj).min(m), m];
+            cuts.sort_unstable();
+            for w in cuts.windows(2) {
+                let (s0, s1) = (w[0], w[1]);
+                if s0 == s1 {
+                    continue;
+                }
+                let (qi, qj) = ((pi + s0) & (r - 1), (pj + s0) & (r - 1));
+                let len = s1 - s0;
+                for comp in 0..3 {
+                    let fi_ = &ring[comp * r + qi..comp * r + qi + len];
+                    let fj_ = &ring[comp * r + qj..comp * r + qj + len];
+                    add_diff_into(&mut af[comp][s0..s1], fi_, fj_);
+                    if rot {
+                        let ti_ = &ring[(3 + comp) * r + qi..(3 + comp) * r + qi + len];
+                        let tj_ = &ring[(6 + comp) * r + qj..(6 + comp) * r + qj + len];
+                        add_sum_into(&mut at[comp][s0..s1], ti_, tj_);
+                    }
+                }
+            }
+            continue;
+        }
+        // i ends: + F, + T_i.
         let (a, e) = (p0.max(lo), p1.min(hi));
         if a < e {
             for (k0, pos, len) in pieces(a - lo, e - lo, r) {
@@ -450,7 +477,6 @@ fn gather(c: &Ctx, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
             }
         }
         // j ends: - F, + T_j.
-        let (jl, jh) = fam.j_end();
         let (a, e) = (p0.max(jl), p1.min(jh));
         if a < e {
             for (k0, pos, len) in pieces(a - jl, e - jl, r) {
@@ -511,6 +537,26 @@ fn add_into(dst: &mut [f64], src: &[f64]) {
     let (dst, src) = (&mut dst[..n], &src[..n]);
     for k in 0..n {
         dst[k] += src[k];
+    }
+}
+
+/// dst += a - b.
+#[inline(always)]
+fn add_diff_into(dst: &mut [f64], a: &[f64], b: &[f64]) {
+    let n = dst.len().min(a.len()).min(b.len());
+    let (dst, a, b) = (&mut dst[..n], &a[..n], &b[..n]);
+    for k in 0..n {
+        dst[k] += a[k] - b[k];
+    }
+}
+
+/// dst += a + b.
+#[inline(always)]
+fn add_sum_into(dst: &mut [f64], a: &[f64], b: &[f64]) {
+    let n = dst.len().min(a.len()).min(b.len());
+    let (dst, a, b) = (&mut dst[..n], &a[..n], &b[..n]);
+    for k in 0..n {
+        dst[k] += a[k] + b[k];
     }
 }
 
