@@ -52,6 +52,11 @@ pub struct ExplicitArgs {
     /// Skip the time-to-tolerance table.
     #[arg(long)]
     pub no_convergence: bool,
+    /// Also time LIGGGHTS (bond_style harmonic, damped relaxation, one process) on the 102x12x6
+    /// central lattice for the same number of steps, and print the native/LIGGGHTS ratio of
+    /// this run: on a shared machine the ratio holds better than either figure.
+    #[arg(long)]
+    pub liggghts: bool,
     /// Only the beams whose name contains this text, e.g. "parallel" or "102x12x6 central".
     #[arg(long)]
     pub only: Option<String>,
@@ -178,6 +183,58 @@ pub fn throughput(model: &Model, steps: u64, repeats: usize) -> Result<(f64, f64
     Ok((median(ns), median(cpu)))
 }
 
+/// LIGGGHTS's ns per bond update (its loop time over steps and bonds) on the 102x12x6 central
+/// lattice, median of `repeats` runs, each followed by the native solver on the same beam.
+fn liggghts_reference(a: &ExplicitArgs) -> Result<()> {
+    let m = beam_102("central")?;
+    let engine = crate::engine::by_name("liggghts")?;
+    let mut opts = RunOptions::default();
+    opts.settings
+        .insert("max_steps".into(), a.steps.to_string());
+    // Never converged within the steps: every run times the same number of steps.
+    opts.settings.insert("tolerance".into(), "1e-15".into());
+    let mut theirs = Vec::new();
+    let mut ratios = Vec::new();
+    for _ in 0..a.repeats.max(1) {
+        // The run stops at max_steps unconverged, which the engine reports as an error: the
+        // loop time is read from its screen output in a directory the bench owns.
+        let dir = tempfile::Builder::new()
+            .prefix("bbr-bench-liggghts-")
+            .tempdir()
+            .map_err(|e| Error::io(std::env::temp_dir(), e))?;
+        opts.run_dir = Some(dir.path().to_path_buf());
+        let outcome = engine.run(&m, &opts);
+        let screen_path = dir.path().join(crate::engine::liggghts::SCREEN_FILE);
+        let screen = std::fs::read_to_string(&screen_path)
+            .map(|t| crate::engine::liggghts::Screen::parse(&t))
+            .ok()
+            .filter(|sc| sc.loop_steps > 0);
+        let Some(screen) = screen else {
+            let kept = dir.keep();
+            return Err(Error::Other(format!(
+                "LIGGGHTS printed no loop time (run directory kept: {}){}",
+                kept.display(),
+                outcome.err().map(|e| format!(": {e}")).unwrap_or_default()
+            )));
+        };
+        let ns = screen.loop_time_s * 1e9 / (screen.loop_steps as f64 * m.bonds.len() as f64);
+        let (ours, _) = throughput(&m, a.steps, 1)?;
+        theirs.push(ns);
+        ratios.push(ours / ns);
+    }
+    let ns = median(theirs);
+    let ratio = median(ratios);
+    println!(
+        "
+LIGGGHTS 102x12x6 central, {} steps, one process: {ns:.2} ns per bond update \
+         (median of {}); native / LIGGGHTS = {ratio:.3} (median of the paired runs; the target \
+         3.5 ns is 0.5 of LIGGGHTS's 7 ns)",
+        a.steps,
+        a.repeats.max(1)
+    );
+    Ok(())
+}
+
 /// (steps, seconds) until the deflection stays within `error` of `reference`, for one damping.
 pub fn time_to_error(
     model: &Model,
@@ -264,6 +321,9 @@ pub fn explicit_suite(a: &ExplicitArgs) -> Result<i32> {
                 m.bonds.len()
             );
         }
+    }
+    if a.liggghts {
+        liggghts_reference(a)?;
     }
     if !a.no_convergence {
         let central = beam_102("central")?;

@@ -407,3 +407,61 @@ pub fn quat_mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
         a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
     ]
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn branch_free_turn_matches_the_closed_form_and_stays_unit() {
+        // Unit orientations and step rotations within the series' range, turned by the fast
+        // path, against exp_map (cos and sin) times q divided by its norm.
+        let n = 64;
+        let mut q: [Vec<f64>; 4] = std::array::from_fn(|_| vec![0.0; n]);
+        let mut phi: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; n]);
+        for k in 0..n {
+            let t = k as f64;
+            let v = [
+                1.0,
+                (0.7 * t).sin(),
+                (1.3 * t).cos() * 0.5,
+                0.2 * (0.3 * t).sin(),
+            ];
+            let norm = v.iter().map(|a| a * a).sum::<f64>().sqrt();
+            for a in 0..4 {
+                q[a][k] = v[a] / norm;
+            }
+            let size = 9.9e-3 * (k as f64 / n as f64);
+            let dir = [(2.1 * t).cos(), (0.9 * t).sin(), 0.4];
+            let dn = dir.iter().map(|a| a * a).sum::<f64>().sqrt();
+            for a in 0..3 {
+                phi[a][k] = size * dir[a] / dn;
+            }
+        }
+        let expected: Vec<[f64; 4]> = (0..n)
+            .map(|k| {
+                let a2 = phi[0][k].powi(2) + phi[1][k].powi(2) + phi[2][k].powi(2);
+                let a = a2.sqrt();
+                let s = if a > 0.0 { (0.5 * a).sin() / a } else { 0.5 };
+                let d = [(0.5 * a).cos(), s * phi[0][k], s * phi[1][k], s * phi[2][k]];
+                let r = quat_mul(d, [q[0][k], q[1][k], q[2][k], q[3][k]]);
+                let norm = r.iter().map(|x| x * x).sum::<f64>().sqrt();
+                r.map(|x| x / norm)
+            })
+            .collect();
+        let [q0, q1, q2, q3] = &mut q;
+        turn(q0, q1, q2, q3, &phi[0], &phi[1], &phi[2]);
+        for k in 0..n {
+            let got = [q[0][k], q[1][k], q[2][k], q[3][k]];
+            let norm2: f64 = got.iter().map(|x| x * x).sum();
+            assert!(
+                (norm2 - 1.0).abs() < 1e-15,
+                "slot {k}: |q|^2 - 1 = {}",
+                norm2 - 1.0
+            );
+            for a in 0..4 {
+                assert!((got[a] - expected[k][a]).abs() < 1e-15, "slot {k}");
+            }
+        }
+    }
+}

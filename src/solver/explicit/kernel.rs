@@ -581,3 +581,203 @@ impl Run<'_, '_> {
         true
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Deterministic numbers in [-1, 1).
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        }
+    }
+
+    #[test]
+    fn stretch_series_match_the_square_root_forms() {
+        // Closed forms without cancellation: with s = sqrt(1 + x),
+        // (1 - 1/s)/x = 1/(s (1 + s)) and (s - 1)/x = 1/(1 + s).
+        let mut xs = vec![1e-14, -1e-14, 1e-9, -3e-7, 2e-5, -1e-3, 5e-3, -0.0199, 0.02];
+        let mut g = Lcg(7);
+        xs.extend((0..2000).map(|_| SERIES_STRETCH_LIMIT * g.next()));
+        for x in xs {
+            let s = (1.0 + x).sqrt();
+            let a = series(&INV_SQRT_SERIES, x);
+            let b = series(&SQRT_SERIES, x);
+            let (a_ref, b_ref) = (1.0 / (s * (1.0 + s)), 1.0 / (1.0 + s));
+            assert!(((a - a_ref) / a_ref).abs() < 1e-15, "x {x}: {a} vs {a_ref}");
+            assert!(((b - b_ref) / b_ref).abs() < 1e-15, "x {x}: {b} vs {b_ref}");
+        }
+    }
+
+    fn unit_quaternion_near_identity(g: &mut Lcg, spread: f64) -> [f64; 4] {
+        let q = [1.0, spread * g.next(), spread * g.next(), spread * g.next()];
+        let n = q.iter().map(|a| a * a).sum::<f64>().sqrt();
+        q.map(|a| a / n)
+    }
+
+    fn inputs(seed: u64) -> (BondedConst, Vec<BondedIn>) {
+        let mut g = Lcg(seed);
+        let c = BondedConst {
+            d: [0.5e-3, 0.0, 0.0],
+            two_d: [1e-3, 0.0, 0.0],
+            r0: 0.5e-3,
+            kn: 3.0e4,
+            ks: 2.7e4,
+            kb: 1.1e-3,
+            kt: 2.2e-3,
+            inv_ks: 1.0 / 2.7e4,
+            inv_r0: 1.0 / 0.5e-3,
+            ri: 0.25e-3,
+            rj: 0.25e-3,
+        };
+        let small = |g: &mut Lcg, s: f64| [s * g.next(), s * g.next(), s * g.next()];
+        let slots = (0..64)
+            .map(|k| {
+                let normal = {
+                    let v = [1.0, 1e-3 * g.next(), 1e-3 * g.next()];
+                    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                    v.map(|a| a / n)
+                };
+                let ghost = k % 8 == 5;
+                let shear = small(&mut g, 1e-3);
+                BondedIn {
+                    du: small(&mut g, 2e-6),
+                    step_i: small(&mut g, 1e-9),
+                    step_j: small(&mut g, 1e-9),
+                    spin_i: small(&mut g, 1e-6),
+                    spin_j: small(&mut g, 1e-6),
+                    qi: unit_quaternion_near_identity(&mut g, 1e-3),
+                    qj: unit_quaternion_near_identity(&mut g, 1e-3),
+                    // Every eighth slot a ghost: no shear ever builds up on it.
+                    shear: if ghost { [0.0; 3] } else { shear },
+                    normal,
+                    mask: if ghost { 0.0 } else { 1.0 },
+                }
+            })
+            .collect();
+        (c, slots)
+    }
+
+    fn outputs(o: &BondedOut) -> Vec<f64> {
+        let mut v = Vec::new();
+        for a in [o.f, o.ti, o.tj, o.spring, o.shear, o.normal] {
+            v.extend(a);
+        }
+        v.push(o.pe);
+        v
+    }
+
+    #[test]
+    fn series_law_agrees_with_the_exact_law() {
+        let (c, slots) = inputs(11);
+        for (k, x) in slots.iter().enumerate() {
+            let (s, e) = (bonded_slot::<false>(&c, x), bonded_slot::<true>(&c, x));
+            assert!(!s.large);
+            // A ghost's normal is a placeholder (its stretch is taken as zero); everything it
+            // sends to the balls is zero in both.
+            let (mut os, mut oe) = (outputs(&s), outputs(&e));
+            if x.mask == 0.0 {
+                os.drain(15..18);
+                oe.drain(15..18);
+                assert!(os.iter().chain(&oe).all(|v| *v == 0.0), "slot {k}");
+            }
+            // Each output against the largest of its kind (force, moment, ...).
+            for (a, b) in os.chunks(3).zip(oe.chunks(3)) {
+                let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                for (p, q) in a.iter().zip(b) {
+                    assert!((p - q).abs() <= 1e-13 * scale, "slot {k}: {p} vs {q}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn large_rotations_and_stretches_are_flagged_for_the_exact_law() {
+        let (c, slots) = inputs(13);
+        let mut x = slots[0];
+        x.du = [0.05 * c.r0, 0.0, 0.0];
+        assert!(
+            bonded_slot::<false>(&c, &x).large,
+            "a 5 % stretch is beyond the series"
+        );
+        let mut x = slots[0];
+        x.qi = [0.96f64.sqrt(), 0.2, 0.0, 0.0];
+        assert!(
+            bonded_slot::<false>(&c, &x).large,
+            "a 23 degree turn is beyond it"
+        );
+        let mut ghost = x;
+        ghost.mask = 0.0;
+        assert!(!bonded_slot::<false>(&c, &ghost).large, "a ghost never is");
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,avx,fma")]
+    unsafe fn eight_at_once(c: &BondedConst, x: &[BondedIn]) -> Vec<Vec<f64>> {
+        use crate::solver::explicit::lane::F64x8;
+        let lanes = |f: &dyn Fn(&BondedIn) -> f64| {
+            let v: Vec<f64> = x.iter().map(f).collect();
+            F64x8::load(&v)
+        };
+        let l3 =
+            |f: &dyn Fn(&BondedIn) -> [f64; 3]| [0, 1, 2].map(|a| lanes(&|s: &BondedIn| f(s)[a]));
+        let l4 = |f: &dyn Fn(&BondedIn) -> [f64; 4]| {
+            [0, 1, 2, 3].map(|a| lanes(&|s: &BondedIn| f(s)[a]))
+        };
+        let w = BondedIn {
+            du: l3(&|s| s.du),
+            step_i: l3(&|s| s.step_i),
+            step_j: l3(&|s| s.step_j),
+            spin_i: l3(&|s| s.spin_i),
+            spin_j: l3(&|s| s.spin_j),
+            qi: l4(&|s| s.qi),
+            qj: l4(&|s| s.qj),
+            shear: l3(&|s| s.shear),
+            normal: l3(&|s| s.normal),
+            mask: lanes(&|s| s.mask),
+        };
+        let o = bonded_lanes::<false, F64x8>(c, &w);
+        let mut per_lane = vec![Vec::new(); 8];
+        let mut push = |v: F64x8| {
+            let mut a = [0.0; 8];
+            v.store(&mut a);
+            for (l, x) in a.iter().enumerate() {
+                per_lane[l].push(*x);
+            }
+        };
+        for a in [o.f, o.ti, o.tj, o.spring, o.shear, o.normal] {
+            for v in a {
+                push(v);
+            }
+        }
+        push(o.pe);
+        per_lane
+    }
+
+    #[test]
+    fn eight_lanes_give_the_scalar_law_bit_for_bit() {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if !(std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma")) {
+                eprintln!("no AVX-512 on this CPU: the eight-lane law is never run here");
+                return;
+            }
+            let (c, slots) = inputs(17);
+            for group in slots.chunks(8) {
+                // SAFETY: the CPU has AVX-512F and FMA (checked above).
+                let wide = unsafe { eight_at_once(&c, group) };
+                for (x, w) in group.iter().zip(wide) {
+                    let s = outputs(&bonded_slot::<false>(&c, x));
+                    let bits = |v: &[f64]| v.iter().map(|a| a.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&s), bits(&w));
+                }
+            }
+        }
+    }
+}
