@@ -25,7 +25,7 @@ pub enum Rule {
 pub fn update(st: &mut State, sx: &Statics, dt: f64, rule: Rule) -> f64 {
     let n = st.n;
     let rot = st.rotations;
-    let chunk = 8 * BLOCK;
+    let chunk = 2 * BLOCK;
     let sums: Vec<f64> = {
         let State {
             u,
