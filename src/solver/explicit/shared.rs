@@ -35,17 +35,21 @@ impl<'a> SharedMut<'a> {
     }
 }
 
-/// Sum of a * b in eight fixed lanes: vectorises, and gives the same bits whatever the thread
+/// Lanes of the fixed-order sums: two AVX-512 registers, so that two chains of additions run at
+/// once (one chain waits on the adder's latency at every step).
+const L: usize = 16;
+
+/// Sum of a * b in sixteen fixed lanes: vectorises, and gives the same bits whatever the thread
 /// count, because the lanes and their order are fixed by the data alone.
 #[inline(always)]
 pub fn dot_lanes(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
-    let mut acc = [0.0f64; 8];
-    let mut ca = a.chunks_exact(8);
-    let mut cb = b.chunks_exact(8);
+    let mut acc = [0.0f64; L];
+    let mut ca = a.chunks_exact(L);
+    let mut cb = b.chunks_exact(L);
     for (x, y) in (&mut ca).zip(&mut cb) {
-        for l in 0..8 {
+        for l in 0..L {
             acc[l] += x[l] * y[l];
         }
     }
@@ -55,16 +59,16 @@ pub fn dot_lanes(a: &[f64], b: &[f64]) -> f64 {
     lanes_total(acc)
 }
 
-/// Sum of a * a * w in eight fixed lanes.
+/// Sum of a * a * w in sixteen fixed lanes.
 #[inline(always)]
 pub fn weighted_square_lanes(a: &[f64], w: &[f64]) -> f64 {
     let n = a.len().min(w.len());
     let (a, w) = (&a[..n], &w[..n]);
-    let mut acc = [0.0f64; 8];
-    let mut ca = a.chunks_exact(8);
-    let mut cw = w.chunks_exact(8);
+    let mut acc = [0.0f64; L];
+    let mut ca = a.chunks_exact(L);
+    let mut cw = w.chunks_exact(L);
     for (x, y) in (&mut ca).zip(&mut cw) {
-        for l in 0..8 {
+        for l in 0..L {
             acc[l] += x[l] * x[l] * y[l];
         }
     }
@@ -74,13 +78,13 @@ pub fn weighted_square_lanes(a: &[f64], w: &[f64]) -> f64 {
     lanes_total(acc)
 }
 
-/// Sum of a in eight fixed lanes.
+/// Sum of a in sixteen fixed lanes.
 #[inline(always)]
 pub fn sum_lanes(a: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 8];
-    let mut ca = a.chunks_exact(8);
+    let mut acc = [0.0f64; L];
+    let mut ca = a.chunks_exact(L);
     for x in &mut ca {
-        for l in 0..8 {
+        for l in 0..L {
             acc[l] += x[l];
         }
     }
@@ -91,6 +95,10 @@ pub fn sum_lanes(a: &[f64]) -> f64 {
 }
 
 #[inline(always)]
-fn lanes_total(acc: [f64; 8]) -> f64 {
-    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+fn lanes_total(acc: [f64; L]) -> f64 {
+    let mut half = [0.0; 8];
+    for l in 0..8 {
+        half[l] = acc[l] + acc[l + 8];
+    }
+    ((half[0] + half[1]) + (half[2] + half[3])) + ((half[4] + half[5]) + (half[6] + half[7]))
 }
