@@ -350,6 +350,11 @@ fn check_parts(k: usize, parts: &BondStiffness, total: &BondStiffness) -> Result
 
 /// Runs `model` through its loading history with slip and breakage.
 pub fn run(model: &Model, fs: &FailureSettings, opts: &RunOptions) -> Result<FailureRun> {
+    // On a pool worker, as the explicit solver's time loop (see `explicit::solve_observed`).
+    rayon::scope(|_| run_in_pool(model, fs, opts))
+}
+
+fn run_in_pool(model: &Model, fs: &FailureSettings, opts: &RunOptions) -> Result<FailureRun> {
     let s = &fs.base;
     let can_break = model.strength.is_some_and(|s| s.can_break());
     // Where contacts can form, a ball free of bonds is no error: it moves until it touches.
