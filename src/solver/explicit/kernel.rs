@@ -1,9 +1,11 @@
 //! Geometrically exact bond laws, one slot (bond) at a time, written so that loops over a run of
-//! slots vectorise: no branches on data, no calls, every input a contiguous slice.
+//! slots vectorise: no branches on data, no calls, every input a contiguous slice (the bonded law
+//! over the `lane` type, eight slots per AVX-512 register).
 //!
 //! Both laws take the current bond vector r = D + (u_j - u_i) from the displacements and the
-//! family's reference vector D, and the elongation e = |r| - r0 in the cancellation-free form
-//! e = (2 D.du + du.du) / (|r| + r0), so that tiny loads keep full relative precision.
+//! family's reference vector D, and the stretch x = |r|^2/r0^2 - 1 in the cancellation-free form
+//! x = (2 D.du + du.du) / r0^2, so that tiny loads keep full relative precision; e/|r|, r0/|r|
+//! and e/r0 follow from x by series (exact path: square root and division beyond 1 % stretch).
 //!
 //! Central (LIGGGHTS `bond_style harmonic` with K = k/2): F_i = k e n, n = r/|r|.
 //!
