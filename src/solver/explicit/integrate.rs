@@ -21,8 +21,9 @@ pub enum Rule {
     Local { coefficient: f64 },
 }
 
-/// One update: positions advance by dt. Returns sum m v'^2 + I w'^2 (twice the kinetic energy).
-pub fn update(st: &mut State, sx: &Statics, dt: f64, rule: Rule) -> f64 {
+/// One update: positions advance by dt. Returns sum m v'^2 + I w'^2 (twice the kinetic energy)
+/// when `kinetic`, else 0 (that sum is a pass of its own over every velocity).
+pub fn update(st: &mut State, sx: &Statics, dt: f64, rule: Rule, kinetic: bool) -> f64 {
     let n = st.n;
     let rot = st.rotations;
     let chunk = 2 * BLOCK;
@@ -76,7 +77,7 @@ pub fn update(st: &mut State, sx: &Statics, dt: f64, rule: Rule) -> f64 {
                             step: ss,
                             f: &f[a][p0..p1],
                             inv_m: &sx.inv_m[a][p0..p1],
-                            mass: &sx.mass[p0..p1],
+                            mass: kinetic.then(|| &sx.mass[p0..p1]),
                         },
                         dt,
                         rule,
@@ -124,7 +125,7 @@ pub fn update(st: &mut State, sx: &Statics, dt: f64, rule: Rule) -> f64 {
                                 &sx.inv_i[1][p0..p1],
                                 &sx.inv_i[2][p0..p1],
                             ],
-                            inertia: &sx.inertia[p0..p1],
+                            inertia: kinetic.then(|| &sx.inertia[p0..p1]),
                         },
                         dt,
                         rule,
@@ -223,7 +224,8 @@ struct Translate<'a> {
     step: &'a mut [f64],
     f: &'a [f64],
     inv_m: &'a [f64],
-    mass: &'a [f64],
+    /// Given: the kinetic sum is wanted.
+    mass: Option<&'a [f64]>,
 }
 
 /// The rotational update of a chunk of balls.
@@ -233,13 +235,14 @@ struct Rotate<'a, 'b> {
     q: [&'b mut [f64]; 4],
     t: [&'a [f64]; 3],
     inv_i: [&'a [f64]; 3],
-    inertia: &'a [f64],
+    /// Given: the kinetic sum is wanted.
+    inertia: Option<&'a [f64]>,
 }
 
 #[inline(always)]
 fn translate_body(x: Translate, dt: f64, rule: Rule) -> f64 {
     advance(x.u, x.v, x.step, x.f, x.inv_m, dt, rule);
-    weighted_square_lanes(x.v, x.mass)
+    x.mass.map_or(0.0, |m| weighted_square_lanes(x.v, m))
 }
 
 #[inline(always)]
@@ -256,7 +259,9 @@ fn rotate_body(x: Rotate, dt: f64, rule: Rule) -> f64 {
     for (a, (ww, pp)) in w.into_iter().zip(spin.iter_mut()).enumerate() {
         // The rotation "displacement" is not kept: only its step (the spin).
         spin_only(pp, ww, t[a], inv_i[a], dt, rule);
-        e += weighted_square_lanes(ww, inertia);
+        if let Some(i) = inertia {
+            e += weighted_square_lanes(ww, i);
+        }
     }
     let [q0, q1, q2, q3] = q;
     let [px, py, pz] = spin;

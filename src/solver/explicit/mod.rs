@@ -132,7 +132,8 @@ pub fn solve(model: &Model, opts: &RunOptions) -> Result<RunResult> {
 
 /// As `solve`, with settings already read.
 pub fn solve_with(model: &Model, s: &Settings, opts: &RunOptions) -> Result<RunResult> {
-    solve_observed(model, s, opts, &mut |_| {})
+    // On a pool worker: see `solve_observed`.
+    rayon::scope(|_| solve_in_pool(model, s, opts, None))
 }
 
 /// What an observer sees after every force pass.
@@ -162,14 +163,15 @@ pub fn solve_observed(
     // The time loop runs on a worker of the pool, so that its parallel passes start there: a
     // pass started from outside the pool wakes a worker and puts the caller to sleep, twice per
     // pass, which cost 20 % of the run on a one-thread pool on this machine (perf).
-    rayon::scope(|_| solve_in_pool(model, s, opts, observer))
+    rayon::scope(|_| solve_in_pool(model, s, opts, Some(observer)))
 }
 
+/// The solve; without an observer the kinetic energy is summed only on the steps that read it.
 fn solve_in_pool(
     model: &Model,
     s: &Settings,
     opts: &RunOptions,
-    observer: &mut (dyn FnMut(&Sample) + Send),
+    mut observer: Option<&mut (dyn FnMut(&Sample) + Send)>,
 ) -> Result<RunResult> {
     // Only scenes that can break or load in time take the failure solver's general contact
     // list; the intact static lattice keeps the fixed bond families below.
@@ -272,14 +274,16 @@ fn solve_in_pool(
             .iter()
             .map(|&(p, f)| f[0] * st.u[0][p] + f[1] * st.u[1][p] + f[2] * st.u[2][p])
             .sum();
-        observer(&Sample {
-            step,
-            deflection_m: deflection,
-            residual,
-            kinetic_half_j: 0.5 * mv2_half,
-            potential_j: energy.then_some(sums.pe),
-            work_j: work,
-        });
+        if let Some(o) = observer.as_mut() {
+            o(&Sample {
+                step,
+                deflection_m: deflection,
+                residual,
+                kinetic_half_j: 0.5 * mv2_half,
+                potential_j: energy.then_some(sums.pe),
+                work_j: work,
+            });
+        }
         if step.is_multiple_of(every) {
             history.push((step, deflection));
             if history.len() >= HISTORY_MAX {
@@ -367,7 +371,11 @@ fn solve_in_pool(
                 // The velocities are those the last update left, whose m v^2 it summed.
                 .step(sums.fv, sums.f2m, mv2_half),
         };
-        mv2_half = integrate::update(&mut st, &statics, h, rule);
+        // The kinetic energy of the new velocities is read by FIRE, by the energy check of the
+        // next pass and by an observer.
+        let kinetic =
+            observer.is_some() || fire.is_some() || (step + 1).is_multiple_of(s.energy_every);
+        mv2_half = integrate::update(&mut st, &statics, h, rule, kinetic);
         time_s += h;
         step += 1;
     }
