@@ -22,8 +22,17 @@ pub enum Rule {
 }
 
 /// One update: positions advance by dt. Returns sum m v'^2 + I w'^2 (twice the kinetic energy)
-/// when `kinetic`, else 0 (that sum is a pass of its own over every velocity).
-pub fn update(st: &mut State, sx: &Statics, dt: f64, rule: Rule, kinetic: bool) -> f64 {
+/// when `kinetic`, else 0 (that sum is a pass of its own over every velocity). `keep_step`
+/// stores each ball's displacement of the step in `st.step` (the bonded law's shear increment
+/// and the failure path read it; the central law does not).
+pub fn update(
+    st: &mut State,
+    sx: &Statics,
+    dt: f64,
+    rule: Rule,
+    kinetic: bool,
+    keep_step: bool,
+) -> f64 {
     let n = st.n;
     let rot = st.rotations;
     let chunk = 2 * BLOCK;
@@ -78,6 +87,7 @@ pub fn update(st: &mut State, sx: &Statics, dt: f64, rule: Rule, kinetic: bool) 
                             f: &f[a][p0..p1],
                             inv_m: &sx.inv_m[a][p0..p1],
                             mass: kinetic.then(|| &sx.mass[p0..p1]),
+                            keep_step,
                         },
                         dt,
                         rule,
@@ -143,7 +153,7 @@ pub fn update(st: &mut State, sx: &Statics, dt: f64, rule: Rule, kinetic: bool) 
 }
 
 #[inline(always)]
-fn advance(
+fn advance<const KEEP_STEP: bool>(
     u: &mut [f64],
     v: &mut [f64],
     s: &mut [f64],
@@ -161,7 +171,9 @@ fn advance(
                 let vn = keep * v[k] + gain * a;
                 let d = back * v[k] + dt * vn;
                 v[k] = vn;
-                s[k] = d;
+                if KEEP_STEP {
+                    s[k] = d;
+                }
                 u[k] += d;
             }
         }
@@ -171,7 +183,9 @@ fn advance(
                 let vn = v[k] + dt * a;
                 let d = dt * vn;
                 v[k] = vn;
-                s[k] = d;
+                if KEEP_STEP {
+                    s[k] = d;
+                }
                 u[k] += d;
             }
         }
@@ -226,6 +240,7 @@ struct Translate<'a> {
     inv_m: &'a [f64],
     /// Given: the kinetic sum is wanted.
     mass: Option<&'a [f64]>,
+    keep_step: bool,
 }
 
 /// The rotational update of a chunk of balls.
@@ -241,7 +256,11 @@ struct Rotate<'a, 'b> {
 
 #[inline(always)]
 fn translate_body(x: Translate, dt: f64, rule: Rule) -> f64 {
-    advance(x.u, x.v, x.step, x.f, x.inv_m, dt, rule);
+    if x.keep_step {
+        advance::<true>(x.u, x.v, x.step, x.f, x.inv_m, dt, rule);
+    } else {
+        advance::<false>(x.u, x.v, x.step, x.f, x.inv_m, dt, rule);
+    }
     x.mass.map_or(0.0, |m| weighted_square_lanes(x.v, m))
 }
 

@@ -375,7 +375,7 @@ fn solve_in_pool(
         // next pass and by an observer.
         let kinetic =
             observer.is_some() || fire.is_some() || (step + 1).is_multiple_of(s.energy_every);
-        mv2_half = integrate::update(&mut st, &statics, h, rule, kinetic);
+        mv2_half = integrate::update(&mut st, &statics, h, rule, kinetic, rotations);
         time_s += h;
         step += 1;
     }

@@ -752,7 +752,7 @@ fn run_in_pool(model: &Model, fs: &FailureSettings, opts: &RunOptions) -> Result
                 }
             }
         }
-        integrate::update(&mut st, &statics, dt, rule, false);
+        integrate::update(&mut st, &statics, dt, rule, false, true);
         if let Some((d, speed)) = loading.drive_at(time_s + dt) {
             for &p in &load_balls {
                 // The update moved the ball by its velocity: the step is from where it was.
