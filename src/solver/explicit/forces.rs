@@ -82,8 +82,8 @@ pub struct Forces {
     /// Offset of each family's slots in the bond-state arrays.
     fam_off: Vec<usize>,
     chunks: Vec<Chunk>,
-    /// Shear force on i (3) and bond normal (3) per slot, two generations.
-    state: [[Vec<f64>; 6]; 2],
+    /// Shear force on i (3) per slot, two generations.
+    state: [[Vec<f64>; 3]; 2],
     cur: usize,
     n: usize,
     pub simd: &'static str,
@@ -153,17 +153,7 @@ impl Forces {
         }
         let state_len = if bonded { soff } else { 0 };
         let mk = || std::array::from_fn(|_| vec![0.0; state_len]);
-        let mut state: [[Vec<f64>; 6]; 2] = [mk(), mk()];
-        if bonded {
-            // Initial normals: the reference directions.
-            for (fi, f) in layout.families.iter().enumerate() {
-                for g in 0..2 {
-                    for c in 0..3 {
-                        state[g][3 + c][fam_off[fi]..fam_off[fi] + f.len].fill(f.d[c] / f.r0);
-                    }
-                }
-            }
-        }
+        let state: [[Vec<f64>; 3]; 2] = [mk(), mk()];
         Forces {
             central: layout.families.iter().map(CentralConst::of).collect(),
             bonded_c: layout.families.iter().map(BondedConst::of).collect(),
@@ -181,8 +171,8 @@ impl Forces {
         }
     }
 
-    /// Shear force and normal of the current generation, and of the one before (bonded model).
-    pub fn bond_state(&self) -> (&[Vec<f64>; 6], &[Vec<f64>; 6]) {
+    /// Shear force of the current generation, and of the one before (bonded model).
+    pub fn bond_state(&self) -> (&[Vec<f64>; 3], &[Vec<f64>; 3]) {
         (&self.state[self.cur], &self.state[1 - self.cur])
     }
 
@@ -201,7 +191,7 @@ impl Forces {
         };
         let [fx, fy, fz] = &mut st.f;
         let [tx, ty, tz] = &mut st.t;
-        let [n0, n1, n2, n3, n4, n5] = next_state;
+        let [n0, n1, n2] = next_state;
         let ctx = Ctx {
             layout: &self.layout,
             bonded: self.bonded,
@@ -219,14 +209,7 @@ impl Forces {
             w: [&st.w[0], &st.w[1], &st.w[2]],
             q: [&st.q[0], &st.q[1], &st.q[2], &st.q[3]],
             state_in: std::array::from_fn(|c| cur_state[c].as_slice()),
-            state_out: [
-                SharedMut::new(n0),
-                SharedMut::new(n1),
-                SharedMut::new(n2),
-                SharedMut::new(n3),
-                SharedMut::new(n4),
-                SharedMut::new(n5),
-            ],
+            state_out: [SharedMut::new(n0), SharedMut::new(n1), SharedMut::new(n2)],
             f: [SharedMut::new(fx), SharedMut::new(fy), SharedMut::new(fz)],
             t: [SharedMut::new(tx), SharedMut::new(ty), SharedMut::new(tz)],
             sx,
@@ -264,8 +247,8 @@ struct Ctx<'a> {
     spin: [&'a [f64]; 3],
     w: [&'a [f64]; 3],
     q: [&'a [f64]; 4],
-    state_in: [&'a [f64]; 6],
-    state_out: [SharedMut<'a>; 6],
+    state_in: [&'a [f64]; 3],
+    state_out: [SharedMut<'a>; 3],
     f: [SharedMut<'a>; 3],
     t: [SharedMut<'a>; 3],
     sx: &'a Statics,

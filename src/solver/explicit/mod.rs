@@ -34,7 +34,7 @@ use crate::result::{Convergence, Kinematics, RunResult, Timer};
 use fire::Fire;
 use forces::{Forces, Wants};
 use integrate::Rule;
-use kernel::{bonded_slot, BondedConst, BondedIn};
+use kernel::{bonded_slot, previous_normal, BondedConst, BondedIn};
 use layout::{Layout, GHOST};
 use state::{State, Statics};
 use std::time::Instant;
@@ -498,7 +498,7 @@ fn bond_forces(model: &Model, forces: &Forces, st: &State) -> Vec<BondForce> {
     let (_, prev) = if rot {
         forces.bond_state()
     } else {
-        (&EMPTY6, &EMPTY6)
+        (&EMPTY3, &EMPTY3)
     };
     for (fi, fam) in layout.families.iter().enumerate() {
         let off = forces.family_offset(fi);
@@ -528,16 +528,18 @@ fn bond_forces(model: &Model, forces: &Forces, st: &State) -> Vec<BondForce> {
             // The last force pass advanced the bond state from `prev` with the same inputs:
             // evaluating it again gives that pass's forces.
             let s0 = off + k;
+            let step_i = [st.step[0][i], st.step[1][i], st.step[2][i]];
+            let step_j = [st.step[0][j], st.step[1][j], st.step[2][j]];
             let x = BondedIn {
                 du,
-                step_i: [st.step[0][i], st.step[1][i], st.step[2][i]],
-                step_j: [st.step[0][j], st.step[1][j], st.step[2][j]],
+                step_i,
+                step_j,
                 spin_i: [st.spin[0][i], st.spin[1][i], st.spin[2][i]],
                 spin_j: [st.spin[0][j], st.spin[1][j], st.spin[2][j]],
                 qi: [st.q[0][i], st.q[1][i], st.q[2][i], st.q[3][i]],
                 qj: [st.q[0][j], st.q[1][j], st.q[2][j], st.q[3][j]],
                 shear: [prev[0][s0], prev[1][s0], prev[2][s0]],
-                normal: [prev[3][s0], prev[4][s0], prev[5][s0]],
+                normal: previous_normal(&c, du, step_i, step_j, 1.0),
                 mask: 1.0,
             };
             let r = bonded_slot::<true>(&c, &x);
@@ -550,14 +552,7 @@ fn bond_forces(model: &Model, forces: &Forces, st: &State) -> Vec<BondForce> {
     out
 }
 
-static EMPTY6: [Vec<f64>; 6] = [
-    Vec::new(),
-    Vec::new(),
-    Vec::new(),
-    Vec::new(),
-    Vec::new(),
-    Vec::new(),
-];
+static EMPTY3: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
 
 /// A progress bar that appears only once a run has lasted `QUIET_S`.
 pub(crate) struct Progress {
