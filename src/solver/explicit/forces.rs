@@ -14,7 +14,7 @@
 
 use super::kernel::{bonded_run, central_run, BondedConst, BondedSide, CentralConst, Ends};
 use super::layout::Layout;
-use super::shared::{dot_lanes, sum_lanes, weighted_square_lanes, SharedMut};
+use super::shared::{dot_lanes, sum_lanes, weighted_square_lanes, SharedMut, VectorUnit};
 use super::state::{State, Statics};
 use rayon::prelude::*;
 
@@ -167,7 +167,7 @@ impl Forces {
             state,
             cur: 0,
             n,
-            simd: simd_level(),
+            simd: VectorUnit::detect().name(),
         }
     }
 
@@ -256,40 +256,24 @@ struct Ctx<'a> {
     wants: Wants,
 }
 
-fn simd_level() -> &'static str {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx512f") {
-            return "avx512";
-        }
-        if std::is_x86_feature_detected!("avx2") {
-            return "avx2";
-        }
-    }
-    "baseline"
-}
-
 /// The chunk routine compiled for the widest vector unit this CPU has. All variants give the same
 /// bits: fused multiply-adds appear only where the kernels write `mul_add` (Rust never contracts
 /// a*b+c on its own), and they are rounded once on every instruction set (the generic variant
 /// calls the C library's fma, slowly).
 fn pick_chunk_fn() -> fn(&Ctx, &mut Chunk) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma") {
-            return |c, ch| {
-                // SAFETY: the CPU has AVX-512F (checked above).
-                unsafe { chunk_avx512(c, ch) }
-            };
-        }
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-            return |c, ch| {
-                // SAFETY: the CPU has AVX2 (checked above).
-                unsafe { chunk_avx2(c, ch) }
-            };
-        }
+    match VectorUnit::detect() {
+        #[cfg(target_arch = "x86_64")]
+        VectorUnit::Avx512 => |c, ch| {
+            // SAFETY: the CPU has AVX-512F and FMA (detected).
+            unsafe { chunk_avx512(c, ch) }
+        },
+        #[cfg(target_arch = "x86_64")]
+        VectorUnit::Avx2 => |c, ch| {
+            // SAFETY: the CPU has AVX2 and FMA (detected).
+            unsafe { chunk_avx2(c, ch) }
+        },
+        _ => chunk_generic,
     }
-    chunk_generic
 }
 
 #[cfg(target_arch = "x86_64")]

@@ -11,7 +11,7 @@
 //! of the step: q' = exp(phi) q, normalised.
 
 use super::forces::BLOCK;
-use super::shared::weighted_square_lanes;
+use super::shared::{weighted_square_lanes, VectorUnit};
 use super::state::{State, Statics};
 use rayon::prelude::*;
 
@@ -315,33 +315,27 @@ unsafe fn rotate_avx2(x: Rotate, dt: f64, rule: Rule) -> f64 {
 }
 
 fn translate(x: Translate, dt: f64, rule: Rule) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma") {
-            // SAFETY: the CPU has AVX-512F and FMA (checked above).
-            return unsafe { translate_avx512(x, dt, rule) };
-        }
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-            // SAFETY: the CPU has AVX2 and FMA (checked above).
-            return unsafe { translate_avx2(x, dt, rule) };
-        }
+    match VectorUnit::detect() {
+        // SAFETY: the CPU has AVX-512F and FMA (detected).
+        #[cfg(target_arch = "x86_64")]
+        VectorUnit::Avx512 => unsafe { translate_avx512(x, dt, rule) },
+        // SAFETY: the CPU has AVX2 and FMA (detected).
+        #[cfg(target_arch = "x86_64")]
+        VectorUnit::Avx2 => unsafe { translate_avx2(x, dt, rule) },
+        _ => translate_body(x, dt, rule),
     }
-    translate_body(x, dt, rule)
 }
 
 fn rotate(x: Rotate, dt: f64, rule: Rule) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma") {
-            // SAFETY: the CPU has AVX-512F and FMA (checked above).
-            return unsafe { rotate_avx512(x, dt, rule) };
-        }
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-            // SAFETY: the CPU has AVX2 and FMA (checked above).
-            return unsafe { rotate_avx2(x, dt, rule) };
-        }
+    match VectorUnit::detect() {
+        // SAFETY: the CPU has AVX-512F and FMA (detected).
+        #[cfg(target_arch = "x86_64")]
+        VectorUnit::Avx512 => unsafe { rotate_avx512(x, dt, rule) },
+        // SAFETY: the CPU has AVX2 and FMA (detected).
+        #[cfg(target_arch = "x86_64")]
+        VectorUnit::Avx2 => unsafe { rotate_avx2(x, dt, rule) },
+        _ => rotate_body(x, dt, rule),
     }
-    rotate_body(x, dt, rule)
 }
 
 /// Largest |phi|^2 of a step's rotation for which `exp_map`'s series is used.

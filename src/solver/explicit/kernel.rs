@@ -797,7 +797,8 @@ mod tests {
     fn eight_lanes_give_the_scalar_law_bit_for_bit() {
         #[cfg(target_arch = "x86_64")]
         {
-            if !(std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma")) {
+            use crate::solver::explicit::shared::VectorUnit;
+            if VectorUnit::detect() != VectorUnit::Avx512 {
                 eprintln!("no AVX-512 on this CPU: the eight-lane law is never run here");
                 return;
             }

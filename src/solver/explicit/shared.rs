@@ -2,6 +2,40 @@
 
 use std::marker::PhantomData;
 
+/// The widest vector unit the explicit loops are compiled for that this CPU has. Every variant
+/// needs FMA: the kernels' `mul_add` must be one instruction, not a library call.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VectorUnit {
+    Avx512,
+    Avx2,
+    Baseline,
+}
+
+impl VectorUnit {
+    pub fn detect() -> VectorUnit {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("fma") {
+                if std::is_x86_feature_detected!("avx512f") {
+                    return VectorUnit::Avx512;
+                }
+                if std::is_x86_feature_detected!("avx2") {
+                    return VectorUnit::Avx2;
+                }
+            }
+        }
+        VectorUnit::Baseline
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            VectorUnit::Avx512 => "avx512",
+            VectorUnit::Avx2 => "avx2",
+            VectorUnit::Baseline => "baseline",
+        }
+    }
+}
+
 /// A mutable slice that threads write through in disjoint ranges. Every caller of `range`
 /// guarantees that no two live ranges overlap and that nothing else reads the slice meanwhile;
 /// the force pass keeps that by giving each particle, block and slot a single owner.
