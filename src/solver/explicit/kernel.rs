@@ -200,42 +200,76 @@ fn central_loop<const PE: bool, const EXACT: bool>(
     EXACT || !beyond
 }
 
-/// Per-family constants of the bonded law.
+/// Per-family constants of the bonded law, with the combinations the law uses precomputed.
 #[derive(Debug, Clone, Copy)]
 pub struct BondedConst {
+    /// Reference bond vector (m) and twice it.
     pub d: [f64; 3],
     pub two_d: [f64; 3],
+    /// Reference length (m), its inverse and inverse square.
     pub r0: f64,
+    pub inv_r0: f64,
+    pub inv_r02: f64,
+    /// Normal and shear stiffness (N/m), bending and twisting stiffness (N m/rad).
     pub kn: f64,
     pub ks: f64,
     pub kb: f64,
     pub kt: f64,
-    pub inv_ks: f64,
-    pub inv_r0: f64,
+    /// kt - kb (N m/rad): the moment is -(kb psi + (kt - kb) (psi.n) n).
+    pub kt_minus_kb: f64,
+    /// 1 / (ks (R_i + R_j)) (1/N), for the shear spring's energy.
+    pub inv_ks_sum_r: f64,
+    /// Radii of the i and j balls (m), their sum, and the shares R_i / (R_i + R_j),
+    /// R_j / (R_i + R_j) of the bond from each centre to the contact point.
     pub ri: f64,
     pub rj: f64,
+    pub sum_r: f64,
+    pub share_i: f64,
+    pub share_j: f64,
 }
 
 impl BondedConst {
+    /// Constants of a bond with reference vector `d` (m) between balls of radii `ri`, `rj` (m).
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(d: [f64; 3], ri: f64, rj: f64, kn: f64, ks: f64, kb: f64, kt: f64) -> Self {
+        let r0 = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        let sum_r = ri + rj;
+        BondedConst {
+            d,
+            two_d: [2.0 * d[0], 2.0 * d[1], 2.0 * d[2]],
+            r0,
+            inv_r0: 1.0 / r0,
+            inv_r02: 1.0 / (r0 * r0),
+            kn,
+            ks,
+            kb,
+            kt,
+            kt_minus_kb: kt - kb,
+            inv_ks_sum_r: if ks > 0.0 { 1.0 / (ks * sum_r) } else { 0.0 },
+            ri,
+            rj,
+            sum_r,
+            share_i: ri / sum_r,
+            share_j: rj / sum_r,
+        }
+    }
+
     pub fn of(f: &Family) -> Self {
         let k = f.stiffness;
-        BondedConst {
-            d: f.d,
-            two_d: [2.0 * f.d[0], 2.0 * f.d[1], 2.0 * f.d[2]],
-            r0: f.r0,
-            kn: k.kn_n_per_m,
-            ks: k.ks_n_per_m,
-            kb: k.kb_nm_per_rad,
-            kt: k.kt_nm_per_rad,
-            inv_ks: if k.ks_n_per_m > 0.0 {
-                1.0 / k.ks_n_per_m
-            } else {
-                0.0
-            },
-            inv_r0: 1.0 / f.r0,
-            ri: f.radius_i_m,
-            rj: f.radius_j_m,
-        }
+        let mut c = BondedConst::new(
+            f.d,
+            f.radius_i_m,
+            f.radius_j_m,
+            k.kn_n_per_m,
+            k.ks_n_per_m,
+            k.kb_nm_per_rad,
+            k.kt_nm_per_rad,
+        );
+        // The family's own reference length (the same number up to rounding).
+        c.r0 = f.r0;
+        c.inv_r0 = 1.0 / f.r0;
+        c.inv_r02 = c.inv_r0 * c.inv_r0;
+        c
     }
 }
 
@@ -281,18 +315,27 @@ pub struct BondedOut<L = f64> {
 #[inline(always)]
 fn cross<L: Lane>(a: [L; 3], b: [L; 3]) -> [L; 3] {
     [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
+        a[1].mul_sub(b[2], a[2] * b[1]),
+        a[2].mul_sub(b[0], a[0] * b[2]),
+        a[0].mul_sub(b[1], a[1] * b[0]),
     ]
 }
 #[inline(always)]
 fn dot<L: Lane>(a: [L; 3], b: [L; 3]) -> L {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    a[0].mul_add(b[0], a[1].mul_add(b[1], a[2] * b[2]))
 }
 #[inline(always)]
 fn scale<L: Lane>(s: L, a: [L; 3]) -> [L; 3] {
     [s * a[0], s * a[1], s * a[2]]
+}
+/// [f(0), f(1), f(2)] (array::map does not inline into the vector code).
+#[inline(always)]
+fn tri<L: Copy>(f: impl Fn(usize) -> L) -> [L; 3] {
+    [f(0), f(1), f(2)]
+}
+#[inline(always)]
+fn add3<L: Lane>(a: [L; 3], b: [L; 3]) -> [L; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 #[inline(always)]
 fn sub3<L: Lane>(a: [L; 3], b: [L; 3]) -> [L; 3] {
@@ -307,6 +350,11 @@ pub fn bonded_slot<const EXACT: bool>(c: &BondedConst, x: &BondedIn) -> BondedOu
 }
 
 /// The bonded law on one slot per lane of L.
+///
+/// Written for few operations, as fused multiply-adds where they pair up: the normal force is
+/// kn (e/|r|) r, so the elongation itself is needed only for the energy; the moment of the force
+/// about centre i is share_i (r x F_s) (the arm share_i |r| n crosses only the shear part); the
+/// two rotation terms of the shear increment share one cross product.
 #[inline(always)]
 pub fn bonded_lanes<const EXACT: bool, L: Lane>(c: &BondedConst, x: &BondedIn<L>) -> BondedOut<L> {
     let k = L::splat;
@@ -314,17 +362,17 @@ pub fn bonded_lanes<const EXACT: bool, L: Lane>(c: &BondedConst, x: &BondedIn<L>
     let r = [k(c.d[0]) + du[0], k(c.d[1]) + du[1], k(c.d[2]) + du[2]];
     let num = stretch_numerator(&[k(c.two_d[0]), k(c.two_d[1]), k(c.two_d[2])], du);
     // A ghost slot (mask 0) is taken at zero stretch (see `central_loop`).
-    let xs = x.mask * num * k(c.inv_r0 * c.inv_r0);
-    // 1/|r|, |r| and the elongation e = |r| - r0.
-    let (inv_rl, rl, e) = if EXACT {
-        let rl = dot(r, r).map2(k(0.0), |a, _| a.sqrt());
-        let sum = rl + k(c.r0);
-        let t = (rl * sum).map2(k(0.0), |a, _| 1.0 / a);
-        (t * sum, rl, num * t * rl)
+    let xs = x.mask * num * k(c.inv_r02);
+    // e/|r| and 1/|r|.
+    let (e_over_rl, inv_rl) = if EXACT {
+        let r2 = dot(r, r);
+        let rl = r2.map2(k(0.0), |a, _| a.sqrt());
+        // (|r|^2 - r0^2) / (|r| (|r| + r0)) = e/|r|.
+        let q = (r2 + k(c.r0) * rl).map2(k(0.0), |a, _| 1.0 / a);
+        (x.mask * num * q, rl.map2(k(0.0), |a, _| 1.0 / a))
     } else {
-        let cc = xs * series(&INV_SQRT_SERIES, xs);
-        let e = k(c.r0) * (xs * series(&SQRT_SERIES, xs));
-        ((k(1.0) - cc) * k(c.inv_r0), k(c.r0) + e, e)
+        let ce = xs * series(&INV_SQRT_SERIES, xs);
+        (ce, (k(1.0) - ce) * k(c.inv_r0))
     };
     let n = scale(inv_rl, r);
 
@@ -333,45 +381,32 @@ pub fn bonded_lanes<const EXACT: bool, L: Lane>(c: &BondedConst, x: &BondedIn<L>
     let axis = cross(no, n);
     let s0 = x.shear;
     let s1 = sub3(s0, cross(s0, axis));
-    let spin = k(0.5) * (dot(no, x.spin_i) + dot(no, x.spin_j));
+    let spin = k(0.5) * dot(no, add3(x.spin_i, x.spin_j));
     let s2 = sub3(s1, cross(s1, scale(spin, no)));
-    // Shear increment without granular ratcheting.
-    let alpha = k(c.ri + c.rj) * inv_rl;
-    let ai = cross(n, x.spin_i);
-    let aj = cross(n, x.spin_j);
-    let mut inc = [k(0.0); 3];
-    for a in 0..3 {
-        inc[a] = alpha * (x.step_j[a] - x.step_i[a]) + k(c.ri) * ai[a] + k(c.rj) * aj[a];
-    }
+    // Shear increment without granular ratcheting:
+    // alpha (du_j - du_i) + n x (R_i dtheta_i + R_j dtheta_j), alpha = (R_i + R_j)/|r|.
+    let alpha = k(c.sum_r) * inv_rl;
+    let turn = tri(|a| k(c.ri).mul_add(x.spin_i[a], k(c.rj) * x.spin_j[a]));
+    let arms = cross(n, turn);
+    let inc = tri(|a| alpha.mul_add(x.step_j[a] - x.step_i[a], arms[a]));
     let inc_n = dot(inc, n);
     let ks = k(c.ks) * x.mask;
-    let mut shear = [k(0.0); 3];
-    for a in 0..3 {
-        shear[a] = s2[a] + ks * (inc[a] - inc_n * n[a]);
-    }
+    let tangential = tri(|a| inc[a] - inc_n * n[a]);
+    let shear = tri(|a| ks.mul_add(tangential[a], s2[a]));
 
-    let fnorm = k(c.kn) * x.mask * e;
-    let f = [
-        fnorm * n[0] + shear[0],
-        fnorm * n[1] + shear[1],
-        fnorm * n[2] + shear[2],
-    ];
+    let fn_per_r = k(c.kn) * x.mask * e_over_rl;
+    let f = tri(|a| fn_per_r.mul_add(r[a], shear[a]));
 
     // Relative rotation q_i q_j^*.
     let (qi, qj) = (x.qi, x.qj);
     let vi = [qi[1], qi[2], qi[3]];
     let vj = [qj[1], qj[2], qj[3]];
     let vx = cross(vi, vj);
-    let w = qi[0] * qj[0] + dot(vi, vj);
-    let v = [
-        qj[0] * vi[0] - qi[0] * vj[0] - vx[0],
-        qj[0] * vi[1] - qi[0] * vj[1] - vx[1],
-        qj[0] * vi[2] - qi[0] * vj[2] - vx[2],
-    ];
+    let w = qi[0].mul_add(qj[0], dot(vi, vj));
+    let v = tri(|a| qj[0].mul_sub(vi[a], qi[0].mul_add(vj[a], vx[a])));
     // q and -q are the same rotation: take the angle in [-pi, pi].
     let sign = w.sign_of();
     let w = sign * w;
-    let v = scale(sign, v);
     let s2v = dot(v, v);
     let factor = if EXACT {
         s2v.map2(w, |s2, w| {
@@ -384,46 +419,42 @@ pub fn bonded_lanes<const EXACT: bool, L: Lane>(c: &BondedConst, x: &BondedIn<L>
         })
     } else {
         // 2 asin(s)/s = 2 (1 + s^2/6 + 3 s^4/40 + 5 s^6/112 + 35 s^8/1152 + ...)
-        let p = k(5.0 / 56.0) + s2v * k(35.0 / 576.0);
-        let p = k(3.0 / 20.0) + s2v * p;
-        let p = k(1.0 / 3.0) + s2v * p;
-        k(2.0) + s2v * p
+        let p = s2v.mul_add(k(35.0 / 576.0), k(5.0 / 56.0));
+        let p = s2v.mul_add(p, k(3.0 / 20.0));
+        let p = s2v.mul_add(p, k(1.0 / 3.0));
+        s2v.mul_add(p, k(2.0))
     };
-    let psi = scale(factor, v);
+    let psi = scale(sign * factor, v);
     let twist = dot(psi, n);
-    let bend = sub3(psi, scale(twist, n));
     let kb = k(c.kb) * x.mask;
-    let kt = k(c.kt) * x.mask;
-    let spring = [
-        -(kt * twist * n[0] + kb * bend[0]),
-        -(kt * twist * n[1] + kb * bend[1]),
-        -(kt * twist * n[2] + kb * bend[2]),
-    ];
-    let nf = cross(n, f);
+    let ktb = k(c.kt_minus_kb) * x.mask;
+    let twist_part = ktb * twist;
+    // -(kt (psi.n) n + kb (psi - (psi.n) n)).
+    let spring = tri(|a| -kb.mul_add(psi[a], twist_part * n[a]));
     // The contact point divides the current bond in the ratio of the radii: the arms the shear
     // increment above uses (R_i / alpha = |r| R_i / (R_i + R_j)), so the law's small-strain
     // limit is `bond_law`'s symmetric stiffness, and the arms add up to |r| (no spurious
     // torque) also for balls with a gap. For equal balls this is YADE's radius1 -
     // penetrationDepth/2.
-    let arm_i = k(c.ri / (c.ri + c.rj)) * rl;
-    let arm_j = k(c.rj / (c.ri + c.rj)) * rl;
-    let ti = [
-        arm_i * nf[0] + spring[0],
-        arm_i * nf[1] + spring[1],
-        arm_i * nf[2] + spring[2],
-    ];
-    let tj = [
-        arm_j * nf[0] - spring[0],
-        arm_j * nf[1] - spring[1],
-        arm_j * nf[2] - spring[2],
-    ];
-    // The shear spring acts on the arms' relative displacement with stiffness alpha ks (see the
-    // increment above), so it stores |F_s|^2 / (2 alpha ks).
+    let m = cross(r, shear);
+    let ti = tri(|a| k(c.share_i).mul_add(m[a], spring[a]));
+    let tj = tri(|a| k(c.share_j).mul_sub(m[a], spring[a]));
+
+    // Energy (dead code unless a caller reads it): normal spring kn e^2 / 2; the shear spring
+    // acts on the arms' relative displacement with stiffness alpha ks (see the increment
+    // above), so it stores |F_s|^2 / (2 alpha ks); bending and twisting springs.
+    let e = if EXACT {
+        e_over_rl * inv_rl.map2(k(0.0), |a, _| 1.0 / a)
+    } else {
+        k(c.r0) * (xs * series(&SQRT_SERIES, xs))
+    };
+    let rl = k(c.r0) + e;
+    let bend = sub3(psi, scale(twist, n));
     let pe = k(0.5)
-        * (fnorm * e
-            + dot(shear, shear) * k(c.inv_ks / (c.ri + c.rj)) * rl
+        * (k(c.kn) * x.mask * e * e
+            + dot(shear, shear) * k(c.inv_ks_sum_r) * rl
             + kb * dot(bend, bend)
-            + kt * twist * twist);
+            + k(c.kt) * x.mask * twist * twist);
     BondedOut {
         f,
         ti,
@@ -457,7 +488,7 @@ pub fn previous_normal<L: Lane>(
     ];
     let r = [k(c.d[0]) + dv[0], k(c.d[1]) + dv[1], k(c.d[2]) + dv[2]];
     let num = stretch_numerator(&[k(c.two_d[0]), k(c.two_d[1]), k(c.two_d[2])], dv);
-    let xs = mask * num * k(c.inv_r0 * c.inv_r0);
+    let xs = mask * num * k(c.inv_r02);
     let inv = (k(1.0) - xs * series(&INV_SQRT_SERIES, xs)) * k(c.inv_r0);
     scale(inv, r)
 }
@@ -642,19 +673,15 @@ mod tests {
 
     fn inputs(seed: u64) -> (BondedConst, Vec<BondedIn>) {
         let mut g = Lcg(seed);
-        let c = BondedConst {
-            d: [0.5e-3, 0.0, 0.0],
-            two_d: [1e-3, 0.0, 0.0],
-            r0: 0.5e-3,
-            kn: 3.0e4,
-            ks: 2.7e4,
-            kb: 1.1e-3,
-            kt: 2.2e-3,
-            inv_ks: 1.0 / 2.7e4,
-            inv_r0: 1.0 / 0.5e-3,
-            ri: 0.25e-3,
-            rj: 0.25e-3,
-        };
+        let c = BondedConst::new(
+            [0.5e-3, 0.0, 0.0],
+            0.25e-3,
+            0.25e-3,
+            3.0e4,
+            2.7e4,
+            1.1e-3,
+            2.2e-3,
+        );
         let small = |g: &mut Lcg, s: f64| [s * g.next(), s * g.next(), s * g.next()];
         let slots = (0..64)
             .map(|k| {
@@ -758,8 +785,7 @@ mod tests {
             let v: Vec<f64> = x.iter().map(f).collect();
             F64x8::load(&v)
         };
-        let l3 =
-            |f: &dyn Fn(&BondedIn) -> [f64; 3]| [0, 1, 2].map(|a| lanes(&|s: &BondedIn| f(s)[a]));
+        let l3 = |f: &dyn Fn(&BondedIn) -> [f64; 3]| tri(|a| lanes(&|s: &BondedIn| f(s)[a]));
         let l4 = |f: &dyn Fn(&BondedIn) -> [f64; 4]| {
             [0, 1, 2, 3].map(|a| lanes(&|s: &BondedIn| f(s)[a]))
         };

@@ -15,6 +15,8 @@ pub trait Lane:
     fn splat(x: f64) -> Self;
     /// self * a + b, rounded once.
     fn mul_add(self, a: Self, b: Self) -> Self;
+    /// self * a - b, rounded once.
+    fn mul_sub(self, a: Self, b: Self) -> Self;
     fn abs(self) -> Self;
     /// -1 where self < 0, 1 elsewhere.
     fn sign_of(self) -> Self;
@@ -36,6 +38,10 @@ impl Lane for f64 {
     #[inline(always)]
     fn mul_add(self, a: Self, b: Self) -> Self {
         f64::mul_add(self, a, b)
+    }
+    #[inline(always)]
+    fn mul_sub(self, a: Self, b: Self) -> Self {
+        f64::mul_add(self, a, -b)
     }
     #[inline(always)]
     fn abs(self) -> Self {
@@ -145,6 +151,11 @@ mod avx512 {
         fn mul_add(self, a: Self, b: Self) -> Self {
             // SAFETY: AVX-512F (type contract).
             F64x8(unsafe { _mm512_fmadd_pd(self.0, a.0, b.0) })
+        }
+        #[inline(always)]
+        fn mul_sub(self, a: Self, b: Self) -> Self {
+            // SAFETY: AVX-512F (type contract).
+            F64x8(unsafe { _mm512_fmsub_pd(self.0, a.0, b.0) })
         }
         #[inline(always)]
         fn abs(self) -> Self {

@@ -115,20 +115,7 @@ impl Contact {
         ks_n_per_m: f64,
         parallel: Option<ParallelPart>,
     ) -> Contact {
-        let r0 = dot(d_m, d_m).sqrt();
-        let geom = BondedConst {
-            d: d_m,
-            two_d: scale(d_m, 2.0),
-            r0,
-            kn: 0.0,
-            ks: 0.0,
-            kb: 0.0,
-            kt: 0.0,
-            inv_ks: 0.0,
-            inv_r0: 1.0 / r0,
-            ri: ri_m,
-            rj: rj_m,
-        };
+        let geom = BondedConst::new(d_m, ri_m, rj_m, 0.0, 0.0, 0.0, 0.0);
         Contact {
             i,
             j,
@@ -141,7 +128,7 @@ impl Contact {
             parallel,
             shear_contact: [0.0; 3],
             shear_parallel: [0.0; 3],
-            normal: scale(d_m, 1.0 / r0),
+            normal: scale(d_m, geom.inv_r0),
         }
     }
 
@@ -151,14 +138,7 @@ impl Contact {
     }
 
     fn constants(&self, kn: f64, ks: f64, kb: f64, kt: f64) -> BondedConst {
-        BondedConst {
-            kn,
-            ks,
-            kb,
-            kt,
-            inv_ks: if ks > 0.0 { 1.0 / ks } else { 0.0 },
-            ..self.geom
-        }
+        BondedConst::new(self.geom.d, self.geom.ri, self.geom.rj, kn, ks, kb, kt)
     }
 
     fn input(&self, x: &Ends, shear: [f64; 3]) -> BondedIn {
