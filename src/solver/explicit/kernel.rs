@@ -12,8 +12,8 @@
 //! Bonded (YADE's Law2_ScGeom6D_CohFrictPhys_CohesionMoment with phys.kn, ks, kr, ktw set, on
 //! ScGeom6D with avoidGranularRatcheting): normal force kn e n; the shear force is incremental and
 //! carried with the bond: each step it is first rotated as YADE's ScGeom::rotate does (by
-//! n_old x n, then by the mean spin 0.5 n_old.(dtheta_i + dtheta_j) about n_old, both to first
-//! order), then incremented by ks times the tangential part of
+//! n_old x n, then by the mean spin 0.5 n.(dtheta_i + dtheta_j) about the normal, both to first
+//! order; see `bonded_lanes` for the one liberty taken), then incremented by ks times the tangential part of
 //! alpha (du_j - du_i) + R_i n x dtheta_i + R_j n x dtheta_j, alpha = (R_i + R_j)/|r|, with du and
 //! dtheta the displacement and rotation of the last step. Bending and twisting act on the rotation
 //! vector psi of q_i q_j^* (YADE's ScGeom6D::precomputeRotations with identity initial
@@ -287,10 +287,8 @@ pub struct BondedIn<L = f64> {
     /// Orientations (w, x, y, z).
     pub qi: [L; 4],
     pub qj: [L; 4],
-    /// Shear force on i after the previous step, and the bond normal then (the force pass
-    /// recomputes it: `previous_normal`).
+    /// Shear force on i after the previous step (N).
     pub shear: [L; 3],
-    pub normal: [L; 3],
     pub mask: L,
 }
 
@@ -332,6 +330,15 @@ fn scale<L: Lane>(s: L, a: [L; 3]) -> [L; 3] {
 #[inline(always)]
 fn tri<L: Copy>(f: impl Fn(usize) -> L) -> [L; 3] {
     [f(0), f(1), f(2)]
+}
+/// a - a x b with fused multiply-adds (a turned by the small rotation vector b, first order).
+#[inline(always)]
+fn minus_cross<L: Lane>(a: [L; 3], b: [L; 3]) -> [L; 3] {
+    [
+        a[2].mul_add(b[1], a[1].neg_mul_add(b[2], a[0])),
+        a[0].mul_add(b[2], a[2].neg_mul_add(b[0], a[1])),
+        a[1].mul_add(b[0], a[0].neg_mul_add(b[1], a[2])),
+    ]
 }
 #[inline(always)]
 fn add3<L: Lane>(a: [L; 3], b: [L; 3]) -> [L; 3] {
@@ -376,25 +383,29 @@ pub fn bonded_lanes<const EXACT: bool, L: Lane>(c: &BondedConst, x: &BondedIn<L>
     };
     let n = scale(inv_rl, r);
 
-    // Shear force carried with the bond (YADE's ScGeom::rotate, first order).
-    let no = x.normal;
-    let axis = cross(no, n);
-    let s0 = x.shear;
-    let s1 = sub3(s0, cross(s0, axis));
-    let spin = k(0.5) * dot(no, add3(x.spin_i, x.spin_j));
-    let s2 = sub3(s1, cross(s1, scale(spin, no)));
+    // Shear force carried with the bond (YADE's ScGeom::rotate, first order): turned by
+    // n_old x n, then by the mean spin about the normal. With r_old = r - dstep,
+    // n_old x n = (r x dstep) / (|r_old| |r|), taken as (r x dstep) / |r|^2, and the spin
+    // about n rather than n_old: both differ from YADE's by the square of the step's turn,
+    // the order the first-order rotation itself neglects, and need no second normal.
+    let dstep = sub3(x.step_j, x.step_i);
+    let axis = scale(inv_rl * inv_rl, cross(r, dstep));
+    let s1 = minus_cross(x.shear, axis);
+    let spin = k(0.5) * dot(n, add3(x.spin_i, x.spin_j));
+    let s2 = minus_cross(s1, scale(spin, n));
     // Shear increment without granular ratcheting:
     // alpha (du_j - du_i) + n x (R_i dtheta_i + R_j dtheta_j), alpha = (R_i + R_j)/|r|.
     let alpha = k(c.sum_r) * inv_rl;
     let turn = tri(|a| k(c.ri).mul_add(x.spin_i[a], k(c.rj) * x.spin_j[a]));
     let arms = cross(n, turn);
-    let inc = tri(|a| alpha.mul_add(x.step_j[a] - x.step_i[a], arms[a]));
+    let inc = tri(|a| alpha.mul_add(dstep[a], arms[a]));
     let inc_n = dot(inc, n);
     let ks = k(c.ks) * x.mask;
-    let tangential = tri(|a| inc[a] - inc_n * n[a]);
+    let tangential = tri(|a| inc_n.neg_mul_add(n[a], inc[a]));
     let shear = tri(|a| ks.mul_add(tangential[a], s2[a]));
 
-    let fn_per_r = k(c.kn) * x.mask * e_over_rl;
+    // e/|r| carries the mask already (zero stretch on a ghost).
+    let fn_per_r = k(c.kn) * e_over_rl;
     let f = tri(|a| fn_per_r.mul_add(r[a], shear[a]));
 
     // Relative rotation q_i q_j^*.
@@ -424,13 +435,12 @@ pub fn bonded_lanes<const EXACT: bool, L: Lane>(c: &BondedConst, x: &BondedIn<L>
         let p = s2v.mul_add(p, k(1.0 / 3.0));
         s2v.mul_add(p, k(2.0))
     };
-    let psi = scale(sign * factor, v);
+    // A ghost's relative rotation is masked here, once for both springs.
+    let psi = scale(sign * factor * x.mask, v);
     let twist = dot(psi, n);
-    let kb = k(c.kb) * x.mask;
-    let ktb = k(c.kt_minus_kb) * x.mask;
-    let twist_part = ktb * twist;
+    let twist_part = k(-c.kt_minus_kb) * twist;
     // -(kt (psi.n) n + kb (psi - (psi.n) n)).
-    let spring = tri(|a| -kb.mul_add(psi[a], twist_part * n[a]));
+    let spring = tri(|a| k(-c.kb).mul_add(psi[a], twist_part * n[a]));
     // The contact point divides the current bond in the ratio of the radii: the arms the shear
     // increment above uses (R_i / alpha = |r| R_i / (R_i + R_j)), so the law's small-strain
     // limit is `bond_law`'s symmetric stiffness, and the arms add up to |r| (no spurious
@@ -453,8 +463,8 @@ pub fn bonded_lanes<const EXACT: bool, L: Lane>(c: &BondedConst, x: &BondedIn<L>
     let pe = k(0.5)
         * (k(c.kn) * x.mask * e * e
             + dot(shear, shear) * k(c.inv_ks_sum_r) * rl
-            + kb * dot(bend, bend)
-            + k(c.kt) * x.mask * twist * twist);
+            + k(c.kb) * dot(bend, bend)
+            + k(c.kt) * twist * twist);
     BondedOut {
         f,
         ti,
@@ -467,30 +477,6 @@ pub fn bonded_lanes<const EXACT: bool, L: Lane>(c: &BondedConst, x: &BondedIn<L>
             && ((x.mask * s2v).any_above(SERIES_LIMIT_SQ)
                 || xs.abs().any_above(SERIES_STRETCH_LIMIT)),
     }
-}
-
-/// The bond normal of the previous pass, from the displacements then, u - step: recomputing it
-/// costs less than storing and reading it back (a sixth less time on the paper beam, measured in
-/// paired runs).
-#[inline(always)]
-pub fn previous_normal<L: Lane>(
-    c: &BondedConst,
-    du: [L; 3],
-    step_i: [L; 3],
-    step_j: [L; 3],
-    mask: L,
-) -> [L; 3] {
-    let k = L::splat;
-    let dv = [
-        du[0] - (step_j[0] - step_i[0]),
-        du[1] - (step_j[1] - step_i[1]),
-        du[2] - (step_j[2] - step_i[2]),
-    ];
-    let r = [k(c.d[0]) + dv[0], k(c.d[1]) + dv[1], k(c.d[2]) + dv[2]];
-    let num = stretch_numerator(&[k(c.two_d[0]), k(c.two_d[1]), k(c.two_d[2])], dv);
-    let xs = mask * num * k(c.inv_r02);
-    let inv = (k(1.0) - xs * series(&INV_SQRT_SERIES, xs)) * k(c.inv_r0);
-    scale(inv, r)
 }
 
 /// Particle arrays one bonded run reads, for its i ends or its j ends.
@@ -528,6 +514,19 @@ pub fn bonded_run<const WIDE: bool>(
         Some(p) => (true, p),
         None => (false, std::mem::take(&mut no_pe)),
     };
+    // The group loads and stores below go unchecked: every slice they touch holds n slots.
+    let inputs = [si, sj]
+        .iter()
+        .flat_map(|s| s.u.iter().chain(&s.step).chain(&s.spin).chain(&s.q))
+        .chain(&state_in)
+        .all(|x| x.len() >= n);
+    assert!(inputs, "bonded run: an input slice is shorter than the run");
+    assert!(out.iter().all(|x| x.len() >= n), "bonded run: short output");
+    assert!(
+        !store || so.iter().all(|x| x.len() >= n),
+        "bonded run: short state"
+    );
+    assert!(!want_pe || p.len() >= n, "bonded run: short energy slice");
     let mut run = Run {
         c,
         si,
@@ -538,14 +537,17 @@ pub fn bonded_run<const WIDE: bool>(
         state_out: so,
         pe: p,
         store,
-        want_pe,
     };
-    if !run.pass::<WIDE, false>(n) {
-        run.pass::<WIDE, true>(n);
+    if want_pe {
+        if !run.pass::<WIDE, false, true>(n) {
+            run.pass::<WIDE, true, true>(n);
+        }
+    } else if !run.pass::<WIDE, false, false>(n) {
+        run.pass::<WIDE, true, false>(n);
     }
 }
 
-/// One bonded run's slices.
+/// One bonded run's slices, each at least as long as the run (checked by `bonded_run`).
 struct Run<'r, 'a> {
     c: &'r BondedConst,
     si: &'r BondedSide<'a>,
@@ -556,26 +558,27 @@ struct Run<'r, 'a> {
     state_out: [&'r mut [f64]; 3],
     pe: &'r mut [f64],
     store: bool,
-    want_pe: bool,
 }
 
 impl Run<'_, '_> {
     /// Every slot of the run; without EXACT returns false (results unusable) when a slot was
-    /// beyond the series.
+    /// beyond the series. PE stores each slot's energy.
     #[inline(always)]
-    fn pass<const WIDE: bool, const EXACT: bool>(&mut self, n: usize) -> bool {
+    fn pass<const WIDE: bool, const EXACT: bool, const PE: bool>(&mut self, n: usize) -> bool {
         let mut k = 0;
         #[cfg(target_arch = "x86_64")]
         if WIDE {
             while k + 8 <= n {
-                if !self.group::<EXACT, super::lane::F64x8>(k) && !EXACT {
+                // SAFETY: slots k..k + 8 lie in the run (loop condition).
+                if !unsafe { self.group::<EXACT, PE, super::lane::F64x8>(k) } && !EXACT {
                     return false;
                 }
                 k += 8;
             }
         }
         while k < n {
-            if !self.group::<EXACT, f64>(k) && !EXACT {
+            // SAFETY: slot k lies in the run.
+            if !unsafe { self.group::<EXACT, PE, f64>(k) } && !EXACT {
                 return false;
             }
             k += 1;
@@ -584,9 +587,14 @@ impl Run<'_, '_> {
     }
 
     /// Slots k.. (one per lane of L); false when one was beyond the series.
+    ///
+    /// # Safety
+    /// k + L::LANES must not exceed the run's length.
     #[inline(always)]
-    fn group<const EXACT: bool, L: Lane>(&mut self, k: usize) -> bool {
-        let g = |s: &[f64]| L::get(s, k);
+    unsafe fn group<const EXACT: bool, const PE: bool, L: Lane>(&mut self, k: usize) -> bool {
+        // SAFETY: every slice holds the run (checked in `bonded_run`), k + LANES <= run
+        // (caller).
+        let g = |s: &[f64]| unsafe { L::load(s.as_ptr().add(k)) };
         let g3 = |s: &[&[f64]; 3]| [g(s[0]), g(s[1]), g(s[2])];
         let (si, sj) = (self.si, self.sj);
         let (ui, uj) = (g3(&si.u), g3(&sj.u));
@@ -602,12 +610,7 @@ impl Run<'_, '_> {
             qi: [g(si.q[0]), g(si.q[1]), g(si.q[2]), g(si.q[3])],
             qj: [g(sj.q[0]), g(sj.q[1]), g(sj.q[2]), g(sj.q[3])],
             mask,
-            shear: [
-                g(self.state_in[0]),
-                g(self.state_in[1]),
-                g(self.state_in[2]),
-            ],
-            normal: previous_normal(self.c, du, step_i, step_j, mask),
+            shear: g3(self.state_in),
         };
         let r = bonded_lanes::<EXACT, L>(self.c, &x);
         if r.large && !EXACT {
@@ -616,17 +619,18 @@ impl Run<'_, '_> {
         let vals = [
             r.f[0], r.f[1], r.f[2], r.ti[0], r.ti[1], r.ti[2], r.tj[0], r.tj[1], r.tj[2],
         ];
+        // SAFETY: as the loads.
+        let p = |v: L, o: &mut [f64]| unsafe { v.store(o.as_mut_ptr().add(k)) };
         for (o, v) in self.out.iter_mut().zip(vals) {
-            v.put(o, k);
+            p(v, o);
         }
         if self.store {
-            let st = [r.shear[0], r.shear[1], r.shear[2]];
-            for (o, v) in self.state_out.iter_mut().zip(st) {
-                v.put(o, k);
+            for (o, v) in self.state_out.iter_mut().zip(r.shear) {
+                p(v, o);
             }
         }
-        if self.want_pe {
-            r.pe.put(self.pe, k);
+        if PE {
+            p(r.pe, self.pe);
         }
         true
     }
@@ -685,11 +689,6 @@ mod tests {
         let small = |g: &mut Lcg, s: f64| [s * g.next(), s * g.next(), s * g.next()];
         let slots = (0..64)
             .map(|k| {
-                let normal = {
-                    let v = [1.0, 1e-3 * g.next(), 1e-3 * g.next()];
-                    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-                    v.map(|a| a / n)
-                };
                 let ghost = k % 8 == 5;
                 let shear = small(&mut g, 1e-3);
                 BondedIn {
@@ -702,7 +701,6 @@ mod tests {
                     qj: unit_quaternion_near_identity(&mut g, 1e-3),
                     // Every eighth slot a ghost: no shear ever builds up on it.
                     shear: if ghost { [0.0; 3] } else { shear },
-                    normal,
                     mask: if ghost { 0.0 } else { 1.0 },
                 }
             })
@@ -743,18 +741,87 @@ mod tests {
         }
     }
 
+    /// The shear force of a bond turned rigidly by `angle` (rad) about `axis` (x or z) in
+    /// `steps` equal steps, starting from `shear0`: balls at 0 and D, both spinning with the
+    /// bond, so the shear increment vanishes and only the carrying rotations act.
+    fn carried_shear(axis: usize, angle: f64, steps: usize, shear0: [f64; 3]) -> [f64; 3] {
+        let c = BondedConst::new(
+            [0.5e-3, 0.0, 0.0],
+            0.25e-3,
+            0.25e-3,
+            3.0e4,
+            2.7e4,
+            1e-3,
+            2e-3,
+        );
+        let turn = |t: f64, v: [f64; 3]| -> [f64; 3] {
+            let (s, co) = t.sin_cos();
+            if axis == 2 {
+                [co * v[0] - s * v[1], s * v[0] + co * v[1], v[2]]
+            } else {
+                [v[0], co * v[1] - s * v[2], s * v[1] + co * v[2]]
+            }
+        };
+        let d = angle / steps as f64;
+        let mut shear = shear0;
+        for k in 1..=steps {
+            let (t0, t1) = ((k - 1) as f64 * d, k as f64 * d);
+            let (p0, p1) = (turn(t0, c.d), turn(t1, c.d));
+            let (h, mut spin, mut q) = ((0.5 * t1).sin_cos(), [0.0; 3], [0.0; 4]);
+            spin[axis] = d;
+            q[0] = h.1;
+            q[1 + axis] = h.0;
+            let x = BondedIn {
+                du: sub3(p1, c.d),
+                step_i: [0.0; 3],
+                step_j: sub3(p1, p0),
+                spin_i: spin,
+                spin_j: spin,
+                qi: q,
+                qj: q,
+                shear,
+                mask: 1.0,
+            };
+            let o = bonded_slot::<false>(&c, &x);
+            assert!(!o.large, "step {k}");
+            shear = o.shear;
+        }
+        shear
+    }
+
     #[test]
-    fn previous_normal_is_the_unit_bond_vector_before_the_step() {
-        let (c, slots) = inputs(19);
-        for x in slots.iter().filter(|x| x.mask == 1.0) {
-            let n = previous_normal(&c, x.du, x.step_i, x.step_j, 1.0);
-            let r: [f64; 3] =
-                std::array::from_fn(|a| c.d[a] + x.du[a] - (x.step_j[a] - x.step_i[a]));
-            let len = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
+    fn the_shear_force_turns_with_a_rigidly_turning_bond() {
+        let f = 1e-3;
+        // Turning the bond (about z) and twisting it (about its own axis x), 0.3 rad in 300
+        // steps: the first-order carrying rotations leave an error of about steps * step^2.
+        for (axis, shear0) in [(2, [0.0, f, 0.0]), (2, [0.0, 0.0, f]), (0, [0.0, f, 0.0])] {
+            let got = carried_shear(axis, 0.3, 300, shear0);
+            let (s, co) = 0.3f64.sin_cos();
+            let want = if axis == 2 {
+                [
+                    co * shear0[0] - s * shear0[1],
+                    s * shear0[0] + co * shear0[1],
+                    shear0[2],
+                ]
+            } else {
+                [
+                    shear0[0],
+                    co * shear0[1] - s * shear0[2],
+                    s * shear0[1] + co * shear0[2],
+                ]
+            };
             for a in 0..3 {
-                assert!((n[a] - r[a] / len).abs() < 1e-15, "{n:?} vs {r:?}/{len}");
+                assert!(
+                    (got[a] - want[a]).abs() < 1e-3 * f,
+                    "axis {axis}, shear {shear0:?}: {got:?} vs {want:?}"
+                );
             }
         }
+        // Without the carrying rotation the turned bond's shear force would keep its
+        // direction and show a normal part of sin(0.3) |F|.
+        let got = carried_shear(2, 0.3, 300, [0.0, f, 0.0]);
+        let n = [0.3f64.cos(), 0.3f64.sin(), 0.0];
+        assert!(dot(got, n).abs() < 1e-3 * f, "{got:?}");
     }
 
     #[test]
@@ -783,7 +850,7 @@ mod tests {
         use crate::solver::explicit::lane::F64x8;
         let lanes = |f: &dyn Fn(&BondedIn) -> f64| {
             let v: Vec<f64> = x.iter().map(f).collect();
-            F64x8::load(&v)
+            F64x8::from_slice(&v)
         };
         let l3 = |f: &dyn Fn(&BondedIn) -> [f64; 3]| tri(|a| lanes(&|s: &BondedIn| f(s)[a]));
         let l4 = |f: &dyn Fn(&BondedIn) -> [f64; 4]| {
@@ -798,14 +865,13 @@ mod tests {
             qi: l4(&|s| s.qi),
             qj: l4(&|s| s.qj),
             shear: l3(&|s| s.shear),
-            normal: l3(&|s| s.normal),
             mask: lanes(&|s| s.mask),
         };
         let o = bonded_lanes::<false, F64x8>(c, &w);
         let mut per_lane = vec![Vec::new(); 8];
         let mut push = |v: F64x8| {
             let mut a = [0.0; 8];
-            v.store(&mut a);
+            v.to_slice(&mut a);
             for (l, x) in a.iter().enumerate() {
                 per_lane[l].push(*x);
             }

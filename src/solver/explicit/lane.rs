@@ -17,6 +17,8 @@ pub trait Lane:
     fn mul_add(self, a: Self, b: Self) -> Self;
     /// self * a - b, rounded once.
     fn mul_sub(self, a: Self, b: Self) -> Self;
+    /// b - self * a, rounded once.
+    fn neg_mul_add(self, a: Self, b: Self) -> Self;
     fn abs(self) -> Self;
     /// -1 where self < 0, 1 elsewhere.
     fn sign_of(self) -> Self;
@@ -24,10 +26,16 @@ pub trait Lane:
     fn any_above(self, limit: f64) -> bool;
     /// Lane by lane f(self, other), for the rare exact paths.
     fn map2(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self;
-    /// Lanes from s[k..].
-    fn get(s: &[f64], k: usize) -> Self;
-    /// Lanes into s[k..].
-    fn put(self, s: &mut [f64], k: usize);
+    /// Lanes from p[0..].
+    ///
+    /// # Safety
+    /// p must point at as many readable f64 as there are lanes.
+    unsafe fn load(p: *const f64) -> Self;
+    /// Lanes into p[0..].
+    ///
+    /// # Safety
+    /// p must point at as many writable f64 as there are lanes.
+    unsafe fn store(self, p: *mut f64);
 }
 
 impl Lane for f64 {
@@ -42,6 +50,10 @@ impl Lane for f64 {
     #[inline(always)]
     fn mul_sub(self, a: Self, b: Self) -> Self {
         f64::mul_add(self, a, -b)
+    }
+    #[inline(always)]
+    fn neg_mul_add(self, a: Self, b: Self) -> Self {
+        f64::mul_add(-self, a, b)
     }
     #[inline(always)]
     fn abs(self) -> Self {
@@ -64,12 +76,14 @@ impl Lane for f64 {
         f(self, other)
     }
     #[inline(always)]
-    fn get(s: &[f64], k: usize) -> Self {
-        s[k]
+    unsafe fn load(p: *const f64) -> Self {
+        // SAFETY: one readable f64 (caller).
+        unsafe { *p }
     }
     #[inline(always)]
-    fn put(self, s: &mut [f64], k: usize) {
-        s[k] = self;
+    unsafe fn store(self, p: *mut f64) {
+        // SAFETY: one writable f64 (caller).
+        unsafe { *p = self }
     }
 }
 
@@ -90,14 +104,14 @@ mod avx512 {
     impl F64x8 {
         /// Lanes from s[0..8].
         #[inline(always)]
-        pub fn load(s: &[f64]) -> Self {
+        pub fn from_slice(s: &[f64]) -> Self {
             assert!(s.len() >= 8);
             // SAFETY: eight readable f64 (asserted); callers run with AVX-512F (type contract).
             F64x8(unsafe { _mm512_loadu_pd(s.as_ptr()) })
         }
         /// Lanes into s[0..8].
         #[inline(always)]
-        pub fn store(self, s: &mut [f64]) {
+        pub fn to_slice(self, s: &mut [f64]) {
             assert!(s.len() >= 8);
             // SAFETY: as `load`.
             unsafe { _mm512_storeu_pd(s.as_mut_ptr(), self.0) }
@@ -105,7 +119,7 @@ mod avx512 {
         #[inline(always)]
         fn to_array(self) -> [f64; 8] {
             let mut a = [0.0; 8];
-            self.store(&mut a);
+            self.to_slice(&mut a);
             a
         }
     }
@@ -158,6 +172,11 @@ mod avx512 {
             F64x8(unsafe { _mm512_fmsub_pd(self.0, a.0, b.0) })
         }
         #[inline(always)]
+        fn neg_mul_add(self, a: Self, b: Self) -> Self {
+            // SAFETY: AVX-512F (type contract).
+            F64x8(unsafe { _mm512_fnmadd_pd(self.0, a.0, b.0) })
+        }
+        #[inline(always)]
         fn abs(self) -> Self {
             // SAFETY: AVX-512F (type contract).
             F64x8(unsafe {
@@ -188,15 +207,17 @@ mod avx512 {
         fn map2(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self {
             let (a, b) = (self.to_array(), other.to_array());
             let r: [f64; 8] = std::array::from_fn(|l| f(a[l], b[l]));
-            F64x8::load(&r)
+            F64x8::from_slice(&r)
         }
         #[inline(always)]
-        fn get(s: &[f64], k: usize) -> Self {
-            F64x8::load(&s[k..k + 8])
+        unsafe fn load(p: *const f64) -> Self {
+            // SAFETY: eight readable f64 (caller); AVX-512F (type contract).
+            F64x8(unsafe { _mm512_loadu_pd(p) })
         }
         #[inline(always)]
-        fn put(self, s: &mut [f64], k: usize) {
-            self.store(&mut s[k..k + 8])
+        unsafe fn store(self, p: *mut f64) {
+            // SAFETY: eight writable f64 (caller); AVX-512F (type contract).
+            unsafe { _mm512_storeu_pd(p, self.0) }
         }
     }
 }

@@ -34,7 +34,7 @@ use crate::result::{Convergence, Kinematics, RunResult, Timer};
 use fire::Fire;
 use forces::{Forces, Wants};
 use integrate::Rule;
-use kernel::{bonded_slot, previous_normal, BondedConst, BondedIn};
+use kernel::{bonded_slot, BondedConst, BondedIn};
 use layout::{Layout, GHOST};
 use state::{State, Statics};
 use std::time::Instant;
@@ -539,7 +539,6 @@ fn bond_forces(model: &Model, forces: &Forces, st: &State) -> Vec<BondForce> {
                 qi: [st.q[0][i], st.q[1][i], st.q[2][i], st.q[3][i]],
                 qj: [st.q[0][j], st.q[1][j], st.q[2][j], st.q[3][j]],
                 shear: [prev[0][s0], prev[1][s0], prev[2][s0]],
-                normal: previous_normal(&c, du, step_i, step_j, 1.0),
                 mask: 1.0,
             };
             let r = bonded_slot::<true>(&c, &x);

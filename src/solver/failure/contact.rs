@@ -45,10 +45,9 @@ pub struct Contact {
     pub contact_bonded: bool,
     pub parallel: Option<ParallelPart>,
     pub parallel_bonded: bool,
-    /// Shear force of each part on i (N) and the normal after the last step.
+    /// Shear force of each part on i after the last step (N).
     shear_contact: [f64; 3],
     shear_parallel: [f64; 3],
-    normal: [f64; 3],
 }
 
 /// What one contact gives at one step.
@@ -128,7 +127,6 @@ impl Contact {
             parallel,
             shear_contact: [0.0; 3],
             shear_parallel: [0.0; 3],
-            normal: scale(d_m, geom.inv_r0),
         }
     }
 
@@ -151,7 +149,6 @@ impl Contact {
             qi: x.qi,
             qj: x.qj,
             shear,
-            normal: self.normal,
             mask: 1.0,
         }
     }
@@ -238,24 +235,10 @@ impl Contact {
         out
     }
 
-    /// Sets the carried normal to the current direction from i to j (for a new contact).
-    pub fn align(&mut self, du: [f64; 3]) {
-        let r = [
-            self.geom.d[0] + du[0],
-            self.geom.d[1] + du[1],
-            self.geom.d[2] + du[2],
-        ];
-        let l = dot(r, r).sqrt();
-        if l > 0.0 {
-            self.normal = scale(r, 1.0 / l);
-        }
-    }
-
-    /// Keeps the state of an evaluation (shear forces, normal) for the next step.
+    /// Keeps the state of an evaluation (shear forces) for the next step.
     pub fn commit(&mut self, e: &Eval) {
         self.shear_contact = e.shear_contact;
         self.shear_parallel = e.shear_parallel;
-        self.normal = e.normal;
     }
 }
 

@@ -489,7 +489,7 @@ fn run_in_pool(model: &Model, fs: &FailureSettings, opts: &RunOptions) -> Result
                     let (kn, ks) = new_contact(model, i, j);
                     let x0i = model.particles[i].position_m;
                     let x0j = model.particles[j].position_m;
-                    let mut c = Contact::new(
+                    let c = Contact::new(
                         i,
                         j,
                         None,
@@ -500,9 +500,6 @@ fn run_in_pool(model: &Model, fs: &FailureSettings, opts: &RunOptions) -> Result
                         ks,
                         None,
                     );
-                    // The current normal, so that the first shear increment is not rotated
-                    // from the rest direction.
-                    c.align(ends_of(&st, i, j, rot).du);
                     contacts.push(c);
                     pairs.insert((i, j));
                     search.contacts_made += 1;
