@@ -387,7 +387,7 @@ fn gather(c: &Ctx, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
         std::array::from_fn(|_| &mut it.next().expect("acc")[..m])
     };
     for a in 0..3 {
-        af[a].copy_from_slice(&c.sx.load[a][p0..p1]);
+        af[a].fill(0.0);
         if rot {
             at[a].fill(0.0);
         }
@@ -464,16 +464,27 @@ fn gather(c: &Ctx, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
         }
     }
     let sx = c.sx;
+    // Loads and fixed DOFs, on the few balls that have them.
+    let first = sx.special.partition_point(|&p| p < p0);
+    for &p in sx.special[first..].iter().take_while(|&&p| p < p1) {
+        let d = p - p0;
+        for a in 0..3 {
+            af[a][d] = (af[a][d] + sx.load[a][p]) * sx.free_t[a][p];
+            if rot {
+                at[a][d] *= sx.free_r[a][p];
+            }
+        }
+    }
     let w = c.wants;
     let mut s = Sums::default();
     for a in 0..3 {
         // SAFETY: particles [p0, p1) belong to this chunk alone.
         let f = unsafe { c.f[a].range(p0, p1) };
-        mul_into(f, &af[a][..], &sx.free_t[a][p0..p1]);
+        f.copy_from_slice(&af[a][..]);
         s.res2 += dot_lanes(f, f);
         if w.power {
             s.fv += dot_lanes(f, &c.v[a][p0..p1]);
-            s.f2m += weighted_square_lanes(f, &sx.inv_m[a][p0..p1]);
+            s.f2m += weighted_square_lanes(f, &sx.inv_mass[p0..p1]);
         }
         if w.rayleigh {
             s.uf += dot_lanes(f, &c.u[a][p0..p1]);
@@ -482,11 +493,11 @@ fn gather(c: &Ctx, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
         if rot {
             // SAFETY: as above.
             let t = unsafe { c.t[a].range(p0, p1) };
-            mul_into(t, &at[a][..], &sx.free_r[a][p0..p1]);
+            t.copy_from_slice(&at[a][..]);
             s.res2 += weighted_square_lanes(t, &sx.inv_radius2[p0..p1]);
             if w.power {
                 s.fv += dot_lanes(t, &c.w[a][p0..p1]);
-                s.f2m += weighted_square_lanes(t, &sx.inv_i[a][p0..p1]);
+                s.f2m += weighted_square_lanes(t, &sx.inv_inertia[p0..p1]);
             }
             if w.rayleigh {
                 // Small rotations: theta = 2 (q_x, q_y, q_z).
@@ -533,14 +544,5 @@ fn sub_from(dst: &mut [f64], src: &[f64]) {
     let (dst, src) = (&mut dst[..n], &src[..n]);
     for k in 0..n {
         dst[k] -= src[k];
-    }
-}
-
-#[inline(always)]
-fn mul_into(dst: &mut [f64], a: &[f64], b: &[f64]) {
-    let n = dst.len().min(a.len()).min(b.len());
-    let (dst, a, b) = (&mut dst[..n], &a[..n], &b[..n]);
-    for k in 0..n {
-        dst[k] = a[k] * b[k];
     }
 }

@@ -85,7 +85,7 @@ pub fn update(
                             v: vv,
                             step: ss,
                             f: &f[a][p0..p1],
-                            inv_m: &sx.inv_m[a][p0..p1],
+                            inv_m: &sx.inv_mass[p0..p1],
                             mass: kinetic.then(|| &sx.mass[p0..p1]),
                             keep_step,
                         },
@@ -130,11 +130,7 @@ pub fn update(
                             spin: [px, py, pz],
                             q: [q0, q1, q2, q3],
                             t: [&t[0][p0..p1], &t[1][p0..p1], &t[2][p0..p1]],
-                            inv_i: [
-                                &sx.inv_i[0][p0..p1],
-                                &sx.inv_i[1][p0..p1],
-                                &sx.inv_i[2][p0..p1],
-                            ],
+                            inv_i: &sx.inv_inertia[p0..p1],
                             inertia: kinetic.then(|| &sx.inertia[p0..p1]),
                         },
                         dt,
@@ -249,7 +245,7 @@ struct Rotate<'a, 'b> {
     spin: [&'b mut [f64]; 3],
     q: [&'b mut [f64]; 4],
     t: [&'a [f64]; 3],
-    inv_i: [&'a [f64]; 3],
+    inv_i: &'a [f64],
     /// Given: the kinetic sum is wanted.
     inertia: Option<&'a [f64]>,
 }
@@ -277,7 +273,7 @@ fn rotate_body(x: Rotate, dt: f64, rule: Rule) -> f64 {
     let mut e = 0.0;
     for (a, (ww, pp)) in w.into_iter().zip(spin.iter_mut()).enumerate() {
         // The rotation "displacement" is not kept: only its step (the spin).
-        spin_only(pp, ww, t[a], inv_i[a], dt, rule);
+        spin_only(pp, ww, t[a], inv_i, dt, rule);
         if let Some(i) = inertia {
             e += weighted_square_lanes(ww, i);
         }

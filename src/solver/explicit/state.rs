@@ -67,14 +67,19 @@ pub struct Statics {
     /// Translational mass and moment of inertia per particle (kg, kg m^2).
     pub mass: Vec<f64>,
     pub inertia: Vec<f64>,
-    /// 1 / mass on free DOFs, 0 on fixed ones (per DOF).
-    pub inv_m: [Vec<f64>; 3],
-    pub inv_i: [Vec<f64>; 3],
+    /// 1 / mass (1/kg) and 1 / moment of inertia (1/(kg m^2)) per particle. One number for
+    /// all three DOFs: the force on a fixed DOF is zeroed before the update reads it.
+    pub inv_mass: Vec<f64>,
+    pub inv_inertia: Vec<f64>,
     /// 1 on free DOFs, 0 on fixed ones.
     pub free_t: [Vec<f64>; 3],
     pub free_r: [Vec<f64>; 3],
     /// External force per particle (N).
     pub load: [Vec<f64>; 3],
+    /// Ids of the particles with a fixed DOF or a load, ascending: the force pass applies
+    /// `free_t`, `free_r` and `load` to these only, so that it does not read nine arrays of
+    /// ones and zeros for every ball. `find_special` again after changing those arrays.
+    pub special: Vec<usize>,
     /// 1 / radius^2 (1/m^2): moments enter the residual as forces M / R.
     pub inv_radius2: Vec<f64>,
     /// |load|^2 (N^2), the residual's denominator.
@@ -93,11 +98,11 @@ impl Statics {
         } else {
             [Vec::new(), Vec::new(), Vec::new()]
         };
-        let inv_m = [0, 1, 2].map(|a| per(&|p| free_t[a][p] / mass[p]));
-        let inv_i = if rot {
-            [0, 1, 2].map(|a| per(&|p| free_r[a][p] / inertia[p]))
+        let inv_mass = per(&|p| 1.0 / mass[p]);
+        let inv_inertia = if rot {
+            per(&|p| 1.0 / inertia[p])
         } else {
-            [Vec::new(), Vec::new(), Vec::new()]
+            Vec::new()
         };
         let mut load = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
         let mut load_norm2 = 0.0;
@@ -109,16 +114,34 @@ impl Statics {
         for &(_, f) in &model.loads {
             load_norm2 += f[0] * f[0] + f[1] * f[1] + f[2] * f[2];
         }
-        Statics {
+        let mut s = Statics {
             inv_radius2: per(&|p| model.particles[p].radius_m.powi(-2)),
             mass,
             inertia,
-            inv_m,
-            inv_i,
+            inv_mass,
+            inv_inertia,
             free_t,
             free_r,
             load,
+            special: Vec::new(),
             load_norm2,
-        }
+        };
+        s.find_special();
+        s
+    }
+
+    /// Collects `special` from `free_t`, `free_r` and `load`.
+    pub fn find_special(&mut self) {
+        let n = self.mass.len();
+        let rot = !self.free_r[0].is_empty();
+        self.special = (0..n)
+            .filter(|&p| {
+                (0..3).any(|a| {
+                    self.free_t[a][p] != 1.0
+                        || self.load[a][p] != 0.0
+                        || (rot && self.free_r[a][p] != 1.0)
+                })
+            })
+            .collect();
     }
 }

@@ -378,9 +378,9 @@ fn run_in_pool(model: &Model, fs: &FailureSettings, opts: &RunOptions) -> Result
     let driven = matches!(loading.control, Control::Displacement { .. });
     if driven {
         for &p in &load_balls {
-            statics.inv_m[2][p] = 0.0;
             statics.free_t[2][p] = 0.0;
         }
+        statics.find_special();
     }
     let Parts {
         mut contacts,
