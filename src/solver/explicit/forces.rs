@@ -8,11 +8,16 @@
 //! stays in cache. A chunk also evaluates the slots just before its first ball that reach into it
 //! (a halo, computed again by the neighbour chunk that owns them).
 //!
+//! The bonded law's shear force per slot is updated in place. The halo slots read it, so a
+//! pass runs in two phases: every chunk's halo first, then every chunk's own blocks.
+//!
 //! Determinism: a slot's force depends only on its inputs, and each ball's sum runs in a fixed
 //! order, so forces do not depend on the number of threads. Totals (power, residual, energy) are
 //! summed per block in fixed lanes and then over blocks in order, never in scheduling order.
 
-use super::kernel::{bonded_run, central_run, BondedConst, BondedSide, CentralConst, Ends};
+use super::kernel::{
+    bonded_run, central_run, BondState, BondedConst, BondedSide, CentralConst, Ends,
+};
 use super::layout::Layout;
 use super::shared::{dot_lanes, sum_lanes, weighted_square_lanes, SharedMut, VectorUnit};
 use super::state::{State, Statics};
@@ -82,9 +87,8 @@ pub struct Forces {
     /// Offset of each family's slots in the bond-state arrays.
     fam_off: Vec<usize>,
     chunks: Vec<Chunk>,
-    /// Shear force on i (3) per slot, two generations.
-    state: [[Vec<f64>; 3]; 2],
-    cur: usize,
+    /// Shear force on i (N, 3 components) per slot, after the last pass.
+    state: [Vec<f64>; 3],
     n: usize,
     pub simd: &'static str,
 }
@@ -152,8 +156,7 @@ impl Forces {
             b = e;
         }
         let state_len = if bonded { soff } else { 0 };
-        let mk = || std::array::from_fn(|_| vec![0.0; state_len]);
-        let state: [[Vec<f64>; 3]; 2] = [mk(), mk()];
+        let state: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; state_len]);
         Forces {
             central: layout.families.iter().map(CentralConst::of).collect(),
             bonded_c: layout.families.iter().map(BondedConst::of).collect(),
@@ -165,15 +168,14 @@ impl Forces {
             fam_off,
             chunks,
             state,
-            cur: 0,
             n,
             simd: VectorUnit::detect().name(),
         }
     }
 
-    /// Shear force of the current generation, and of the one before (bonded model).
-    pub fn bond_state(&self) -> (&[Vec<f64>; 3], &[Vec<f64>; 3]) {
-        (&self.state[self.cur], &self.state[1 - self.cur])
+    /// Shear force on i per slot after the last pass (N; bonded model).
+    pub fn bond_state(&self) -> &[Vec<f64>; 3] {
+        &self.state
     }
 
     pub fn family_offset(&self, f: usize) -> usize {
@@ -181,17 +183,11 @@ impl Forces {
     }
 
     /// Forces and moments on every particle at the current configuration, into `st.f`, `st.t`;
-    /// advances the bond state by one generation. `energy` adds the bonds' potential energy.
+    /// advances the bond state by one step. `energy` adds the bonds' potential energy.
     pub fn compute(&mut self, st: &mut State, sx: &Statics, energy: bool, wants: Wants) -> Sums {
-        let (s0, s1) = self.state.split_at_mut(1);
-        let (cur_state, next_state) = if self.cur == 0 {
-            (&s0[0], &mut s1[0])
-        } else {
-            (&s1[0], &mut s0[0])
-        };
         let [fx, fy, fz] = &mut st.f;
         let [tx, ty, tz] = &mut st.t;
-        let [n0, n1, n2] = next_state;
+        let [n0, n1, n2] = &mut self.state;
         let ctx = Ctx {
             layout: &self.layout,
             bonded: self.bonded,
@@ -208,19 +204,22 @@ impl Forces {
             spin: [&st.spin[0], &st.spin[1], &st.spin[2]],
             w: [&st.w[0], &st.w[1], &st.w[2]],
             q: [&st.q[0], &st.q[1], &st.q[2], &st.q[3]],
-            state_in: std::array::from_fn(|c| cur_state[c].as_slice()),
-            state_out: [SharedMut::new(n0), SharedMut::new(n1), SharedMut::new(n2)],
+            state: [SharedMut::new(n0), SharedMut::new(n1), SharedMut::new(n2)],
             f: [SharedMut::new(fx), SharedMut::new(fy), SharedMut::new(fz)],
             t: [SharedMut::new(tx), SharedMut::new(ty), SharedMut::new(tz)],
             sx,
             energy,
             wants,
         };
-        let run: fn(&Ctx, &mut Chunk) = pick_chunk_fn();
-        self.chunks.par_iter_mut().for_each(|ch| run(&ctx, ch));
-        if self.bonded {
-            self.cur = 1 - self.cur;
+        let run: fn(&Ctx, &mut Chunk, bool) = pick_chunk_fn();
+        if self.chunks.len() > 1 {
+            self.chunks
+                .par_iter_mut()
+                .for_each(|ch| run(&ctx, ch, true));
         }
+        self.chunks
+            .par_iter_mut()
+            .for_each(|ch| run(&ctx, ch, false));
         let mut total = Sums::default();
         for ch in &self.chunks {
             for s in &ch.sums {
@@ -247,8 +246,7 @@ struct Ctx<'a> {
     spin: [&'a [f64]; 3],
     w: [&'a [f64]; 3],
     q: [&'a [f64]; 4],
-    state_in: [&'a [f64]; 3],
-    state_out: [SharedMut<'a>; 3],
+    state: [SharedMut<'a>; 3],
     f: [SharedMut<'a>; 3],
     t: [SharedMut<'a>; 3],
     sx: &'a Statics,
@@ -260,17 +258,17 @@ struct Ctx<'a> {
 /// bits: fused multiply-adds appear only where the kernels write `mul_add` (Rust never contracts
 /// a*b+c on its own), and they are rounded once on every instruction set (the generic variant
 /// calls the C library's fma, slowly).
-fn pick_chunk_fn() -> fn(&Ctx, &mut Chunk) {
+fn pick_chunk_fn() -> fn(&Ctx, &mut Chunk, bool) {
     match VectorUnit::detect() {
         #[cfg(target_arch = "x86_64")]
-        VectorUnit::Avx512 => |c, ch| {
+        VectorUnit::Avx512 => |c, ch, halo| {
             // SAFETY: the CPU has AVX-512F and FMA (detected).
-            unsafe { chunk_avx512(c, ch) }
+            unsafe { chunk_avx512(c, ch, halo) }
         },
         #[cfg(target_arch = "x86_64")]
-        VectorUnit::Avx2 => |c, ch| {
+        VectorUnit::Avx2 => |c, ch, halo| {
             // SAFETY: the CPU has AVX2 and FMA (detected).
-            unsafe { chunk_avx2(c, ch) }
+            unsafe { chunk_avx2(c, ch, halo) }
         },
         _ => chunk_generic,
     }
@@ -278,26 +276,34 @@ fn pick_chunk_fn() -> fn(&Ctx, &mut Chunk) {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,avx,fma")]
-unsafe fn chunk_avx512(c: &Ctx, ch: &mut Chunk) {
-    chunk_body::<true>(c, ch)
+unsafe fn chunk_avx512(c: &Ctx, ch: &mut Chunk, halo: bool) {
+    chunk_body::<true>(c, ch, halo)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,avx,fma")]
-unsafe fn chunk_avx2(c: &Ctx, ch: &mut Chunk) {
-    chunk_body::<false>(c, ch)
+unsafe fn chunk_avx2(c: &Ctx, ch: &mut Chunk, halo: bool) {
+    chunk_body::<false>(c, ch, halo)
 }
 
-fn chunk_generic(c: &Ctx, ch: &mut Chunk) {
-    chunk_body::<false>(c, ch)
+fn chunk_generic(c: &Ctx, ch: &mut Chunk, halo: bool) {
+    chunk_body::<false>(c, ch, halo)
 }
 
-/// WIDE: compiled with AVX-512F (the bonded law then runs eight slots per register).
+/// The chunk's halo blocks (`halo`) or its own blocks. WIDE: compiled with AVX-512F (the
+/// bonded law then runs eight slots per register).
 #[inline(always)]
-fn chunk_body<const WIDE: bool>(c: &Ctx, ch: &mut Chunk) {
+fn chunk_body<const WIDE: bool>(c: &Ctx, ch: &mut Chunk, halo: bool) {
     let max_shift = c.layout.max_shift;
-    let mut b = (ch.start.saturating_sub(max_shift) / BLOCK) * BLOCK;
-    while b < ch.end {
+    let (mut b, stop) = if halo {
+        (
+            (ch.start.saturating_sub(max_shift) / BLOCK) * BLOCK,
+            ch.start,
+        )
+    } else {
+        (ch.start, ch.end)
+    };
+    while b < stop {
         let be = (b + BLOCK).min(c.n);
         let owned = b >= ch.start;
         let mut pe = 0.0;
@@ -326,23 +332,27 @@ fn chunk_body<const WIDE: bool>(c: &Ctx, ch: &mut Chunk) {
                         q: c.q.map(|x| &x[p0..p0 + len]),
                     };
                     let s0 = c.fam_off[fi] + k0;
-                    let state_in = c.state_in.map(|x| &x[s0..s0 + len]);
-                    let state_out = owned.then(|| {
-                        std::array::from_fn(|k| {
-                            // SAFETY: slot s belongs to the chunk owning particle lo + s, so
-                            // owned slot ranges of different chunks are disjoint.
-                            unsafe { c.state_out[k].range(s0, s0 + len) }
-                        })
-                    });
+                    let state = if owned {
+                        // SAFETY: slot s belongs to the chunk owning particle lo + s, so
+                        // owned slot ranges of different chunks are disjoint, and the halo
+                        // phase that reads other chunks' slots is over.
+                        BondState::Update(std::array::from_fn(|k| unsafe {
+                            c.state[k].range(s0, s0 + len)
+                        }))
+                    } else {
+                        // SAFETY: the halo phase writes no bond state.
+                        BondState::Read(std::array::from_fn(|k| unsafe {
+                            c.state[k].read(s0, s0 + len)
+                        }))
+                    };
                     let out = ring_parts::<9>(&mut ch.ring, c.ring_off[fi], r, pos, len);
                     bonded_run::<WIDE>(
                         &c.bonded_c[fi],
                         &side(i0),
                         &side(j0),
                         mask,
-                        state_in,
+                        state,
                         out,
-                        state_out,
                         want_pe.then_some(&mut *scratch),
                     );
                 } else {

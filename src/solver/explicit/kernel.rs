@@ -487,8 +487,14 @@ pub struct BondedSide<'a> {
     pub q: [&'a [f64]; 4],
 }
 
-/// Bonded law on a run of slots. `state_in` is the shear force per slot, `state_out` receives
-/// the new values when given (only the owner of a slot stores them). WIDE runs whole groups of
+/// The shear force per slot of a bonded run: updated in place by the owner of the slots, read
+/// only by a neighbour chunk that evaluates them again as its halo.
+pub enum BondState<'a> {
+    Update([&'a mut [f64]; 3]),
+    Read([&'a [f64]; 3]),
+}
+
+/// Bonded law on a run of slots, from and into `state`. WIDE runs whole groups of
 /// eight slots in AVX-512 registers (only from code compiled with AVX-512F, on a CPU that has
 /// it), the rest one by one, with the same bits.
 #[allow(clippy::too_many_arguments)]
@@ -498,17 +504,25 @@ pub fn bonded_run<const WIDE: bool>(
     si: &BondedSide,
     sj: &BondedSide,
     mask: &[f64],
-    state_in: [&[f64]; 3],
+    state: BondState,
     out: [&mut [f64]; 9],
-    state_out: Option<[&mut [f64]; 3]>,
     pe: Option<&mut [f64]>,
 ) {
     let n = mask.len();
-    let mut no_state: [&mut [f64]; 3] = Default::default();
     let mut no_pe: &mut [f64] = &mut [];
-    let (store, so) = match state_out {
-        Some(so) => (true, so),
-        None => (false, std::mem::take(&mut no_state)),
+    let (store, state_len, state_in, state_out) = match state {
+        BondState::Update(s) => (
+            true,
+            s.iter().map(|x| x.len()).min().unwrap_or(0),
+            s.each_ref().map(|x| x.as_ptr()),
+            s.map(|x| x.as_mut_ptr()),
+        ),
+        BondState::Read(s) => (
+            false,
+            s.iter().map(|x| x.len()).min().unwrap_or(0),
+            s.map(|x| x.as_ptr()),
+            [std::ptr::null_mut(); 3],
+        ),
     };
     let (want_pe, p) = match pe {
         Some(p) => (true, p),
@@ -518,32 +532,26 @@ pub fn bonded_run<const WIDE: bool>(
     let inputs = [si, sj]
         .iter()
         .flat_map(|s| s.u.iter().chain(&s.step).chain(&s.spin).chain(&s.q))
-        .chain(&state_in)
         .all(|x| x.len() >= n);
     assert!(inputs, "bonded run: an input slice is shorter than the run");
+    assert!(state_len >= n, "bonded run: short bond state");
     assert!(out.iter().all(|x| x.len() >= n), "bonded run: short output");
-    assert!(
-        !store || so.iter().all(|x| x.len() >= n),
-        "bonded run: short state"
-    );
     assert!(!want_pe || p.len() >= n, "bonded run: short energy slice");
     let mut run = Run {
         c,
         si,
         sj,
         mask,
-        state_in: &state_in,
+        state_in,
         out,
-        state_out: so,
+        state_out,
         pe: p,
         store,
     };
     if want_pe {
-        if !run.pass::<WIDE, false, true>(n) {
-            run.pass::<WIDE, true, true>(n);
-        }
-    } else if !run.pass::<WIDE, false, false>(n) {
-        run.pass::<WIDE, true, false>(n);
+        run.pass::<WIDE, true>(n);
+    } else {
+        run.pass::<WIDE, false>(n);
     }
 }
 
@@ -553,37 +561,50 @@ struct Run<'r, 'a> {
     si: &'r BondedSide<'a>,
     sj: &'r BondedSide<'a>,
     mask: &'r [f64],
-    state_in: &'r [&'a [f64]; 3],
+    /// The bond state, read and (when `store`) written at the same slots: pointers, as
+    /// the two alias.
+    state_in: [*const f64; 3],
+    state_out: [*mut f64; 3],
     out: [&'r mut [f64]; 9],
-    state_out: [&'r mut [f64]; 3],
     pe: &'r mut [f64],
     store: bool,
 }
 
 impl Run<'_, '_> {
-    /// Every slot of the run; without EXACT returns false (results unusable) when a slot was
-    /// beyond the series. PE stores each slot's energy.
+    /// Every slot of the run, each by the series, or exactly where it is beyond their range.
+    /// The choice is made slot by slot, so that a slot's result does not depend on the run it
+    /// is part of (chunks evaluate halo slots in runs of their own), and before anything is
+    /// stored, as the bond state is updated in place. PE stores each slot's energy.
     #[inline(always)]
-    fn pass<const WIDE: bool, const EXACT: bool, const PE: bool>(&mut self, n: usize) -> bool {
+    fn pass<const WIDE: bool, const PE: bool>(&mut self, n: usize) {
         let mut k = 0;
         #[cfg(target_arch = "x86_64")]
         if WIDE {
             while k + 8 <= n {
                 // SAFETY: slots k..k + 8 lie in the run (loop condition).
-                if !unsafe { self.group::<EXACT, PE, super::lane::F64x8>(k) } && !EXACT {
-                    return false;
+                if !unsafe { self.group::<false, PE, super::lane::F64x8>(k) } {
+                    for s in k..k + 8 {
+                        self.slot::<PE>(s);
+                    }
                 }
                 k += 8;
             }
         }
         while k < n {
-            // SAFETY: slot k lies in the run.
-            if !unsafe { self.group::<EXACT, PE, f64>(k) } && !EXACT {
-                return false;
-            }
+            self.slot::<PE>(k);
             k += 1;
         }
-        true
+    }
+
+    /// Slot k < run length alone.
+    #[inline(always)]
+    fn slot<const PE: bool>(&mut self, k: usize) {
+        // SAFETY: slot k lies in the run (caller); a group that returns false stored nothing.
+        unsafe {
+            if !self.group::<false, PE, f64>(k) {
+                self.group::<true, PE, f64>(k);
+            }
+        }
     }
 
     /// Slots k.. (one per lane of L); false when one was beyond the series.
@@ -610,7 +631,11 @@ impl Run<'_, '_> {
             qi: [g(si.q[0]), g(si.q[1]), g(si.q[2]), g(si.q[3])],
             qj: [g(sj.q[0]), g(sj.q[1]), g(sj.q[2]), g(sj.q[3])],
             mask,
-            shear: g3(self.state_in),
+            // SAFETY: the state holds the run (checked in `bonded_run`).
+            shear: {
+                let [s0, s1, s2] = self.state_in;
+                unsafe { [L::load(s0.add(k)), L::load(s1.add(k)), L::load(s2.add(k))] }
+            },
         };
         let r = bonded_lanes::<EXACT, L>(self.c, &x);
         if r.large && !EXACT {
@@ -625,8 +650,9 @@ impl Run<'_, '_> {
             p(v, o);
         }
         if self.store {
-            for (o, v) in self.state_out.iter_mut().zip(r.shear) {
-                p(v, o);
+            for (o, v) in self.state_out.iter().zip(r.shear) {
+                // SAFETY: as the loads; this slot's state was read above, before this store.
+                unsafe { v.store(o.add(k)) };
             }
         }
         if PE {

@@ -495,11 +495,7 @@ fn bond_forces(model: &Model, forces: &Forces, st: &State) -> Vec<BondForce> {
     let layout = &forces.layout;
     let mut out = vec![BondForce::default(); model.bonds.len()];
     let rot = st.rotations;
-    let (_, prev) = if rot {
-        forces.bond_state()
-    } else {
-        (&EMPTY3, &EMPTY3)
-    };
+    let state = if rot { forces.bond_state() } else { &EMPTY3 };
     for (fi, fam) in layout.families.iter().enumerate() {
         let off = forces.family_offset(fi);
         let c = BondedConst::of(fam);
@@ -525,20 +521,18 @@ fn bond_forces(model: &Model, forces: &Forces, st: &State) -> Vec<BondForce> {
                 out[b as usize].force_on_i_n = [sc * r[0], sc * r[1], sc * r[2]];
                 continue;
             }
-            // The last force pass advanced the bond state from `prev` with the same inputs:
-            // evaluating it again gives that pass's forces.
+            // The last force pass left its shear force in the bond state: the law with no
+            // step and no spin keeps it as it is and gives that pass's forces.
             let s0 = off + k;
-            let step_i = [st.step[0][i], st.step[1][i], st.step[2][i]];
-            let step_j = [st.step[0][j], st.step[1][j], st.step[2][j]];
             let x = BondedIn {
                 du,
-                step_i,
-                step_j,
-                spin_i: [st.spin[0][i], st.spin[1][i], st.spin[2][i]],
-                spin_j: [st.spin[0][j], st.spin[1][j], st.spin[2][j]],
+                step_i: [0.0; 3],
+                step_j: [0.0; 3],
+                spin_i: [0.0; 3],
+                spin_j: [0.0; 3],
                 qi: [st.q[0][i], st.q[1][i], st.q[2][i], st.q[3][i]],
                 qj: [st.q[0][j], st.q[1][j], st.q[2][j], st.q[3][j]],
-                shear: [prev[0][s0], prev[1][s0], prev[2][s0]],
+                shear: [state[0][s0], state[1][s0], state[2][s0]],
                 mask: 1.0,
             };
             let r = bonded_slot::<true>(&c, &x);

@@ -67,6 +67,16 @@ impl<'a> SharedMut<'a> {
         // SAFETY: in bounds (asserted); exclusivity is the caller's contract.
         unsafe { std::slice::from_raw_parts_mut(self.ptr.add(a), b - a) }
     }
+
+    /// Elements [a, b), to read.
+    ///
+    /// # Safety
+    /// Nothing may write [a, b) while the slice lives.
+    pub unsafe fn read(&self, a: usize, b: usize) -> &'a [f64] {
+        assert!(a <= b && b <= self.len, "range {a}..{b} of {}", self.len);
+        // SAFETY: in bounds (asserted); no writer is the caller's contract.
+        unsafe { std::slice::from_raw_parts(self.ptr.add(a), b - a) }
+    }
 }
 
 /// Lanes of the fixed-order sums: two AVX-512 registers, so that two chains of additions run at
