@@ -200,8 +200,15 @@ impl Forces {
             n: self.n,
             u: [&st.u[0], &st.u[1], &st.u[2]],
             v: [&st.v[0], &st.v[1], &st.v[2]],
-            step: [&st.step[0], &st.step[1], &st.step[2]],
-            spin: [&st.spin[0], &st.spin[1], &st.spin[2]],
+            step: match st.step_scale {
+                None => [&st.step[0], &st.step[1], &st.step[2]],
+                Some(_) => [&st.v[0], &st.v[1], &st.v[2]],
+            },
+            spin: match st.step_scale {
+                None => [&st.spin[0], &st.spin[1], &st.spin[2]],
+                Some(_) => [&st.w[0], &st.w[1], &st.w[2]],
+            },
+            step_scale: st.step_scale.unwrap_or(1.0),
             w: [&st.w[0], &st.w[1], &st.w[2]],
             q: [&st.q[0], &st.q[1], &st.q[2], &st.q[3]],
             state: [SharedMut::new(n0), SharedMut::new(n1), SharedMut::new(n2)],
@@ -244,6 +251,7 @@ struct Ctx<'a> {
     v: [&'a [f64]; 3],
     step: [&'a [f64]; 3],
     spin: [&'a [f64]; 3],
+    step_scale: f64,
     w: [&'a [f64]; 3],
     q: [&'a [f64]; 4],
     state: [SharedMut<'a>; 3],
@@ -330,6 +338,7 @@ fn chunk_body<const WIDE: bool>(c: &Ctx, ch: &mut Chunk, halo: bool) {
                         step: c.step.map(|x| &x[p0..p0 + len]),
                         spin: c.spin.map(|x| &x[p0..p0 + len]),
                         q: c.q.map(|x| &x[p0..p0 + len]),
+                        step_scale: c.step_scale,
                     };
                     let s0 = c.fam_off[fi] + k0;
                     let state = if owned {

@@ -15,6 +15,9 @@ use super::shared::{weighted_square_lanes, VectorUnit};
 use super::state::{State, Statics};
 use rayon::prelude::*;
 
+/// Balls per task of the update.
+const CHUNK: usize = 2 * BLOCK;
+
 #[derive(Debug, Clone, Copy)]
 pub enum Rule {
     Linear { keep: f64, gain: f64, back: f64 },
@@ -23,8 +26,9 @@ pub enum Rule {
 
 /// One update: positions advance by dt. Returns sum m v'^2 + I w'^2 (twice the kinetic energy)
 /// when `kinetic`, else 0 (that sum is a pass of its own over every velocity). `keep_step`
-/// stores each ball's displacement of the step in `st.step` (the bonded law's shear increment
-/// and the failure path read it; the central law does not).
+/// stores each ball's displacement and rotation of the step in `st.step` and `st.spin` (the
+/// failure path reads them); without it they are stored only when they are not dt v and dt w
+/// (a FIRE 2.0 restart), and `st.step_scale` says which.
 pub fn update(
     st: &mut State,
     sx: &Statics,
@@ -35,7 +39,9 @@ pub fn update(
 ) -> f64 {
     let n = st.n;
     let rot = st.rotations;
-    let chunk = 2 * BLOCK;
+    let chunk = CHUNK;
+    let keep_step = keep_step || matches!(rule, Rule::Linear { back, .. } if back != 0.0);
+    st.step_scale = (!keep_step).then_some(dt);
     let sums: Vec<f64> = {
         let State {
             u,
@@ -132,6 +138,7 @@ pub fn update(
                             t: [&t[0][p0..p1], &t[1][p0..p1], &t[2][p0..p1]],
                             inv_i: &sx.inv_inertia[p0..p1],
                             inertia: kinetic.then(|| &sx.inertia[p0..p1]),
+                            keep_spin: keep_step,
                         },
                         dt,
                         rule,
@@ -248,6 +255,8 @@ struct Rotate<'a, 'b> {
     inv_i: &'a [f64],
     /// Given: the kinetic sum is wanted.
     inertia: Option<&'a [f64]>,
+    /// Store the step's rotation in `spin` (else it only turns `q`).
+    keep_spin: bool,
 }
 
 #[inline(always)]
@@ -269,18 +278,31 @@ fn rotate_body(x: Rotate, dt: f64, rule: Rule) -> f64 {
         t,
         inv_i,
         inertia,
+        keep_spin,
     } = x;
+    let m = w[0].len();
+    let mut scratch = [[0.0; CHUNK]; 3];
     let mut e = 0.0;
     for (a, (ww, pp)) in w.into_iter().zip(spin.iter_mut()).enumerate() {
         // The rotation "displacement" is not kept: only its step (the spin).
-        spin_only(pp, ww, t[a], inv_i, dt, rule);
+        let s = if keep_spin {
+            &mut **pp
+        } else {
+            &mut scratch[a][..m]
+        };
+        spin_only(s, ww, t[a], inv_i, dt, rule);
         if let Some(i) = inertia {
             e += weighted_square_lanes(ww, i);
         }
     }
     let [q0, q1, q2, q3] = q;
-    let [px, py, pz] = spin;
-    turn(q0, q1, q2, q3, px, py, pz);
+    if keep_spin {
+        let [px, py, pz] = spin;
+        turn(q0, q1, q2, q3, px, py, pz);
+    } else {
+        let [px, py, pz] = &scratch;
+        turn(q0, q1, q2, q3, &px[..m], &py[..m], &pz[..m]);
+    }
     e
 }
 

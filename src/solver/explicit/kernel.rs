@@ -278,12 +278,15 @@ impl BondedConst {
 pub struct BondedIn<L = f64> {
     /// u_j - u_i (m).
     pub du: [L; 3],
-    /// Displacement of i and j over the last step (m).
+    /// Displacement of i and j over the last step (m), and their rotation vectors then
+    /// (rad), each divided by `step_scale`.
     pub step_i: [L; 3],
     pub step_j: [L; 3],
-    /// Rotation vectors of i and j over the last step (rad).
     pub spin_i: [L; 3],
     pub spin_j: [L; 3],
+    /// 1 when the four above are the step's displacements and rotations; the step (s) when
+    /// they are the velocities (m/s, rad/s) that made them.
+    pub step_scale: L,
     /// Orientations (w, x, y, z).
     pub qi: [L; 4],
     pub qj: [L; 4],
@@ -388,15 +391,15 @@ pub fn bonded_lanes<const EXACT: bool, L: Lane>(c: &BondedConst, x: &BondedIn<L>
     // n_old x n = (r x dstep) / (|r_old| |r|), taken as (r x dstep) / |r|^2, and the spin
     // about n rather than n_old: both differ from YADE's by the square of the step's turn,
     // the order the first-order rotation itself neglects, and need no second normal.
-    let dstep = sub3(x.step_j, x.step_i);
+    let dstep = scale(x.step_scale, sub3(x.step_j, x.step_i));
     let axis = scale(inv_rl * inv_rl, cross(r, dstep));
     let s1 = minus_cross(x.shear, axis);
-    let spin = k(0.5) * dot(n, add3(x.spin_i, x.spin_j));
+    let spin = k(0.5) * x.step_scale * dot(n, add3(x.spin_i, x.spin_j));
     let s2 = minus_cross(s1, scale(spin, n));
     // Shear increment without granular ratcheting:
     // alpha (du_j - du_i) + n x (R_i dtheta_i + R_j dtheta_j), alpha = (R_i + R_j)/|r|.
     let alpha = k(c.sum_r) * inv_rl;
-    let turn = tri(|a| k(c.ri).mul_add(x.spin_i[a], k(c.rj) * x.spin_j[a]));
+    let turn = tri(|a| x.step_scale * k(c.ri).mul_add(x.spin_i[a], k(c.rj) * x.spin_j[a]));
     let arms = cross(n, turn);
     let inc = tri(|a| alpha.mul_add(dstep[a], arms[a]));
     let inc_n = dot(inc, n);
@@ -485,6 +488,8 @@ pub struct BondedSide<'a> {
     pub step: [&'a [f64]; 3],
     pub spin: [&'a [f64]; 3],
     pub q: [&'a [f64]; 4],
+    /// See `BondedIn::step_scale`.
+    pub step_scale: f64,
 }
 
 /// The shear force per slot of a bonded run: updated in place by the owner of the slots, read
@@ -628,6 +633,7 @@ impl Run<'_, '_> {
             step_j,
             spin_i: g3(&si.spin),
             spin_j: g3(&sj.spin),
+            step_scale: L::splat(si.step_scale),
             qi: [g(si.q[0]), g(si.q[1]), g(si.q[2]), g(si.q[3])],
             qj: [g(sj.q[0]), g(sj.q[1]), g(sj.q[2]), g(sj.q[3])],
             mask,
@@ -723,6 +729,7 @@ mod tests {
                     step_j: small(&mut g, 1e-9),
                     spin_i: small(&mut g, 1e-6),
                     spin_j: small(&mut g, 1e-6),
+                    step_scale: 1.0,
                     qi: unit_quaternion_near_identity(&mut g, 1e-3),
                     qj: unit_quaternion_near_identity(&mut g, 1e-3),
                     // Every eighth slot a ghost: no shear ever builds up on it.
@@ -803,6 +810,7 @@ mod tests {
                 step_j: sub3(p1, p0),
                 spin_i: spin,
                 spin_j: spin,
+                step_scale: 1.0,
                 qi: q,
                 qj: q,
                 shear,
@@ -888,6 +896,7 @@ mod tests {
             step_j: l3(&|s| s.step_j),
             spin_i: l3(&|s| s.spin_i),
             spin_j: l3(&|s| s.spin_j),
+            step_scale: lanes(&|s| s.step_scale),
             qi: l4(&|s| s.qi),
             qj: l4(&|s| s.qj),
             shear: l3(&|s| s.shear),

@@ -375,7 +375,8 @@ fn solve_in_pool(
         // next pass and by an observer.
         let kinetic =
             observer.is_some() || fire.is_some() || (step + 1).is_multiple_of(s.energy_every);
-        mv2_half = integrate::update(&mut st, &statics, h, rule, kinetic, rotations);
+        // The bonded law reads the step as h v unless the update stores it.
+        mv2_half = integrate::update(&mut st, &statics, h, rule, kinetic, false);
         time_s += h;
         step += 1;
     }
@@ -530,6 +531,7 @@ fn bond_forces(model: &Model, forces: &Forces, st: &State) -> Vec<BondForce> {
                 step_j: [0.0; 3],
                 spin_i: [0.0; 3],
                 spin_j: [0.0; 3],
+                step_scale: 1.0,
                 qi: [st.q[0][i], st.q[1][i], st.q[2][i], st.q[3][i]],
                 qj: [st.q[0][j], st.q[1][j], st.q[2][j], st.q[3][j]],
                 shear: [state[0][s0], state[1][s0], state[2][s0]],

@@ -13,11 +13,16 @@ pub struct State {
     pub u: [Vec<f64>; 3],
     /// Velocity (m/s), at the half step before the current positions.
     pub v: [Vec<f64>; 3],
-    /// Displacement over the last step (m); the bonded law's shear increment.
+    /// Displacement over the last step (m); the bonded law's shear increment. Kept only
+    /// when `step_scale` is None (see there).
     pub step: [Vec<f64>; 3],
+    /// None: `step` and `spin` hold the last step's displacements and rotations. Some(h): the
+    /// update did not store them, as they are h v and h w (plain leapfrog step of h s): not
+    /// writing two arrays per step is a tenth of a bonded pass's memory traffic.
+    pub step_scale: Option<f64>,
     /// Orientation (w, x, y, z), unit quaternion, identity at rest.
     pub q: [Vec<f64>; 4],
-    /// Angular velocity (rad/s) and rotation over the last step (rad).
+    /// Angular velocity (rad/s) and rotation over the last step (rad; kept as `step`).
     pub w: [Vec<f64>; 3],
     pub spin: [Vec<f64>; 3],
     /// Net force (N) and moment (N m) on each particle, zero on fixed DOFs.
@@ -35,6 +40,7 @@ impl State {
             u: [z(), z(), z()],
             v: [z(), z(), z()],
             step: [z(), z(), z()],
+            step_scale: None,
             q: [
                 if rotations { vec![1.0; n] } else { Vec::new() },
                 zr(),

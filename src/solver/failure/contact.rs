@@ -146,6 +146,7 @@ impl Contact {
             step_j: x.step_j,
             spin_i: x.spin_i,
             spin_j: x.spin_j,
+            step_scale: 1.0,
             qi: x.qi,
             qj: x.qj,
             shear,
