@@ -410,14 +410,20 @@ fn turn(
 }
 
 /// cos(|phi|/2) and sin(|phi|/2)/|phi| from |phi|^2 below EXP_SERIES_LIMIT_SQ: half angle
-/// h < 5e-3, series to h^6 (error below 1e-20).
+/// h < 5e-3, series to h^6 (error below 1e-20), by Horner's rule on reciprocal constants (a
+/// division by 24 or 720 is a division instruction, the slowest in the update loop).
 #[inline(always)]
 fn exp_series(a2: f64) -> (f64, f64) {
+    const C2: f64 = -1.0 / 2.0;
+    const C4: f64 = 1.0 / 24.0;
+    const C6: f64 = -1.0 / 720.0;
+    const S2: f64 = -1.0 / 6.0;
+    const S4: f64 = 1.0 / 120.0;
+    const S6: f64 = -1.0 / 5040.0;
     let h2 = 0.25 * a2;
-    (
-        1.0 - h2 / 2.0 + h2 * h2 / 24.0 - h2 * h2 * h2 / 720.0,
-        0.5 * (1.0 - h2 / 6.0 + h2 * h2 / 120.0 - h2 * h2 * h2 / 5040.0),
-    )
+    let c = h2.mul_add(h2.mul_add(h2.mul_add(C6, C4), C2), 1.0);
+    let s = h2.mul_add(h2.mul_add(h2.mul_add(S6, S4), S2), 1.0);
+    (c, 0.5 * s)
 }
 
 /// Unit quaternion of the rotation vector phi.
