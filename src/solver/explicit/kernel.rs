@@ -13,9 +13,10 @@
 //! ScGeom6D with avoidGranularRatcheting): normal force kn e n; the shear force is incremental and
 //! carried with the bond: each step it is first rotated as YADE's ScGeom::rotate does (by
 //! n_old x n, then by the mean spin 0.5 n.(dtheta_i + dtheta_j) about the normal, both to first
-//! order; see `bonded_lanes` for the one liberty taken), then incremented by ks times the tangential part of
-//! alpha (du_j - du_i) + R_i n x dtheta_i + R_j n x dtheta_j, alpha = (R_i + R_j)/|r|, with du and
-//! dtheta the displacement and rotation of the last step. Bending and twisting act on the rotation
+//! order; see `bonded_lanes` for the liberty taken), then incremented by ks times the tangential
+//! part of alpha (du_j - du_i) + R_i n x dtheta_i + R_j n x dtheta_j, alpha = (R_i + R_j)/|r|,
+//! with du and dtheta the displacement and rotation of the last step (stored, or dt times the
+//! velocities that made them). The shear force per slot is the only state, updated in place. Bending and twisting act on the rotation
 //! vector psi of q_i q_j^* (YADE's ScGeom6D::precomputeRotations with identity initial
 //! orientations): M_i = -(kt (psi.n) n + kb (psi - (psi.n) n)). The force acts at the contact
 //! point at |r| R_i / (R_i + R_j) from centre i (YADE's radius1 - penetrationDepth/2 for equal
