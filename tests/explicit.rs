@@ -307,9 +307,15 @@ fn a_forced_unstable_step_is_caught_within_a_few_steps() {
 
 #[test]
 fn results_are_bit_identical_at_any_thread_count() {
-    for model_name in ["central", "parallel-bond"] {
-        // Long enough for several chunks and for FIRE's branches to matter.
-        let m = beam(model_name, 40, 4, 4);
+    // Long enough for several chunks and for FIRE's branches to matter; the deep beam's chunks
+    // at three threads have balls beyond their edges (more than twice a 96-ball layer plus two
+    // blocks), which the pass updates in its own sweep rather than in the edge phase.
+    for (model_name, nx, ny, nz) in [
+        ("central", 40, 4, 4),
+        ("parallel-bond", 40, 4, 4),
+        ("parallel-bond", 24, 4, 40),
+    ] {
+        let m = beam(model_name, nx, ny, nz);
         let one = |threads: usize| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)

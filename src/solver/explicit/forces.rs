@@ -15,6 +15,7 @@
 //! order, so forces do not depend on the number of threads. Totals (power, residual, energy) are
 //! summed per block in fixed lanes and then over blocks in order, never in scheduling order.
 
+use super::integrate::{stores_step, update_range, Rule, SharedMotion};
 use super::kernel::{
     bonded_run, central_run, BondState, BondedConst, BondedSide, CentralConst, Ends,
 };
@@ -36,6 +37,15 @@ pub struct Wants {
     pub rayleigh: bool,
 }
 
+/// The update a force pass makes first (see `Forces::compute`): the step (s), its rule, and
+/// whether to sum the kinetic energy of the new velocities.
+#[derive(Debug, Clone, Copy)]
+pub struct Advance {
+    pub dt: f64,
+    pub rule: Rule,
+    pub kinetic: bool,
+}
+
 /// Totals of one force pass over the free DOFs (rotational parts included); those not in the
 /// pass's `Wants` stay zero.
 #[derive(Debug, Clone, Copy, Default)]
@@ -53,6 +63,9 @@ pub struct Sums {
     pub uf: f64,
     /// sum m u^2 + I theta^2 (kg m^2).
     pub mu2: f64,
+    /// sum m v'^2 + I w'^2 (J, twice the kinetic energy) after the pass's update, when it made
+    /// one with `kinetic`.
+    pub mv2: f64,
 }
 
 impl Sums {
@@ -63,6 +76,7 @@ impl Sums {
         self.pe += o.pe;
         self.uf += o.uf;
         self.mu2 += o.mu2;
+        self.mv2 += o.mv2;
     }
 }
 
@@ -74,6 +88,8 @@ struct Chunk {
     scratch: Vec<f64>,
     /// Per owned block.
     sums: Vec<Sums>,
+    /// Kinetic sum of the update, per owned block.
+    kinetic: Vec<f64>,
 }
 
 pub struct Forces {
@@ -152,6 +168,7 @@ impl Forces {
                 acc: vec![0.0; 6 * BLOCK],
                 scratch: vec![0.0; BLOCK],
                 sums: vec![Sums::default(); e - b],
+                kinetic: vec![0.0; e - b],
             });
             b = e;
         }
@@ -184,9 +201,62 @@ impl Forces {
 
     /// Forces and moments on every particle at the current configuration, into `st.f`, `st.t`;
     /// advances the bond state by one step. `energy` adds the bonds' potential energy.
-    pub fn compute(&mut self, st: &mut State, sx: &Statics, energy: bool, wants: Wants) -> Sums {
-        let [fx, fy, fz] = &mut st.f;
-        let [tx, ty, tz] = &mut st.t;
+    ///
+    /// With `advance`, the pass first makes the update (`integrate::update`, with the forces
+    /// of the last pass) block by block, each block just before the law first reads it, so that
+    /// the law finds the new positions in cache rather than reading them back from memory. The
+    /// result is the same as an update followed by a pass without one; chunk edges are
+    /// updated in a phase of their own first, as the neighbours' laws read across them.
+    pub fn compute(
+        &mut self,
+        st: &mut State,
+        sx: &Statics,
+        energy: bool,
+        wants: Wants,
+        advance: Option<Advance>,
+    ) -> Sums {
+        let store_step = advance.is_some_and(|a| stores_step(a.rule, false));
+        if let Some(a) = advance {
+            st.step_scale = (!store_step).then_some(a.dt);
+        }
+        let step_scale = st.step_scale;
+        let rotations = st.rotations;
+        let State {
+            u,
+            v,
+            step,
+            q,
+            w,
+            spin,
+            f,
+            t,
+            ..
+        } = st;
+        fn sh3(x: &mut [Vec<f64>; 3]) -> [SharedMut<'_>; 3] {
+            let [a, b, c] = x;
+            [SharedMut::new(a), SharedMut::new(b), SharedMut::new(c)]
+        }
+        let m = {
+            let [q0, q1, q2, q3] = q;
+            SharedMotion {
+                u: sh3(u),
+                v: sh3(v),
+                step: sh3(step),
+                q: [
+                    SharedMut::new(q0),
+                    SharedMut::new(q1),
+                    SharedMut::new(q2),
+                    SharedMut::new(q3),
+                ],
+                w: sh3(w),
+                spin: sh3(spin),
+                rotations,
+            }
+        };
+        let (law_step, law_spin) = match step_scale {
+            None => (m.step.clone(), m.spin.clone()),
+            Some(_) => (m.v.clone(), m.w.clone()),
+        };
         let [n0, n1, n2] = &mut self.state;
         let ctx = Ctx {
             layout: &self.layout,
@@ -198,39 +268,41 @@ impl Forces {
             comps: self.comps,
             fam_off: &self.fam_off,
             n: self.n,
-            u: [&st.u[0], &st.u[1], &st.u[2]],
-            v: [&st.v[0], &st.v[1], &st.v[2]],
-            step: match st.step_scale {
-                None => [&st.step[0], &st.step[1], &st.step[2]],
-                Some(_) => [&st.v[0], &st.v[1], &st.v[2]],
-            },
-            spin: match st.step_scale {
-                None => [&st.spin[0], &st.spin[1], &st.spin[2]],
-                Some(_) => [&st.w[0], &st.w[1], &st.w[2]],
-            },
-            step_scale: st.step_scale.unwrap_or(1.0),
-            w: [&st.w[0], &st.w[1], &st.w[2]],
-            q: [&st.q[0], &st.q[1], &st.q[2], &st.q[3]],
+            law_step,
+            law_spin,
+            step_scale: step_scale.unwrap_or(1.0),
             state: [SharedMut::new(n0), SharedMut::new(n1), SharedMut::new(n2)],
-            f: [SharedMut::new(fx), SharedMut::new(fy), SharedMut::new(fz)],
-            t: [SharedMut::new(tx), SharedMut::new(ty), SharedMut::new(tz)],
+            f: sh3(f),
+            t: sh3(t),
+            m,
             sx,
             energy,
             wants,
+            advance,
+            store_step,
+            several: self.chunks.len() > 1,
         };
-        let run: fn(&Ctx, &mut Chunk, bool) = pick_chunk_fn();
-        if self.chunks.len() > 1 {
+        let run: fn(&Ctx, &mut Chunk, Phase) = pick_chunk_fn();
+        if ctx.several {
+            if advance.is_some() {
+                self.chunks
+                    .par_iter_mut()
+                    .for_each(|ch| run(&ctx, ch, Phase::Edges));
+            }
             self.chunks
                 .par_iter_mut()
-                .for_each(|ch| run(&ctx, ch, true));
+                .for_each(|ch| run(&ctx, ch, Phase::Halo));
         }
         self.chunks
             .par_iter_mut()
-            .for_each(|ch| run(&ctx, ch, false));
+            .for_each(|ch| run(&ctx, ch, Phase::Own));
         let mut total = Sums::default();
         for ch in &self.chunks {
             for s in &ch.sums {
                 total.add(s);
+            }
+            if advance.is_some_and(|a| a.kinetic) {
+                total.mv2 += ch.kinetic.iter().sum::<f64>();
             }
         }
         total
@@ -247,36 +319,84 @@ struct Ctx<'a> {
     comps: usize,
     fam_off: &'a [usize],
     n: usize,
-    u: [&'a [f64]; 3],
-    v: [&'a [f64]; 3],
-    step: [&'a [f64]; 3],
-    spin: [&'a [f64]; 3],
+    /// The motion of the balls, and what the bonded law reads as the last step: `m.step` and
+    /// `m.spin`, or `m.v` and `m.w` times `step_scale`.
+    m: SharedMotion<'a>,
+    law_step: [SharedMut<'a>; 3],
+    law_spin: [SharedMut<'a>; 3],
     step_scale: f64,
-    w: [&'a [f64]; 3],
-    q: [&'a [f64]; 4],
     state: [SharedMut<'a>; 3],
     f: [SharedMut<'a>; 3],
     t: [SharedMut<'a>; 3],
     sx: &'a Statics,
     energy: bool,
     wants: Wants,
+    advance: Option<Advance>,
+    store_step: bool,
+    /// More than one chunk: chunk edges are updated, and halos evaluated, in phases of their own.
+    several: bool,
+}
+
+/// The part of a pass a chunk runs (see `Forces::compute`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    /// The update of the balls within reach of a neighbour chunk's law.
+    Edges,
+    /// The law on the slots before the chunk that reach into it.
+    Halo,
+    /// The update of the other balls, the law on the chunk's slots and the sums on its balls.
+    Own,
+}
+
+impl Chunk {
+    /// Balls [start, head) and [tail, end) are the edges: a neighbour's law reads them (the
+    /// one before reads ahead up to the largest id shift plus a block, the halo of the one
+    /// after reads back up to the largest shift). Block boundaries.
+    fn edges(&self, max_shift: usize) -> (usize, usize) {
+        let head = (self.start + (max_shift + 2 * BLOCK).div_ceil(BLOCK) * BLOCK).min(self.end);
+        let tail = (self.end.saturating_sub(max_shift) / BLOCK * BLOCK).max(head);
+        (head, tail)
+    }
+}
+
+/// The update of the balls [p0, p1) (within one block) of the chunk.
+#[inline(always)]
+fn update_block(c: &Ctx, ch: &mut Chunk, p0: usize, p1: usize) {
+    if let Some(a) = c.advance {
+        // SAFETY: the balls belong to this chunk and are updated once per pass, before the law
+        // or anything else reads them (phases and the order of the pass).
+        let e = unsafe {
+            update_range(
+                &c.m,
+                &c.f,
+                &c.t,
+                c.sx,
+                (p0, p1),
+                a.dt,
+                a.rule,
+                a.kinetic,
+                c.store_step,
+            )
+        };
+        ch.kinetic[(p0 - ch.start) / BLOCK] = e;
+    }
 }
 
 /// The chunk routine compiled for the widest vector unit this CPU has. All variants give the same
 /// bits: fused multiply-adds appear only where the kernels write `mul_add` (Rust never contracts
 /// a*b+c on its own), and they are rounded once on every instruction set (the generic variant
 /// calls the C library's fma, slowly).
-fn pick_chunk_fn() -> fn(&Ctx, &mut Chunk, bool) {
+fn pick_chunk_fn() -> fn(&Ctx, &mut Chunk, Phase) {
     match VectorUnit::detect() {
         #[cfg(target_arch = "x86_64")]
-        VectorUnit::Avx512 => |c, ch, halo| {
+        VectorUnit::Avx512 => |c, ch, phase| {
             // SAFETY: the CPU has AVX-512F and FMA (detected).
-            unsafe { chunk_avx512(c, ch, halo) }
+            unsafe { chunk_avx512(c, ch, phase) }
         },
         #[cfg(target_arch = "x86_64")]
-        VectorUnit::Avx2 => |c, ch, halo| {
+        VectorUnit::Avx2 => |c, ch, phase| {
             // SAFETY: the CPU has AVX2 and FMA (detected).
-            unsafe { chunk_avx2(c, ch, halo) }
+            unsafe { chunk_avx2(c, ch, phase) }
         },
         _ => chunk_generic,
     }
@@ -284,26 +404,37 @@ fn pick_chunk_fn() -> fn(&Ctx, &mut Chunk, bool) {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,avx,fma")]
-unsafe fn chunk_avx512(c: &Ctx, ch: &mut Chunk, halo: bool) {
-    chunk_body::<true>(c, ch, halo)
+unsafe fn chunk_avx512(c: &Ctx, ch: &mut Chunk, phase: Phase) {
+    chunk_body::<true>(c, ch, phase)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,avx,fma")]
-unsafe fn chunk_avx2(c: &Ctx, ch: &mut Chunk, halo: bool) {
-    chunk_body::<false>(c, ch, halo)
+unsafe fn chunk_avx2(c: &Ctx, ch: &mut Chunk, phase: Phase) {
+    chunk_body::<false>(c, ch, phase)
 }
 
-fn chunk_generic(c: &Ctx, ch: &mut Chunk, halo: bool) {
-    chunk_body::<false>(c, ch, halo)
+fn chunk_generic(c: &Ctx, ch: &mut Chunk, phase: Phase) {
+    chunk_body::<false>(c, ch, phase)
 }
 
-/// The chunk's halo blocks (`halo`) or its own blocks. WIDE: compiled with AVX-512F (the
-/// bonded law then runs eight slots per register).
+/// One phase of the pass on one chunk. WIDE: compiled with AVX-512F (the bonded law then runs
+/// eight slots per register).
 #[inline(always)]
-fn chunk_body<const WIDE: bool>(c: &Ctx, ch: &mut Chunk, halo: bool) {
+fn chunk_body<'a, const WIDE: bool>(c: &Ctx<'a>, ch: &mut Chunk, phase: Phase) {
     let max_shift = c.layout.max_shift;
-    let (mut b, stop) = if halo {
+    let (head, tail) = if c.several {
+        ch.edges(max_shift)
+    } else {
+        (ch.start, ch.end)
+    };
+    if phase == Phase::Edges {
+        for p0 in (ch.start..head).chain(tail..ch.end).step_by(BLOCK) {
+            update_block(c, ch, p0, (p0 + BLOCK).min(ch.end));
+        }
+        return;
+    }
+    let (mut b, stop) = if phase == Phase::Halo {
         (
             (ch.start.saturating_sub(max_shift) / BLOCK) * BLOCK,
             ch.start,
@@ -311,7 +442,18 @@ fn chunk_body<const WIDE: bool>(c: &Ctx, ch: &mut Chunk, halo: bool) {
     } else {
         (ch.start, ch.end)
     };
+    // The next ball the update of this phase reaches (the edges are done).
+    let mut updated = head;
     while b < stop {
+        if phase == Phase::Own && c.advance.is_some() {
+            // The law of this block reads balls up to b + BLOCK + max_shift.
+            let need = (b + BLOCK + max_shift).min(tail);
+            while updated < need {
+                let e = (updated + BLOCK).min(tail);
+                update_block(c, ch, updated, e);
+                updated = e;
+            }
+        }
         let be = (b + BLOCK).min(c.n);
         let owned = b >= ch.start;
         let mut pe = 0.0;
@@ -333,11 +475,14 @@ fn chunk_body<const WIDE: bool>(c: &Ctx, ch: &mut Chunk, halo: bool) {
                 let j0 = i0 + fam.shift;
                 let mask = &fam.mask[k0..k0 + len];
                 if c.bonded {
+                    // SAFETY (reads): these balls were updated before this block (or are not
+                    // updated in this pass) and nothing writes them for the rest of it.
+                    let rd = |x: &SharedMut<'a>, p0: usize| unsafe { x.read(p0, p0 + len) };
                     let side = |p0: usize| BondedSide {
-                        u: c.u.map(|x| &x[p0..p0 + len]),
-                        step: c.step.map(|x| &x[p0..p0 + len]),
-                        spin: c.spin.map(|x| &x[p0..p0 + len]),
-                        q: c.q.map(|x| &x[p0..p0 + len]),
+                        u: std::array::from_fn(|a| rd(&c.m.u[a], p0)),
+                        step: std::array::from_fn(|a| rd(&c.law_step[a], p0)),
+                        spin: std::array::from_fn(|a| rd(&c.law_spin[a], p0)),
+                        q: std::array::from_fn(|a| rd(&c.m.q[a], p0)),
                         step_scale: c.step_scale,
                     };
                     let s0 = c.fam_off[fi] + k0;
@@ -365,9 +510,11 @@ fn chunk_body<const WIDE: bool>(c: &Ctx, ch: &mut Chunk, halo: bool) {
                         want_pe.then_some(&mut *scratch),
                     );
                 } else {
+                    // SAFETY: as for the bonded law's reads.
+                    let rd = |x: &SharedMut<'a>, p0: usize| unsafe { x.read(p0, p0 + len) };
                     let ends = Ends {
-                        i: c.u.map(|x| &x[i0..i0 + len]),
-                        j: c.u.map(|x| &x[j0..j0 + len]),
+                        i: std::array::from_fn(|a| rd(&c.m.u[a], i0)),
+                        j: std::array::from_fn(|a| rd(&c.m.u[a], j0)),
                     };
                     let out = ring_parts::<3>(&mut ch.ring, c.ring_off[fi], r, pos, len);
                     central_run(
@@ -393,7 +540,7 @@ fn chunk_body<const WIDE: bool>(c: &Ctx, ch: &mut Chunk, halo: bool) {
 
 /// Net force and moment on particles [p0, p1) from the ring, with the totals of the block.
 #[inline(always)]
-fn gather(c: &Ctx, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
+fn gather<'a>(c: &Ctx<'a>, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
     let m = p1 - p0;
     let rot = c.bonded;
     let (acc_f, acc_t) = ch.acc.split_at_mut(3 * BLOCK);
@@ -483,6 +630,8 @@ fn gather(c: &Ctx, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
         }
     }
     let sx = c.sx;
+    // SAFETY: the block's balls were updated before its law; nothing writes them now.
+    let rd = |x: &SharedMut<'a>| unsafe { x.read(p0, p1) };
     // Loads and fixed DOFs, on the few balls that have them.
     let first = sx.special.partition_point(|&p| p < p0);
     for &p in sx.special[first..].iter().take_while(|&&p| p < p1) {
@@ -502,12 +651,12 @@ fn gather(c: &Ctx, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
         f.copy_from_slice(&af[a][..]);
         s.res2 += dot_lanes(f, f);
         if w.power {
-            s.fv += dot_lanes(f, &c.v[a][p0..p1]);
+            s.fv += dot_lanes(f, rd(&c.m.v[a]));
             s.f2m += weighted_square_lanes(f, &sx.inv_mass[p0..p1]);
         }
         if w.rayleigh {
-            s.uf += dot_lanes(f, &c.u[a][p0..p1]);
-            s.mu2 += weighted_square_lanes(&c.u[a][p0..p1], &sx.mass[p0..p1]);
+            s.uf += dot_lanes(f, rd(&c.m.u[a]));
+            s.mu2 += weighted_square_lanes(rd(&c.m.u[a]), &sx.mass[p0..p1]);
         }
         if rot {
             // SAFETY: as above.
@@ -515,13 +664,13 @@ fn gather(c: &Ctx, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
             t.copy_from_slice(&at[a][..]);
             s.res2 += weighted_square_lanes(t, &sx.inv_radius2[p0..p1]);
             if w.power {
-                s.fv += dot_lanes(t, &c.w[a][p0..p1]);
+                s.fv += dot_lanes(t, rd(&c.m.w[a]));
                 s.f2m += weighted_square_lanes(t, &sx.inv_inertia[p0..p1]);
             }
             if w.rayleigh {
                 // Small rotations: theta = 2 (q_x, q_y, q_z).
-                s.uf += 2.0 * dot_lanes(t, &c.q[1 + a][p0..p1]);
-                s.mu2 += 4.0 * weighted_square_lanes(&c.q[1 + a][p0..p1], &sx.inertia[p0..p1]);
+                s.uf += 2.0 * dot_lanes(t, rd(&c.m.q[1 + a]));
+                s.mu2 += 4.0 * weighted_square_lanes(rd(&c.m.q[1 + a]), &sx.inertia[p0..p1]);
             }
         }
     }

@@ -11,7 +11,7 @@
 //! of the step: q' = exp(phi) q, normalised.
 
 use super::forces::BLOCK;
-use super::shared::{weighted_square_lanes, VectorUnit};
+use super::shared::{weighted_square_lanes, SharedMut, VectorUnit};
 use super::state::{State, Statics};
 use rayon::prelude::*;
 
@@ -40,7 +40,7 @@ pub fn update(
     let n = st.n;
     let rot = st.rotations;
     let chunk = CHUNK;
-    let keep_step = keep_step || matches!(rule, Rule::Linear { back, .. } if back != 0.0);
+    let keep_step = stores_step(rule, keep_step);
     st.step_scale = (!keep_step).then_some(dt);
     let sums: Vec<f64> = {
         let State {
@@ -153,6 +153,76 @@ pub fn update(
     };
     let _ = n;
     sums.iter().sum()
+}
+
+/// Whether an update by `rule` must store the step's displacements (see `update`).
+pub fn stores_step(rule: Rule, keep_step: bool) -> bool {
+    keep_step || matches!(rule, Rule::Linear { back, .. } if back != 0.0)
+}
+
+/// The motion arrays of every ball, shared by the tasks of a force pass that also makes the
+/// update (`forces::Forces::compute` with an `Advance`): each task updates balls of its own.
+pub struct SharedMotion<'a> {
+    pub u: [SharedMut<'a>; 3],
+    pub v: [SharedMut<'a>; 3],
+    pub step: [SharedMut<'a>; 3],
+    pub q: [SharedMut<'a>; 4],
+    pub w: [SharedMut<'a>; 3],
+    pub spin: [SharedMut<'a>; 3],
+    pub rotations: bool,
+}
+
+/// `update` on balls [p0, p1) alone, storing the step when `store_step` (from `stores_step`);
+/// `f` and `t` are the forces and moments of the balls. Returns their m v'^2 + I w'^2 when
+/// `kinetic`.
+///
+/// # Safety
+/// No other reference to the balls' entries of `m`, `f` or `t` may be live.
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn update_range(
+    m: &SharedMotion,
+    f: &[SharedMut; 3],
+    t: &[SharedMut; 3],
+    sx: &Statics,
+    (p0, p1): (usize, usize),
+    dt: f64,
+    rule: Rule,
+    kinetic: bool,
+    store_step: bool,
+) -> f64 {
+    let mut e = 0.0;
+    // SAFETY (all ranges): the caller's contract.
+    for a in 0..3 {
+        e += translate(
+            Translate {
+                u: unsafe { m.u[a].range(p0, p1) },
+                v: unsafe { m.v[a].range(p0, p1) },
+                step: unsafe { m.step[a].range(p0, p1) },
+                f: unsafe { f[a].read(p0, p1) },
+                inv_m: &sx.inv_mass[p0..p1],
+                mass: kinetic.then(|| &sx.mass[p0..p1]),
+                keep_step: store_step,
+            },
+            dt,
+            rule,
+        );
+    }
+    if m.rotations {
+        e += rotate(
+            Rotate {
+                w: std::array::from_fn(|a| unsafe { m.w[a].range(p0, p1) }),
+                spin: std::array::from_fn(|a| unsafe { m.spin[a].range(p0, p1) }),
+                q: std::array::from_fn(|a| unsafe { m.q[a].range(p0, p1) }),
+                t: std::array::from_fn(|a| unsafe { t[a].read(p0, p1) }),
+                inv_i: &sx.inv_inertia[p0..p1],
+                inertia: kinetic.then(|| &sx.inertia[p0..p1]),
+                keep_spin: store_step,
+            },
+            dt,
+            rule,
+        );
+    }
+    e
 }
 
 #[inline(always)]

@@ -32,7 +32,7 @@ use crate::error::{Error, Result};
 use crate::model::{BondModel, Model};
 use crate::result::{Convergence, Kinematics, RunResult, Timer};
 use fire::Fire;
-use forces::{Forces, Wants};
+use forces::{Advance, Forces, Wants};
 use integrate::Rule;
 use kernel::{bonded_slot, BondedConst, BondedIn};
 use layout::{Layout, GHOST};
@@ -260,9 +260,15 @@ fn solve_in_pool(
     let mut step: u64 = 0;
     let mut time_s = 0.0;
     let stop: &str;
+    // The update decided at the end of one iteration is made by the next force pass, ahead of
+    // the law (see `Forces::compute`).
+    let mut pending: Option<Advance> = None;
     loop {
         let energy = step.is_multiple_of(s.energy_every);
-        let sums = forces.compute(&mut st, &statics, energy, wants);
+        let sums = forces.compute(&mut st, &statics, energy, wants, pending.take());
+        if step > 0 {
+            mv2_half = sums.mv2;
+        }
         residual = if load_norm > 0.0 {
             sums.res2.sqrt() / load_norm
         } else {
@@ -375,8 +381,11 @@ fn solve_in_pool(
         // next pass and by an observer.
         let kinetic =
             observer.is_some() || fire.is_some() || (step + 1).is_multiple_of(s.energy_every);
-        // The bonded law reads the step as h v unless the update stores it.
-        mv2_half = integrate::update(&mut st, &statics, h, rule, kinetic, false);
+        pending = Some(Advance {
+            dt: h,
+            rule,
+            kinetic,
+        });
         time_s += h;
         step += 1;
     }

@@ -45,6 +45,18 @@ pub struct SharedMut<'a> {
     _life: PhantomData<&'a mut [f64]>,
 }
 
+impl Clone for SharedMut<'_> {
+    /// A second handle on the same elements: the `range` and `read` contracts still apply to
+    /// every use of either.
+    fn clone(&self) -> Self {
+        SharedMut {
+            ptr: self.ptr,
+            len: self.len,
+            _life: PhantomData,
+        }
+    }
+}
+
 unsafe impl Send for SharedMut<'_> {}
 unsafe impl Sync for SharedMut<'_> {}
 
