@@ -90,6 +90,8 @@ struct Chunk {
     sums: Vec<Sums>,
     /// Kinetic sum of the update, per owned block.
     kinetic: Vec<f64>,
+    /// The update's step rotations of one block when they are not stored.
+    spin_scratch: Vec<f64>,
 }
 
 pub struct Forces {
@@ -109,6 +111,12 @@ pub struct Forces {
     pub simd: &'static str,
 }
 
+/// [f(0), f(1), f(2)]: `std::array::from_fn` is not inlined into the vectorised chunk code.
+#[inline(always)]
+pub(super) fn arr3<T>(mut f: impl FnMut(usize) -> T) -> [T; 3] {
+    [f(0), f(1), f(2)]
+}
+
 /// Up to two runs of slots [k0, k1) contiguous in a ring of size r (a power of two):
 /// (first slot, ring position, length).
 #[inline(always)]
@@ -119,19 +127,34 @@ fn pieces(k0: usize, k1: usize, r: usize) -> [(usize, usize, usize); 2] {
     [(k0, pos, first), (k0 + first, 0, len - first)]
 }
 
+/// The component runs [pos, pos + len) of a family's ring, three (central) or nine (bonded),
+/// written out: `std::array::from_fn` is not inlined into the vectorised chunk code.
 #[inline(always)]
-fn ring_parts<const C: usize>(
-    ring: &mut [f64],
+fn ring_runs<'r>(
+    ring: &'r mut [f64],
     off: usize,
     r: usize,
     pos: usize,
     len: usize,
-) -> [&mut [f64]; C] {
-    let mut it = ring[off..off + C * r].chunks_mut(r);
-    std::array::from_fn(|_| {
-        let s = it.next().expect("ring component");
-        &mut s[pos..pos + len]
-    })
+    comps: usize,
+) -> impl Iterator<Item = &'r mut [f64]> {
+    ring[off..off + comps * r]
+        .chunks_mut(r)
+        .map(move |s| &mut s[pos..pos + len])
+}
+
+#[inline(always)]
+fn ring_parts9(ring: &mut [f64], off: usize, r: usize, pos: usize, len: usize) -> [&mut [f64]; 9] {
+    let mut it = ring_runs(ring, off, r, pos, len, 9);
+    let mut n = || it.next().expect("ring component");
+    [n(), n(), n(), n(), n(), n(), n(), n(), n()]
+}
+
+#[inline(always)]
+fn ring_parts3(ring: &mut [f64], off: usize, r: usize, pos: usize, len: usize) -> [&mut [f64]; 3] {
+    let mut it = ring_runs(ring, off, r, pos, len, 3);
+    let mut n = || it.next().expect("ring component");
+    [n(), n(), n()]
 }
 
 impl Forces {
@@ -169,6 +192,7 @@ impl Forces {
                 scratch: vec![0.0; BLOCK],
                 sums: vec![Sums::default(); e - b],
                 kinetic: vec![0.0; e - b],
+                spin_scratch: vec![0.0; 3 * BLOCK],
             });
             b = e;
         }
@@ -376,6 +400,7 @@ fn update_block(c: &Ctx, ch: &mut Chunk, p0: usize, p1: usize) {
                 a.rule,
                 a.kinetic,
                 c.store_step,
+                &mut ch.spin_scratch[..3 * (p1 - p0)],
             )
         };
         ch.kinetic[(p0 - ch.start) / BLOCK] = e;
@@ -479,10 +504,15 @@ fn chunk_body<'a, const WIDE: bool>(c: &Ctx<'a>, ch: &mut Chunk, phase: Phase) {
                     // updated in this pass) and nothing writes them for the rest of it.
                     let rd = |x: &SharedMut<'a>, p0: usize| unsafe { x.read(p0, p0 + len) };
                     let side = |p0: usize| BondedSide {
-                        u: std::array::from_fn(|a| rd(&c.m.u[a], p0)),
-                        step: std::array::from_fn(|a| rd(&c.law_step[a], p0)),
-                        spin: std::array::from_fn(|a| rd(&c.law_spin[a], p0)),
-                        q: std::array::from_fn(|a| rd(&c.m.q[a], p0)),
+                        u: arr3(|a| rd(&c.m.u[a], p0)),
+                        step: arr3(|a| rd(&c.law_step[a], p0)),
+                        spin: arr3(|a| rd(&c.law_spin[a], p0)),
+                        q: [
+                            rd(&c.m.q[0], p0),
+                            rd(&c.m.q[1], p0),
+                            rd(&c.m.q[2], p0),
+                            rd(&c.m.q[3], p0),
+                        ],
                         step_scale: c.step_scale,
                     };
                     let s0 = c.fam_off[fi] + k0;
@@ -490,16 +520,12 @@ fn chunk_body<'a, const WIDE: bool>(c: &Ctx<'a>, ch: &mut Chunk, phase: Phase) {
                         // SAFETY: slot s belongs to the chunk owning particle lo + s, so
                         // owned slot ranges of different chunks are disjoint, and the halo
                         // phase that reads other chunks' slots is over.
-                        BondState::Update(std::array::from_fn(|k| unsafe {
-                            c.state[k].range(s0, s0 + len)
-                        }))
+                        BondState::Update(arr3(|k| unsafe { c.state[k].range(s0, s0 + len) }))
                     } else {
                         // SAFETY: the halo phase writes no bond state.
-                        BondState::Read(std::array::from_fn(|k| unsafe {
-                            c.state[k].read(s0, s0 + len)
-                        }))
+                        BondState::Read(arr3(|k| unsafe { c.state[k].read(s0, s0 + len) }))
                     };
-                    let out = ring_parts::<9>(&mut ch.ring, c.ring_off[fi], r, pos, len);
+                    let out = ring_parts9(&mut ch.ring, c.ring_off[fi], r, pos, len);
                     bonded_run::<WIDE>(
                         &c.bonded_c[fi],
                         &side(i0),
@@ -513,10 +539,10 @@ fn chunk_body<'a, const WIDE: bool>(c: &Ctx<'a>, ch: &mut Chunk, phase: Phase) {
                     // SAFETY: as for the bonded law's reads.
                     let rd = |x: &SharedMut<'a>, p0: usize| unsafe { x.read(p0, p0 + len) };
                     let ends = Ends {
-                        i: std::array::from_fn(|a| rd(&c.m.u[a], i0)),
-                        j: std::array::from_fn(|a| rd(&c.m.u[a], j0)),
+                        i: arr3(|a| rd(&c.m.u[a], i0)),
+                        j: arr3(|a| rd(&c.m.u[a], j0)),
                     };
-                    let out = ring_parts::<3>(&mut ch.ring, c.ring_off[fi], r, pos, len);
+                    let out = ring_parts3(&mut ch.ring, c.ring_off[fi], r, pos, len);
                     central_run(
                         &c.central[fi],
                         &ends,
@@ -544,20 +570,21 @@ fn gather<'a>(c: &Ctx<'a>, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
     let m = p1 - p0;
     let rot = c.bonded;
     let (acc_f, acc_t) = ch.acc.split_at_mut(3 * BLOCK);
-    let af: [&mut [f64]; 3] = {
-        let mut it = acc_f.chunks_mut(BLOCK);
-        std::array::from_fn(|_| &mut it.next().expect("acc")[..m])
-    };
-    let at: [&mut [f64]; 3] = {
-        let mut it = acc_t.chunks_mut(BLOCK);
-        std::array::from_fn(|_| &mut it.next().expect("acc")[..m])
-    };
-    for a in 0..3 {
-        af[a].fill(0.0);
-        if rot {
-            at[a].fill(0.0);
+    let (mut af, mut at) = (three_of(acc_f, m), three_of(acc_t, m));
+    // The sums start from the first family that covers the block (set, not added), else from
+    // zero.
+    let mut fresh = true;
+    let zero = |af: &mut [&mut [f64]; 3], at: &mut [&mut [f64]; 3], fresh: &mut bool| {
+        if *fresh {
+            for a in 0..3 {
+                af[a].fill(0.0);
+                if rot {
+                    at[a].fill(0.0);
+                }
+            }
+            *fresh = false;
         }
-    }
+    };
     for (fi, fam) in c.layout.families.iter().enumerate() {
         let r = c.ring_len[fi];
         let off = c.ring_off[fi];
@@ -580,16 +607,26 @@ fn gather<'a>(c: &Ctx<'a>, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
                 for comp in 0..3 {
                     let fi_ = &ring[comp * r + qi..comp * r + qi + len];
                     let fj_ = &ring[comp * r + qj..comp * r + qj + len];
-                    add_diff_into(&mut af[comp][s0..s1], fi_, fj_);
+                    if fresh {
+                        set_diff(&mut af[comp][s0..s1], fi_, fj_);
+                    } else {
+                        add_diff_into(&mut af[comp][s0..s1], fi_, fj_);
+                    }
                     if rot {
                         let ti_ = &ring[(3 + comp) * r + qi..(3 + comp) * r + qi + len];
                         let tj_ = &ring[(6 + comp) * r + qj..(6 + comp) * r + qj + len];
-                        add_sum_into(&mut at[comp][s0..s1], ti_, tj_);
+                        if fresh {
+                            set_sum(&mut at[comp][s0..s1], ti_, tj_);
+                        } else {
+                            add_sum_into(&mut at[comp][s0..s1], ti_, tj_);
+                        }
                     }
                 }
             }
+            fresh = false;
             continue;
         }
+        zero(&mut af, &mut at, &mut fresh);
         // i ends: + F, + T_i.
         let (a, e) = (p0.max(lo), p1.min(hi));
         if a < e {
@@ -629,6 +666,7 @@ fn gather<'a>(c: &Ctx<'a>, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
             }
         }
     }
+    zero(&mut af, &mut at, &mut fresh);
     let sx = c.sx;
     // SAFETY: the block's balls were updated before its law; nothing writes them now.
     let rd = |x: &SharedMut<'a>| unsafe { x.read(p0, p1) };
@@ -683,6 +721,34 @@ fn add_into(dst: &mut [f64], src: &[f64]) {
     let (dst, src) = (&mut dst[..n], &src[..n]);
     for k in 0..n {
         dst[k] += src[k];
+    }
+}
+
+/// The first m entries of the three BLOCK-long parts of `acc`.
+#[inline(always)]
+fn three_of(acc: &mut [f64], m: usize) -> [&mut [f64]; 3] {
+    let (a, rest) = acc.split_at_mut(BLOCK);
+    let (b, rest) = rest.split_at_mut(BLOCK);
+    [&mut a[..m], &mut b[..m], &mut rest[..m]]
+}
+
+/// dst = a - b.
+#[inline(always)]
+fn set_diff(dst: &mut [f64], a: &[f64], b: &[f64]) {
+    let n = dst.len().min(a.len()).min(b.len());
+    let (dst, a, b) = (&mut dst[..n], &a[..n], &b[..n]);
+    for k in 0..n {
+        dst[k] = a[k] - b[k];
+    }
+}
+
+/// dst = a + b.
+#[inline(always)]
+fn set_sum(dst: &mut [f64], a: &[f64], b: &[f64]) {
+    let n = dst.len().min(a.len()).min(b.len());
+    let (dst, a, b) = (&mut dst[..n], &a[..n], &b[..n]);
+    for k in 0..n {
+        dst[k] = a[k] + b[k];
     }
 }
 

@@ -10,7 +10,7 @@
 //! Rotations follow the same rule with the inertia; the orientation turns by the rotation vector
 //! of the step: q' = exp(phi) q, normalised.
 
-use super::forces::BLOCK;
+use super::forces::{arr3, BLOCK};
 use super::shared::{weighted_square_lanes, SharedMut, VectorUnit};
 use super::state::{State, Statics};
 use rayon::prelude::*;
@@ -130,6 +130,13 @@ pub fn update(
                 .map(|(k, (((wx, wy, wz), (px, py, pz)), (q0, q1, q2, q3)))| {
                     let p0 = k * chunk;
                     let p1 = p0 + wx.len();
+                    // Only for step rotations that are not stored (this path's callers store
+                    // them).
+                    let mut scratch = if keep_step {
+                        Vec::new()
+                    } else {
+                        vec![0.0; 3 * (p1 - p0)]
+                    };
                     rotate(
                         Rotate {
                             w: [wx, wy, wz],
@@ -139,6 +146,7 @@ pub fn update(
                             inv_i: &sx.inv_inertia[p0..p1],
                             inertia: kinetic.then(|| &sx.inertia[p0..p1]),
                             keep_spin: keep_step,
+                            scratch: &mut scratch,
                         },
                         dt,
                         rule,
@@ -173,7 +181,8 @@ pub struct SharedMotion<'a> {
 }
 
 /// `update` on balls [p0, p1) alone, storing the step when `store_step` (from `stores_step`);
-/// `f` and `t` are the forces and moments of the balls. Returns their m v'^2 + I w'^2 when
+/// `f` and `t` are the forces and moments of the balls; `scratch` holds 3 (p1 - p0) numbers
+/// (the step rotations when they are not stored). Returns their m v'^2 + I w'^2 when
 /// `kinetic`.
 ///
 /// # Safety
@@ -189,6 +198,7 @@ pub unsafe fn update_range(
     rule: Rule,
     kinetic: bool,
     store_step: bool,
+    scratch: &mut [f64],
 ) -> f64 {
     let mut e = 0.0;
     // SAFETY (all ranges): the caller's contract.
@@ -210,13 +220,21 @@ pub unsafe fn update_range(
     if m.rotations {
         e += rotate(
             Rotate {
-                w: std::array::from_fn(|a| unsafe { m.w[a].range(p0, p1) }),
-                spin: std::array::from_fn(|a| unsafe { m.spin[a].range(p0, p1) }),
-                q: std::array::from_fn(|a| unsafe { m.q[a].range(p0, p1) }),
-                t: std::array::from_fn(|a| unsafe { t[a].read(p0, p1) }),
+                w: arr3(|a| unsafe { m.w[a].range(p0, p1) }),
+                spin: arr3(|a| unsafe { m.spin[a].range(p0, p1) }),
+                q: unsafe {
+                    [
+                        m.q[0].range(p0, p1),
+                        m.q[1].range(p0, p1),
+                        m.q[2].range(p0, p1),
+                        m.q[3].range(p0, p1),
+                    ]
+                },
+                t: arr3(|a| unsafe { t[a].read(p0, p1) }),
                 inv_i: &sx.inv_inertia[p0..p1],
                 inertia: kinetic.then(|| &sx.inertia[p0..p1]),
                 keep_spin: store_step,
+                scratch,
             },
             dt,
             rule,
@@ -325,8 +343,10 @@ struct Rotate<'a, 'b> {
     inv_i: &'a [f64],
     /// Given: the kinetic sum is wanted.
     inertia: Option<&'a [f64]>,
-    /// Store the step's rotation in `spin` (else it only turns `q`).
+    /// Store the step's rotation in `spin` (else it only turns `q`, from `scratch`, which
+    /// then holds three times as many numbers as there are balls).
     keep_spin: bool,
+    scratch: &'b mut [f64],
 }
 
 #[inline(always)]
@@ -336,7 +356,11 @@ fn translate_body(x: Translate, dt: f64, rule: Rule) -> f64 {
     } else {
         advance::<false>(x.u, x.v, x.step, x.f, x.inv_m, dt, rule);
     }
-    x.mass.map_or(0.0, |m| weighted_square_lanes(x.v, m))
+    // Not Option::map_or: its closure is not inlined into the vectorised code.
+    match x.mass {
+        Some(m) => weighted_square_lanes(x.v, m),
+        None => 0.0,
+    }
 }
 
 #[inline(always)]
@@ -349,16 +373,21 @@ fn rotate_body(x: Rotate, dt: f64, rule: Rule) -> f64 {
         inv_i,
         inertia,
         keep_spin,
+        scratch,
     } = x;
     let m = w[0].len();
-    let mut scratch = [[0.0; CHUNK]; 3];
+    // Three runs of m numbers (empty when the spin is stored).
+    let (s0, rest) = scratch.split_at_mut(m.min(scratch.len()));
+    let (s1, rest) = rest.split_at_mut(m.min(rest.len()));
+    let l2 = m.min(rest.len());
+    let scratch = [s0, s1, &mut rest[..l2]];
     let mut e = 0.0;
     for (a, (ww, pp)) in w.into_iter().zip(spin.iter_mut()).enumerate() {
         // The rotation "displacement" is not kept: only its step (the spin).
         let s = if keep_spin {
             &mut **pp
         } else {
-            &mut scratch[a][..m]
+            &mut *scratch[a]
         };
         spin_only(s, ww, t[a], inv_i, dt, rule);
         if let Some(i) = inertia {
@@ -370,8 +399,8 @@ fn rotate_body(x: Rotate, dt: f64, rule: Rule) -> f64 {
         let [px, py, pz] = spin;
         turn(q0, q1, q2, q3, px, py, pz);
     } else {
-        let [px, py, pz] = &scratch;
-        turn(q0, q1, q2, q3, &px[..m], &py[..m], &pz[..m]);
+        let [px, py, pz] = scratch;
+        turn(q0, q1, q2, q3, px, py, pz);
     }
     e
 }
