@@ -130,14 +130,14 @@ fn pieces(k0: usize, k1: usize, r: usize) -> [(usize, usize, usize); 2] {
 /// The component runs [pos, pos + len) of a family's ring, three (central) or nine (bonded),
 /// written out: `std::array::from_fn` is not inlined into the vectorised chunk code.
 #[inline(always)]
-fn ring_runs<'r>(
-    ring: &'r mut [f64],
+fn ring_runs(
+    ring: &mut [f64],
     off: usize,
     r: usize,
     pos: usize,
     len: usize,
     comps: usize,
-) -> impl Iterator<Item = &'r mut [f64]> {
+) -> impl Iterator<Item = &mut [f64]> {
     ring[off..off + comps * r]
         .chunks_mut(r)
         .map(move |s| &mut s[pos..pos + len])
