@@ -13,6 +13,10 @@ use bbr_dem::solver::{explicit, implicit};
 use bbr_dem::Error;
 
 fn beam(model: &str, nx: usize, ny: usize, nz: usize) -> Model {
+    beam_loaded(model, nx, ny, nz, 1.0)
+}
+
+fn beam_loaded(model: &str, nx: usize, ny: usize, nz: usize, force_n: f64) -> Model {
     let bond = if model == "central" {
         "model = \"central\"".to_string()
     } else {
@@ -21,7 +25,7 @@ fn beam(model: &str, nx: usize, ny: usize, nz: usize) -> Model {
     let s = Scene::from_toml(
         &format!(
             "[lattice]\nnx = {nx}\nny = {ny}\nnz = {nz}\nspacing_m = 0.001\n[material]\n\
-             youngs_modulus_pa = 1e8\ndensity_kg_m3 = 1000.0\n[bond]\n{bond}\n[load]\ntotal_force_n = 1.0\n"
+             youngs_modulus_pa = 1e8\ndensity_kg_m3 = 1000.0\n[bond]\n{bond}\n[load]\ntotal_force_n = {force_n}\n"
         ),
         "test",
     )
@@ -337,6 +341,40 @@ fn results_are_bit_identical_at_any_thread_count() {
             a.convergence.residual.map(f64::to_bits),
             b.convergence.residual.map(f64::to_bits)
         );
+    }
+}
+
+#[test]
+fn bit_identical_also_where_bonds_stretch_beyond_the_series() {
+    // Eight times the load: the central bonds stretch past 1 %, where the stretch series give
+    // way to the exact law, in the runs of a chunk's own slots and of its neighbour's halo alike.
+    let m = beam_loaded("central", 64, 4, 4, 8.0);
+    let one = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| run(&m, &[("max_steps", "300"), ("tolerance", "1e-14")]).unwrap())
+    };
+    let (a, b) = (one(1), one(3));
+    let strain = |r: &RunResult| {
+        m.bonds
+            .iter()
+            .map(|bd| {
+                let (pi, pj) = (&m.particles[bd.i], &m.particles[bd.j]);
+                let (ui, uj) = (r.displacement_m[bd.i], r.displacement_m[bd.j]);
+                let d: Vec<f64> = (0..3)
+                    .map(|c| pj.position_m[c] + uj[c] - pi.position_m[c] - ui[c])
+                    .collect();
+                (d.iter().map(|x| x * x).sum::<f64>().sqrt() / bd.rest_length_m - 1.0).abs()
+            })
+            .fold(0.0f64, f64::max)
+    };
+    assert!(strain(&a) > 0.011, "largest strain {}", strain(&a));
+    for (x, y) in a.displacement_m.iter().zip(&b.displacement_m) {
+        for c in 0..3 {
+            assert_eq!(x[c].to_bits(), y[c].to_bits());
+        }
     }
 }
 

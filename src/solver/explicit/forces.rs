@@ -326,7 +326,11 @@ impl Forces {
                 total.add(s);
             }
             if advance.is_some_and(|a| a.kinetic) {
-                total.mv2 += ch.kinetic.iter().sum::<f64>();
+                // Block by block in id order, as the other totals: a sum per chunk first would
+                // make the bits depend on the number of threads (and FIRE's path with them).
+                for k in &ch.kinetic {
+                    total.mv2 += k;
+                }
             }
         }
         total

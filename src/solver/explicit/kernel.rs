@@ -138,19 +138,46 @@ pub fn central_run(
     match pe {
         Some(p) => {
             if !central_loop::<true, false>(c, u, mask, [&mut *ox, &mut *oy, &mut *oz], &mut *p) {
-                central_loop::<true, true>(c, u, mask, [ox, oy, oz], p);
+                central_exact_where_beyond::<true>(c, u, mask, [ox, oy, oz], p);
             }
         }
         None => {
             if !central_loop::<false, false>(c, u, mask, [&mut *ox, &mut *oy, &mut *oz], &mut []) {
-                central_loop::<false, true>(c, u, mask, [ox, oy, oz], &mut []);
+                central_exact_where_beyond::<false>(c, u, mask, [ox, oy, oz], &mut []);
             }
         }
     }
 }
 
-/// One pass of the central law; without EXACT returns false (results unusable) when a slot is
-/// beyond NEWTON_LIMIT.
+/// Each slot of a run that is beyond the series' range, again with the exact law. The choice is
+/// made slot by slot, so that a slot's force does not depend on the run it was evaluated in
+/// (chunks evaluate halo slots in runs of their own): results do not depend on the threads.
+#[cold]
+fn central_exact_where_beyond<const PE: bool>(
+    c: &CentralConst,
+    u: &Ends,
+    mask: &[f64],
+    out: [&mut [f64]; 3],
+    pe: &mut [f64],
+) {
+    let [ox, oy, oz] = out;
+    for k in 0..mask.len() {
+        let one = Ends {
+            i: [&u.i[0][k..k + 1], &u.i[1][k..k + 1], &u.i[2][k..k + 1]],
+            j: [&u.j[0][k..k + 1], &u.j[1][k..k + 1], &u.j[2][k..k + 1]],
+        };
+        let m = &mask[k..k + 1];
+        let p: &mut [f64] = if PE { &mut pe[k..k + 1] } else { &mut [] };
+        let o = [&mut ox[k..k + 1], &mut oy[k..k + 1], &mut oz[k..k + 1]];
+        if !central_loop::<PE, false>(c, &one, m, o, &mut *p) {
+            let o = [&mut ox[k..k + 1], &mut oy[k..k + 1], &mut oz[k..k + 1]];
+            central_loop::<PE, true>(c, &one, m, o, p);
+        }
+    }
+}
+
+/// One pass of the central law; without EXACT returns false (results of the slots beyond it
+/// unusable) when a slot is beyond SERIES_STRETCH_LIMIT.
 #[inline(always)]
 fn central_loop<const PE: bool, const EXACT: bool>(
     c: &CentralConst,
