@@ -735,9 +735,9 @@ mod tests {
         q.map(|a| a / n)
     }
 
-    fn inputs(seed: u64) -> (BondedConst, Vec<BondedIn>) {
-        let mut g = Lcg(seed);
-        let c = BondedConst::new(
+    /// A bond between two 0.25 mm balls 0.5 mm apart along x.
+    fn test_bond() -> BondedConst {
+        BondedConst::new(
             [0.5e-3, 0.0, 0.0],
             0.25e-3,
             0.25e-3,
@@ -745,7 +745,12 @@ mod tests {
             2.7e4,
             1.1e-3,
             2.2e-3,
-        );
+        )
+    }
+
+    fn inputs(seed: u64) -> (BondedConst, Vec<BondedIn>) {
+        let mut g = Lcg(seed);
+        let c = test_bond();
         let small = |g: &mut Lcg, s: f64| [s * g.next(), s * g.next(), s * g.next()];
         let slots = (0..64)
             .map(|k| {
@@ -806,15 +811,7 @@ mod tests {
     /// `steps` equal steps, starting from `shear0`: balls at 0 and D, both spinning with the
     /// bond, so the shear increment vanishes and only the carrying rotations act.
     fn carried_shear(axis: usize, angle: f64, steps: usize, shear0: [f64; 3]) -> [f64; 3] {
-        let c = BondedConst::new(
-            [0.5e-3, 0.0, 0.0],
-            0.25e-3,
-            0.25e-3,
-            3.0e4,
-            2.7e4,
-            1e-3,
-            2e-3,
-        );
+        let c = test_bond();
         let turn = |t: f64, v: [f64; 3]| -> [f64; 3] {
             let (s, co) = t.sin_cos();
             if axis == 2 {
