@@ -309,6 +309,15 @@ fn a_forced_unstable_step_is_caught_within_a_few_steps() {
     }
 }
 
+/// `max_steps` of fire2 on a pool of `threads`, with a tolerance no run reaches.
+fn run_on_threads(threads: usize, m: &Model, max_steps: &str) -> RunResult {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(|| run(m, &[("max_steps", max_steps), ("tolerance", "1e-14")]).unwrap())
+}
+
 #[test]
 fn results_are_bit_identical_at_any_thread_count() {
     // Long enough for several chunks and for FIRE's branches to matter; the deep beam's chunks
@@ -320,13 +329,7 @@ fn results_are_bit_identical_at_any_thread_count() {
         ("parallel-bond", 24, 4, 40),
     ] {
         let m = beam(model_name, nx, ny, nz);
-        let one = |threads: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-                .install(|| run(&m, &[("max_steps", "400"), ("tolerance", "1e-14")]).unwrap())
-        };
+        let one = |threads: usize| run_on_threads(threads, &m, "400");
         let (a, b) = (one(1), one(3));
         assert_eq!(a.convergence.steps, b.convergence.steps);
         for (x, y) in a.displacement_m.iter().zip(&b.displacement_m) {
@@ -349,13 +352,7 @@ fn bit_identical_also_where_bonds_stretch_beyond_the_series() {
     // Eight times the load: the central bonds stretch past 1 %, where the stretch series give
     // way to the exact law, in the runs of a chunk's own slots and of its neighbour's halo alike.
     let m = beam_loaded("central", 64, 4, 4, 8.0);
-    let one = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| run(&m, &[("max_steps", "300"), ("tolerance", "1e-14")]).unwrap())
-    };
+    let one = |threads: usize| run_on_threads(threads, &m, "300");
     let (a, b) = (one(1), one(3));
     let strain = |r: &RunResult| {
         m.bonds
