@@ -434,23 +434,23 @@ fn pick_chunk_fn() -> fn(&Ctx, &mut Chunk, Phase) {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,avx,fma")]
 unsafe fn chunk_avx512(c: &Ctx, ch: &mut Chunk, phase: Phase) {
-    chunk_body::<true>(c, ch, phase)
+    chunk_body::<8>(c, ch, phase)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,avx,fma")]
 unsafe fn chunk_avx2(c: &Ctx, ch: &mut Chunk, phase: Phase) {
-    chunk_body::<false>(c, ch, phase)
+    chunk_body::<4>(c, ch, phase)
 }
 
 fn chunk_generic(c: &Ctx, ch: &mut Chunk, phase: Phase) {
-    chunk_body::<false>(c, ch, phase)
+    chunk_body::<1>(c, ch, phase)
 }
 
-/// One phase of the pass on one chunk. WIDE: compiled with AVX-512F (the bonded law then runs
-/// eight slots per register).
+/// One phase of the pass on one chunk. W: the slots per register of the bonded law (8 in code
+/// compiled with AVX-512F, 4 with AVX2, 1 elsewhere).
 #[inline(always)]
-fn chunk_body<'a, const WIDE: bool>(c: &Ctx<'a>, ch: &mut Chunk, phase: Phase) {
+fn chunk_body<'a, const W: usize>(c: &Ctx<'a>, ch: &mut Chunk, phase: Phase) {
     let max_shift = c.layout.max_shift;
     let (head, tail) = if c.several {
         ch.edges(max_shift)
@@ -530,7 +530,7 @@ fn chunk_body<'a, const WIDE: bool>(c: &Ctx<'a>, ch: &mut Chunk, phase: Phase) {
                         BondState::Read(arr3(|k| unsafe { c.state[k].read(s0, s0 + len) }))
                     };
                     let out = ring_parts9(&mut ch.ring, c.ring_off[fi], r, pos, len);
-                    bonded_run::<WIDE>(
+                    bonded_run::<W>(
                         &c.bonded_c[fi],
                         &side(i0),
                         &side(j0),

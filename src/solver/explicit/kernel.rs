@@ -527,12 +527,12 @@ pub enum BondState<'a> {
     Read([&'a [f64]; 3]),
 }
 
-/// Bonded law on a run of slots, from and into `state`. WIDE runs whole groups of
-/// eight slots in AVX-512 registers (only from code compiled with AVX-512F, on a CPU that has
-/// it), the rest one by one, with the same bits.
+/// Bonded law on a run of slots, from and into `state`. W = 8 runs whole groups of eight slots
+/// in AVX-512 registers, W = 4 groups of four in AVX2 registers (only from code compiled with
+/// those features, on a CPU that has them), the rest one by one, with the same bits.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub fn bonded_run<const WIDE: bool>(
+pub fn bonded_run<const W: usize>(
     c: &BondedConst,
     si: &BondedSide,
     sj: &BondedSide,
@@ -582,9 +582,9 @@ pub fn bonded_run<const WIDE: bool>(
         store,
     };
     if want_pe {
-        run.pass::<WIDE, true>(n);
+        run.pass::<W, true>(n);
     } else {
-        run.pass::<WIDE, false>(n);
+        run.pass::<W, false>(n);
     }
 }
 
@@ -609,24 +609,35 @@ impl Run<'_, '_> {
     /// is part of (chunks evaluate halo slots in runs of their own), and before anything is
     /// stored, as the bond state is updated in place. PE stores each slot's energy.
     #[inline(always)]
-    fn pass<const WIDE: bool, const PE: bool>(&mut self, n: usize) {
+    fn pass<const W: usize, const PE: bool>(&mut self, n: usize) {
         let mut k = 0;
         #[cfg(target_arch = "x86_64")]
-        if WIDE {
-            while k + 8 <= n {
-                // SAFETY: slots k..k + 8 lie in the run (loop condition).
-                if !unsafe { self.group::<false, PE, super::lane::F64x8>(k) } {
-                    for s in k..k + 8 {
-                        self.slot::<PE>(s);
-                    }
-                }
-                k += 8;
-            }
+        if W == 8 {
+            k = self.groups::<PE, super::lane::F64x8>(n);
+        } else if W == 4 {
+            k = self.groups::<PE, super::lane::F64x4>(n);
         }
         while k < n {
             self.slot::<PE>(k);
             k += 1;
         }
+    }
+
+    /// The whole groups of L::LANES slots from slot 0, each slot of a group that has one beyond
+    /// the series alone; returns where the groups end.
+    #[inline(always)]
+    fn groups<const PE: bool, L: Lane>(&mut self, n: usize) -> usize {
+        let mut k = 0;
+        while k + L::LANES <= n {
+            // SAFETY: slots k..k + LANES lie in the run (loop condition).
+            if !unsafe { self.group::<false, PE, L>(k) } {
+                for s in k..k + L::LANES {
+                    self.slot::<PE>(s);
+                }
+            }
+            k += L::LANES;
+        }
+        k
     }
 
     /// Slot k < run length alone.
@@ -903,13 +914,17 @@ mod tests {
         assert!(!bonded_slot::<false>(&c, &ghost).large, "a ghost never is");
     }
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,avx,fma")]
-    unsafe fn eight_at_once(c: &BondedConst, x: &[BondedIn]) -> Vec<Vec<f64>> {
-        use crate::solver::explicit::lane::F64x8;
+    /// The law on x.len() == L::LANES slots at once, one output vector per slot.
+    ///
+    /// # Safety
+    /// Only from code compiled with the features L needs, on a CPU that has them.
+    #[inline(always)]
+    unsafe fn lanes_at_once<L: Lane>(c: &BondedConst, x: &[BondedIn]) -> Vec<Vec<f64>> {
+        assert_eq!(x.len(), L::LANES);
         let lanes = |f: &dyn Fn(&BondedIn) -> f64| {
             let v: Vec<f64> = x.iter().map(f).collect();
-            F64x8::from_slice(&v)
+            // SAFETY: LANES readable f64 (asserted).
+            unsafe { L::load(v.as_ptr()) }
         };
         let l3 = |f: &dyn Fn(&BondedIn) -> [f64; 3]| tri(|a| lanes(&|s: &BondedIn| f(s)[a]));
         let l4 = |f: &dyn Fn(&BondedIn) -> [f64; 4]| {
@@ -927,11 +942,12 @@ mod tests {
             shear: l3(&|s| s.shear),
             mask: lanes(&|s| s.mask),
         };
-        let o = bonded_lanes::<false, F64x8>(c, &w);
-        let mut per_lane = vec![Vec::new(); 8];
-        let mut push = |v: F64x8| {
-            let mut a = [0.0; 8];
-            v.to_slice(&mut a);
+        let o = bonded_lanes::<false, L>(c, &w);
+        let mut per_lane = vec![Vec::new(); L::LANES];
+        let mut push = |v: L| {
+            let mut a = vec![0.0; L::LANES];
+            // SAFETY: LANES writable f64.
+            unsafe { v.store(a.as_mut_ptr()) };
             for (l, x) in a.iter().enumerate() {
                 per_lane[l].push(*x);
             }
@@ -945,6 +961,38 @@ mod tests {
         per_lane
     }
 
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,avx,fma")]
+    unsafe fn eight_at_once(c: &BondedConst, x: &[BondedIn]) -> Vec<Vec<f64>> {
+        // SAFETY: compiled with AVX-512F; the caller checked the CPU.
+        unsafe { lanes_at_once::<crate::solver::explicit::lane::F64x8>(c, x) }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx,fma")]
+    unsafe fn four_at_once(c: &BondedConst, x: &[BondedIn]) -> Vec<Vec<f64>> {
+        // SAFETY: compiled with AVX2 and FMA; the caller checked the CPU.
+        unsafe { lanes_at_once::<crate::solver::explicit::lane::F64x4>(c, x) }
+    }
+
+    /// Every group of `lanes` test slots through `wide` against the scalar law, bit for bit.
+    fn wide_law_matches_scalar(
+        lanes: usize,
+        wide: impl Fn(&BondedConst, &[BondedIn]) -> Vec<Vec<f64>>,
+    ) {
+        let (c, slots) = inputs(17);
+        let bits = |v: &[f64]| v.iter().map(|a| a.to_bits()).collect::<Vec<_>>();
+        let mut compared = 0;
+        for group in slots.chunks_exact(lanes) {
+            for (x, w) in group.iter().zip(wide(&c, group)) {
+                let s = outputs(&bonded_slot::<false>(&c, x));
+                assert_eq!(bits(&s), bits(&w));
+                compared += 1;
+            }
+        }
+        assert!(compared >= 2 * lanes, "too few slots compared: {compared}");
+    }
+
     #[test]
     fn eight_lanes_give_the_scalar_law_bit_for_bit() {
         #[cfg(target_arch = "x86_64")]
@@ -954,16 +1002,22 @@ mod tests {
                 eprintln!("no AVX-512 on this CPU: the eight-lane law is never run here");
                 return;
             }
-            let (c, slots) = inputs(17);
-            for group in slots.chunks(8) {
-                // SAFETY: the CPU has AVX-512F and FMA (checked above).
-                let wide = unsafe { eight_at_once(&c, group) };
-                for (x, w) in group.iter().zip(wide) {
-                    let s = outputs(&bonded_slot::<false>(&c, x));
-                    let bits = |v: &[f64]| v.iter().map(|a| a.to_bits()).collect::<Vec<_>>();
-                    assert_eq!(bits(&s), bits(&w));
-                }
+            // SAFETY: the CPU has AVX-512F and FMA (checked above).
+            wide_law_matches_scalar(8, |c, g| unsafe { eight_at_once(c, g) });
+        }
+    }
+
+    #[test]
+    fn four_lanes_give_the_scalar_law_bit_for_bit() {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use crate::solver::explicit::shared::VectorUnit;
+            if VectorUnit::detect() == VectorUnit::Baseline {
+                eprintln!("no AVX2 and FMA on this CPU: the four-lane law is never run here");
+                return;
             }
+            // SAFETY: the CPU has AVX2 and FMA (AVX-512 machines have both).
+            wide_law_matches_scalar(4, |c, g| unsafe { four_at_once(c, g) });
         }
     }
 }

@@ -1,6 +1,6 @@
-//! One number or eight: the arithmetic the bonded law is written in, so that one source gives a
-//! scalar law (run tails, reports, the failure solver) and an eight-lane AVX-512 law (the force
-//! pass), with the same bits. Every operation is an IEEE operation rounded once (no estimates),
+//! One number, four or eight: the arithmetic the bonded law is written in, so that one source
+//! gives a scalar law (run tails, reports, the failure solver) and a four-lane AVX2 or eight-lane
+//! AVX-512 law (the force pass), with the same bits. Every operation is an IEEE operation rounded once (no estimates),
 //! so a lane computes exactly what the scalar code computes.
 //!
 //! The compiler does not vectorise the whole bonded law on its own: its forty-odd inputs and
@@ -12,6 +12,8 @@ use std::ops::{Add, Mul, Neg, Sub};
 pub trait Lane:
     Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Neg<Output = Self>
 {
+    /// Slots per value.
+    const LANES: usize;
     fn splat(x: f64) -> Self;
     /// self * a + b, rounded once.
     fn mul_add(self, a: Self, b: Self) -> Self;
@@ -39,6 +41,7 @@ pub trait Lane:
 }
 
 impl Lane for f64 {
+    const LANES: usize = 1;
     #[inline(always)]
     fn splat(x: f64) -> Self {
         x
@@ -156,6 +159,7 @@ mod avx512 {
     }
 
     impl Lane for F64x8 {
+        const LANES: usize = 8;
         #[inline(always)]
         fn splat(x: f64) -> Self {
             // SAFETY: AVX-512F (type contract).
@@ -218,6 +222,118 @@ mod avx512 {
         unsafe fn store(self, p: *mut f64) {
             // SAFETY: eight writable f64 (caller); AVX-512F (type contract).
             unsafe { _mm512_storeu_pd(p, self.0) }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+pub use avx2::F64x4;
+
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::Lane;
+    use std::arch::x86_64::*;
+    use std::ops::{Add, Mul, Neg, Sub};
+
+    /// Four f64 lanes in one AVX2 register. Only built inside functions compiled with AVX2 and
+    /// FMA enabled, after the CPU was checked for them (`forces::pick_chunk_fn`).
+    #[derive(Clone, Copy)]
+    pub struct F64x4(__m256d);
+
+    macro_rules! binop {
+        ($tr:ident, $f:ident, $intr:ident) => {
+            impl $tr for F64x4 {
+                type Output = F64x4;
+                #[inline(always)]
+                fn $f(self, o: F64x4) -> F64x4 {
+                    // SAFETY: AVX (type contract).
+                    F64x4(unsafe { $intr(self.0, o.0) })
+                }
+            }
+        };
+    }
+    binop!(Add, add, _mm256_add_pd);
+    binop!(Sub, sub, _mm256_sub_pd);
+    binop!(Mul, mul, _mm256_mul_pd);
+
+    impl Neg for F64x4 {
+        type Output = F64x4;
+        #[inline(always)]
+        fn neg(self) -> F64x4 {
+            // SAFETY: AVX (type contract). A sign flip, as scalar negation (0 - x would turn
+            // -0 into +0).
+            F64x4(unsafe { _mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)) })
+        }
+    }
+
+    impl Lane for F64x4 {
+        const LANES: usize = 4;
+        #[inline(always)]
+        fn splat(x: f64) -> Self {
+            // SAFETY: AVX (type contract).
+            F64x4(unsafe { _mm256_set1_pd(x) })
+        }
+        #[inline(always)]
+        fn mul_add(self, a: Self, b: Self) -> Self {
+            // SAFETY: FMA (type contract).
+            F64x4(unsafe { _mm256_fmadd_pd(self.0, a.0, b.0) })
+        }
+        #[inline(always)]
+        fn mul_sub(self, a: Self, b: Self) -> Self {
+            // SAFETY: FMA (type contract).
+            F64x4(unsafe { _mm256_fmsub_pd(self.0, a.0, b.0) })
+        }
+        #[inline(always)]
+        fn neg_mul_add(self, a: Self, b: Self) -> Self {
+            // SAFETY: FMA (type contract).
+            F64x4(unsafe { _mm256_fnmadd_pd(self.0, a.0, b.0) })
+        }
+        #[inline(always)]
+        fn abs(self) -> Self {
+            // SAFETY: AVX (type contract).
+            F64x4(unsafe { _mm256_andnot_pd(_mm256_set1_pd(-0.0), self.0) })
+        }
+        #[inline(always)]
+        fn sign_of(self) -> Self {
+            // SAFETY: AVX (type contract).
+            unsafe {
+                let neg = _mm256_cmp_pd::<_CMP_LT_OQ>(self.0, _mm256_setzero_pd());
+                F64x4(_mm256_blendv_pd(
+                    _mm256_set1_pd(1.0),
+                    _mm256_set1_pd(-1.0),
+                    neg,
+                ))
+            }
+        }
+        #[inline(always)]
+        fn any_above(self, limit: f64) -> bool {
+            // SAFETY: AVX (type contract).
+            unsafe {
+                let above = _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, _mm256_set1_pd(limit));
+                _mm256_movemask_pd(above) != 0
+            }
+        }
+        #[inline(always)]
+        fn map2(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+            let (mut a, mut b) = ([0.0; 4], [0.0; 4]);
+            // SAFETY: four writable f64 each.
+            unsafe {
+                self.store(a.as_mut_ptr());
+                other.store(b.as_mut_ptr());
+            }
+            let r = [f(a[0], b[0]), f(a[1], b[1]), f(a[2], b[2]), f(a[3], b[3])];
+            // SAFETY: four readable f64.
+            unsafe { F64x4::load(r.as_ptr()) }
+        }
+        #[inline(always)]
+        unsafe fn load(p: *const f64) -> Self {
+            // SAFETY: four readable f64 (caller); AVX (type contract).
+            F64x4(unsafe { _mm256_loadu_pd(p) })
+        }
+        #[inline(always)]
+        unsafe fn store(self, p: *mut f64) {
+            // SAFETY: four writable f64 (caller); AVX (type contract).
+            unsafe { _mm256_storeu_pd(p, self.0) }
         }
     }
 }
