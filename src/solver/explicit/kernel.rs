@@ -588,6 +588,19 @@ pub fn bonded_run<const W: usize>(
     }
 }
 
+/// The AVX2 groups of a run: pairs of registers, then one. A function of its own, compiled for
+/// AVX2, so that the intrinsics are inlined into it within LLVM's budget for one function.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx,fma")]
+#[inline(never)]
+unsafe fn groups_avx2<const PE: bool>(run: &mut Run, n: usize) -> usize {
+    let k = run.groups::<PE, super::lane::F64x4x2>(0, n);
+    run.groups::<PE, super::lane::F64x4>(k, n)
+}
+
 /// One bonded run's slices, each at least as long as the run (checked by `bonded_run`).
 struct Run<'r, 'a> {
     c: &'r BondedConst,
@@ -613,9 +626,10 @@ impl Run<'_, '_> {
         let mut k = 0;
         #[cfg(target_arch = "x86_64")]
         if W == 8 {
-            k = self.groups::<PE, super::lane::F64x8>(n);
+            k = self.groups::<PE, super::lane::F64x8>(0, n);
         } else if W == 4 {
-            k = self.groups::<PE, super::lane::F64x4>(n);
+            // SAFETY: W = 4 only from code compiled with AVX2 and FMA, on a CPU with them.
+            k = unsafe { groups_avx2::<PE>(self, n) };
         }
         while k < n {
             self.slot::<PE>(k);
@@ -623,15 +637,18 @@ impl Run<'_, '_> {
         }
     }
 
-    /// The whole groups of L::LANES slots from slot 0, each slot of a group that has one beyond
-    /// the series alone; returns where the groups end.
+    /// The whole groups of L::LANES slots from slot `from` on, each slot of a group that has one
+    /// beyond the series alone; returns where the groups end.
     #[inline(always)]
-    fn groups<const PE: bool, L: Lane>(&mut self, n: usize) -> usize {
-        let mut k = 0;
+    fn groups<const PE: bool, L: Lane>(&mut self, from: usize, n: usize) -> usize {
+        let mut k = from;
         while k + L::LANES <= n {
-            // SAFETY: slots k..k + LANES lie in the run (loop condition).
-            if !unsafe { self.group::<false, PE, L>(k) } {
-                for s in k..k + L::LANES {
+            // An opaque index: with forty-odd streams, strength reduction would turn each
+            // address into an induction variable of its own, and spill them.
+            let at = std::hint::black_box(k);
+            // SAFETY: slots at..at + LANES lie in the run (loop condition).
+            if !unsafe { self.group::<false, PE, L>(at) } {
+                for s in at..at + L::LANES {
                     self.slot::<PE>(s);
                 }
             }
@@ -975,6 +992,13 @@ mod tests {
         unsafe { lanes_at_once::<crate::solver::explicit::lane::F64x4>(c, x) }
     }
 
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx,fma")]
+    unsafe fn pair_at_once(c: &BondedConst, x: &[BondedIn]) -> Vec<Vec<f64>> {
+        // SAFETY: compiled with AVX2 and FMA; the caller checked the CPU.
+        unsafe { lanes_at_once::<crate::solver::explicit::lane::F64x4x2>(c, x) }
+    }
+
     /// Every group of `lanes` test slots through `wide` against the scalar law, bit for bit.
     fn wide_law_matches_scalar(
         lanes: usize,
@@ -1008,7 +1032,7 @@ mod tests {
     }
 
     #[test]
-    fn four_lanes_give_the_scalar_law_bit_for_bit() {
+    fn four_lanes_and_pairs_of_four_give_the_scalar_law_bit_for_bit() {
         #[cfg(target_arch = "x86_64")]
         {
             use crate::solver::explicit::shared::VectorUnit;
@@ -1018,6 +1042,8 @@ mod tests {
             }
             // SAFETY: the CPU has AVX2 and FMA (AVX-512 machines have both).
             wide_law_matches_scalar(4, |c, g| unsafe { four_at_once(c, g) });
+            // SAFETY: as above.
+            wide_law_matches_scalar(8, |c, g| unsafe { pair_at_once(c, g) });
         }
     }
 }

@@ -337,3 +337,125 @@ mod avx2 {
         }
     }
 }
+
+#[cfg(target_arch = "x86_64")]
+pub use avx2_pair::F64x4x2;
+
+#[cfg(target_arch = "x86_64")]
+mod avx2_pair {
+    use super::Lane;
+    use std::arch::x86_64::*;
+    use std::ops::{Add, Mul, Neg, Sub};
+
+    /// Eight f64 lanes in two AVX2 registers: a group of eight slots shares each base-pointer
+    /// load and constant broadcast of the law, which AVX2's sixteen registers cannot keep.
+    /// Intrinsics directly (not through `F64x4`): they are inlined only into code compiled with
+    /// their features, and a wrapper in between is not.
+    #[derive(Clone, Copy)]
+    pub struct F64x4x2(__m256d, __m256d);
+
+    macro_rules! both {
+        ($intr:ident, $a:expr, $($b:expr),*) => {
+            // SAFETY: AVX2 and FMA (type contract).
+            unsafe { F64x4x2($intr($a.0, $($b.0),*), $intr($a.1, $($b.1),*)) }
+        };
+    }
+
+    macro_rules! binop {
+        ($tr:ident, $f:ident, $intr:ident) => {
+            impl $tr for F64x4x2 {
+                type Output = F64x4x2;
+                #[inline(always)]
+                fn $f(self, o: F64x4x2) -> F64x4x2 {
+                    both!($intr, self, o)
+                }
+            }
+        };
+    }
+    binop!(Add, add, _mm256_add_pd);
+    binop!(Sub, sub, _mm256_sub_pd);
+    binop!(Mul, mul, _mm256_mul_pd);
+
+    impl Neg for F64x4x2 {
+        type Output = F64x4x2;
+        #[inline(always)]
+        fn neg(self) -> F64x4x2 {
+            // A sign flip, as scalar negation.
+            both!(_mm256_xor_pd, self, F64x4x2::splat(-0.0))
+        }
+    }
+
+    impl Lane for F64x4x2 {
+        const LANES: usize = 8;
+        #[inline(always)]
+        fn splat(x: f64) -> Self {
+            // SAFETY: AVX (type contract).
+            let h = unsafe { _mm256_set1_pd(x) };
+            F64x4x2(h, h)
+        }
+        #[inline(always)]
+        fn mul_add(self, a: Self, b: Self) -> Self {
+            both!(_mm256_fmadd_pd, self, a, b)
+        }
+        #[inline(always)]
+        fn mul_sub(self, a: Self, b: Self) -> Self {
+            both!(_mm256_fmsub_pd, self, a, b)
+        }
+        #[inline(always)]
+        fn neg_mul_add(self, a: Self, b: Self) -> Self {
+            both!(_mm256_fnmadd_pd, self, a, b)
+        }
+        #[inline(always)]
+        fn abs(self) -> Self {
+            both!(_mm256_andnot_pd, F64x4x2::splat(-0.0), self)
+        }
+        #[inline(always)]
+        fn sign_of(self) -> Self {
+            // SAFETY: AVX (type contract).
+            unsafe {
+                let zero = _mm256_setzero_pd();
+                let (one, minus) = (_mm256_set1_pd(1.0), _mm256_set1_pd(-1.0));
+                let n0 = _mm256_cmp_pd::<_CMP_LT_OQ>(self.0, zero);
+                let n1 = _mm256_cmp_pd::<_CMP_LT_OQ>(self.1, zero);
+                F64x4x2(
+                    _mm256_blendv_pd(one, minus, n0),
+                    _mm256_blendv_pd(one, minus, n1),
+                )
+            }
+        }
+        #[inline(always)]
+        fn any_above(self, limit: f64) -> bool {
+            // SAFETY: AVX (type contract).
+            unsafe {
+                let l = _mm256_set1_pd(limit);
+                let a0 = _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, l);
+                let a1 = _mm256_cmp_pd::<_CMP_GT_OQ>(self.1, l);
+                _mm256_movemask_pd(_mm256_or_pd(a0, a1)) != 0
+            }
+        }
+        #[inline(always)]
+        fn map2(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+            let (mut a, mut b) = ([0.0; 8], [0.0; 8]);
+            // SAFETY: eight writable, then readable, f64 each.
+            unsafe {
+                self.store(a.as_mut_ptr());
+                other.store(b.as_mut_ptr());
+                let r: [f64; 8] = std::array::from_fn(|l| f(a[l], b[l]));
+                F64x4x2::load(r.as_ptr())
+            }
+        }
+        #[inline(always)]
+        unsafe fn load(p: *const f64) -> Self {
+            // SAFETY: eight readable f64 (caller); AVX (type contract).
+            unsafe { F64x4x2(_mm256_loadu_pd(p), _mm256_loadu_pd(p.add(4))) }
+        }
+        #[inline(always)]
+        unsafe fn store(self, p: *mut f64) {
+            // SAFETY: eight writable f64 (caller); AVX (type contract).
+            unsafe {
+                _mm256_storeu_pd(p, self.0);
+                _mm256_storeu_pd(p.add(4), self.1);
+            }
+        }
+    }
+}
