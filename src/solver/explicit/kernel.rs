@@ -588,8 +588,8 @@ pub fn bonded_run<const W: usize>(
     }
 }
 
-/// The AVX2 groups of a run: pairs of registers, then one. A function of its own, compiled for
-/// AVX2, so that the intrinsics are inlined into it within LLVM's budget for one function.
+/// The AVX2 groups of a run: pairs of registers, then one. Compiled for AVX2 itself: reached
+/// straight from the chunk routine, the pair's intrinsics were left as calls.
 ///
 /// # Safety
 /// The CPU must have AVX2 and FMA.
