@@ -280,7 +280,8 @@ pub fn time_to_error(
 pub fn explicit_suite(a: &ExplicitArgs) -> Result<i32> {
     let threads = rayon::current_num_threads();
     println!(
-        "bbr-dem bench explicit: {threads} thread(s), medians of {} runs",
+        "bbr-dem bench explicit: {threads} thread(s), {} vector unit, medians of {} runs",
+        crate::solver::explicit::vector_unit(),
         a.repeats
     );
     let mut beams: Vec<(String, Model)> = vec![

@@ -26,6 +26,12 @@ pub(crate) mod stiffness;
 
 pub use settings::{Damping, Settings};
 
+/// The vector unit the force pass runs on here: "avx512", "avx2" or "baseline" (figures
+/// differ by about 2.5x between the last two).
+pub fn vector_unit() -> &'static str {
+    shared::VectorUnit::detect().name()
+}
+
 use crate::bond_law::BondForce;
 use crate::engine::RunOptions;
 use crate::error::{Error, Result};
