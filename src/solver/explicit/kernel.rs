@@ -395,6 +395,67 @@ pub fn bonded_slot<const EXACT: bool>(c: &BondedConst, x: &BondedIn) -> BondedOu
 /// two rotation terms of the shear increment share one cross product.
 #[inline(always)]
 pub fn bonded_lanes<const EXACT: bool, L: Lane>(c: &BondedConst, x: &BondedIn<L>) -> BondedOut<L> {
+    let rot = relative_rotation::<EXACT, L>(x.qi, x.qj, x.mask);
+    bonded_given_rotation::<EXACT, L>(c, x, rot)
+}
+
+/// The relative rotation of a bond's ends (see `relative_rotation`).
+#[derive(Clone, Copy)]
+pub struct RelativeRotation<L> {
+    /// Rotation vector (rad), zero on a ghost slot.
+    pub psi: [L; 3],
+    /// |v|^2 of the relative quaternion, zero on a ghost slot: beyond SERIES_LIMIT_SQ the
+    /// series of `psi` is out of its range.
+    pub s2v: L,
+}
+
+/// The rotation vector psi of q_i q_j^* = (w, v): 2 asin(|v|)/|v| v, with the angle taken in
+/// [-pi, pi] (q and -q are the same rotation). EXACT uses atan2 instead of the series.
+#[inline(always)]
+pub fn relative_rotation<const EXACT: bool, L: Lane>(
+    qi: [L; 4],
+    qj: [L; 4],
+    mask: L,
+) -> RelativeRotation<L> {
+    let k = L::splat;
+    let vi = [qi[1], qi[2], qi[3]];
+    let vj = [qj[1], qj[2], qj[3]];
+    let vx = cross(vi, vj);
+    let w = qi[0].mul_add(qj[0], dot(vi, vj));
+    let v = tri(|a| qj[0].mul_sub(vi[a], qi[0].mul_add(vj[a], vx[a])));
+    let sign = w.sign_of();
+    let w = sign * w;
+    let s2v = dot(v, v);
+    let factor = if EXACT {
+        s2v.map2(w, |s2, w| {
+            let s = s2.sqrt();
+            if s > 0.0 {
+                2.0 * s.atan2(w) / s
+            } else {
+                2.0
+            }
+        })
+    } else {
+        // 2 asin(s)/s = 2 (1 + s^2/6 + 3 s^4/40 + 5 s^6/112 + 35 s^8/1152 + ...)
+        let p = s2v.mul_add(k(35.0 / 576.0), k(5.0 / 56.0));
+        let p = s2v.mul_add(p, k(3.0 / 20.0));
+        let p = s2v.mul_add(p, k(1.0 / 3.0));
+        s2v.mul_add(p, k(2.0))
+    };
+    // A ghost's relative rotation is masked here, once for both springs.
+    RelativeRotation {
+        psi: scale(sign * factor * mask, v),
+        s2v: mask * s2v,
+    }
+}
+
+/// The bonded law given the relative rotation of the slot's ends (x.qi and x.qj unread).
+#[inline(always)]
+pub fn bonded_given_rotation<const EXACT: bool, L: Lane>(
+    c: &BondedConst,
+    x: &BondedIn<L>,
+    rot: RelativeRotation<L>,
+) -> BondedOut<L> {
     let k = L::splat;
     let du = x.du;
     let r = [k(c.d[0]) + du[0], k(c.d[1]) + du[1], k(c.d[2]) + du[2]];
@@ -439,35 +500,7 @@ pub fn bonded_lanes<const EXACT: bool, L: Lane>(c: &BondedConst, x: &BondedIn<L>
     let fn_per_r = k(c.kn) * e_over_rl;
     let f = tri(|a| fn_per_r.mul_add(r[a], shear[a]));
 
-    // Relative rotation q_i q_j^*.
-    let (qi, qj) = (x.qi, x.qj);
-    let vi = [qi[1], qi[2], qi[3]];
-    let vj = [qj[1], qj[2], qj[3]];
-    let vx = cross(vi, vj);
-    let w = qi[0].mul_add(qj[0], dot(vi, vj));
-    let v = tri(|a| qj[0].mul_sub(vi[a], qi[0].mul_add(vj[a], vx[a])));
-    // q and -q are the same rotation: take the angle in [-pi, pi].
-    let sign = w.sign_of();
-    let w = sign * w;
-    let s2v = dot(v, v);
-    let factor = if EXACT {
-        s2v.map2(w, |s2, w| {
-            let s = s2.sqrt();
-            if s > 0.0 {
-                2.0 * s.atan2(w) / s
-            } else {
-                2.0
-            }
-        })
-    } else {
-        // 2 asin(s)/s = 2 (1 + s^2/6 + 3 s^4/40 + 5 s^6/112 + 35 s^8/1152 + ...)
-        let p = s2v.mul_add(k(35.0 / 576.0), k(5.0 / 56.0));
-        let p = s2v.mul_add(p, k(3.0 / 20.0));
-        let p = s2v.mul_add(p, k(1.0 / 3.0));
-        s2v.mul_add(p, k(2.0))
-    };
-    // A ghost's relative rotation is masked here, once for both springs.
-    let psi = scale(sign * factor * x.mask, v);
+    let psi = rot.psi;
     let twist = dot(psi, n);
     let twist_part = k(-c.kt_minus_kb) * twist;
     // -(kt (psi.n) n + kb (psi - (psi.n) n)).
@@ -505,8 +538,7 @@ pub fn bonded_lanes<const EXACT: bool, L: Lane>(c: &BondedConst, x: &BondedIn<L>
         normal: n,
         pe,
         large: !EXACT
-            && ((x.mask * s2v).any_above(SERIES_LIMIT_SQ)
-                || xs.abs().any_above(SERIES_STRETCH_LIMIT)),
+            && (rot.s2v.any_above(SERIES_LIMIT_SQ) || xs.abs().any_above(SERIES_STRETCH_LIMIT)),
     }
 }
 
@@ -674,53 +706,71 @@ impl Run<'_, '_> {
     /// k + L::LANES must not exceed the run's length.
     #[inline(always)]
     unsafe fn group<const EXACT: bool, const PE: bool, L: Lane>(&mut self, k: usize) -> bool {
+        // SAFETY: k + LANES <= run (caller).
+        let x = unsafe { self.inputs::<L>(k) };
+        let r = bonded_lanes::<EXACT, L>(self.c, &x);
+        if r.large && !EXACT {
+            return false;
+        }
+        // SAFETY: as above; nothing was stored for these slots yet.
+        unsafe { self.put::<PE, L>(k, &r) };
+        true
+    }
+
+    /// What slots k.. read.
+    ///
+    /// # Safety
+    /// k + L::LANES must not exceed the run's length.
+    #[inline(always)]
+    unsafe fn inputs<L: Lane>(&self, k: usize) -> BondedIn<L> {
         // SAFETY: every slice holds the run (checked in `bonded_run`), k + LANES <= run
         // (caller).
         let g = |s: &[f64]| unsafe { L::load(s.as_ptr().add(k)) };
         let g3 = |s: &[&[f64]; 3]| [g(s[0]), g(s[1]), g(s[2])];
+        let g4 = |s: &[&[f64]; 4]| [g(s[0]), g(s[1]), g(s[2]), g(s[3])];
         let (si, sj) = (self.si, self.sj);
         let (ui, uj) = (g3(&si.u), g3(&sj.u));
-        let du = [uj[0] - ui[0], uj[1] - ui[1], uj[2] - ui[2]];
-        let (step_i, step_j) = (g3(&si.step), g3(&sj.step));
-        let mask = g(self.mask);
-        let x = BondedIn {
-            du,
-            step_i,
-            step_j,
+        BondedIn {
+            du: [uj[0] - ui[0], uj[1] - ui[1], uj[2] - ui[2]],
+            step_i: g3(&si.step),
+            step_j: g3(&sj.step),
             spin_i: g3(&si.spin),
             spin_j: g3(&sj.spin),
             step_scale: L::splat(si.step_scale),
-            qi: [g(si.q[0]), g(si.q[1]), g(si.q[2]), g(si.q[3])],
-            qj: [g(sj.q[0]), g(sj.q[1]), g(sj.q[2]), g(sj.q[3])],
-            mask,
+            qi: g4(&si.q),
+            qj: g4(&sj.q),
+            mask: g(self.mask),
             // SAFETY: the state holds the run (checked in `bonded_run`).
             shear: {
                 let [s0, s1, s2] = self.state_in;
                 unsafe { [L::load(s0.add(k)), L::load(s1.add(k)), L::load(s2.add(k))] }
             },
-        };
-        let r = bonded_lanes::<EXACT, L>(self.c, &x);
-        if r.large && !EXACT {
-            return false;
         }
+    }
+
+    /// The results of slots k.. into the outputs and (when `store`) the bond state.
+    ///
+    /// # Safety
+    /// k + L::LANES must not exceed the run's length.
+    #[inline(always)]
+    unsafe fn put<const PE: bool, L: Lane>(&mut self, k: usize, r: &BondedOut<L>) {
         let vals = [
             r.f[0], r.f[1], r.f[2], r.ti[0], r.ti[1], r.ti[2], r.tj[0], r.tj[1], r.tj[2],
         ];
-        // SAFETY: as the loads.
+        // SAFETY: every slice holds the run (checked in `bonded_run`), k + LANES <= run.
         let p = |v: L, o: &mut [f64]| unsafe { v.store(o.as_mut_ptr().add(k)) };
         for (o, v) in self.out.iter_mut().zip(vals) {
             p(v, o);
         }
         if self.store {
             for (o, v) in self.state_out.iter().zip(r.shear) {
-                // SAFETY: as the loads; this slot's state was read above, before this store.
+                // SAFETY: as above; this slot's state was read before (in `inputs`).
                 unsafe { v.store(o.add(k)) };
             }
         }
         if PE {
             p(r.pe, self.pe);
         }
-        true
     }
 }
 
