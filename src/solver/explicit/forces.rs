@@ -19,7 +19,7 @@ use super::integrate::{stores_step, update_range, Rule, SharedMotion};
 use super::kernel::{
     bonded_run, central_run, BondState, BondedConst, BondedSide, CentralConst, Ends,
 };
-use super::layout::Layout;
+use super::layout::{Family, Layout};
 use super::shared::{dot_lanes, sum_lanes, weighted_square_lanes, SharedMut, VectorUnit};
 use super::state::{State, Statics};
 use rayon::prelude::*;
@@ -589,47 +589,41 @@ fn gather<'a>(c: &Ctx<'a>, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
             *fresh = false;
         }
     };
+    // The families with an i end and a j end on every ball of the block (the common case) are
+    // added first, up to four in one pass over the sums: each pass reads and writes the sums
+    // once, and stores are what a pass is short of (one per ball and component per pass).
+    let covers = |fam: &Family| {
+        let ((lo, hi), (jl, jh)) = (fam.i_end(), fam.j_end());
+        lo <= p0 && p1 <= hi && jl <= p0 && p1 <= jh
+    };
+    let mut full = [0usize; MAX_BATCHED];
+    let mut n_full = 0;
     for (fi, fam) in c.layout.families.iter().enumerate() {
+        if n_full < MAX_BATCHED && covers(fam) {
+            full[n_full] = fi;
+            n_full += 1;
+        }
+    }
+    let batched = &full[..n_full];
+    for batch in batched.chunks(4) {
+        let (af, at) = (&mut af, &mut at);
+        match batch.len() {
+            4 => add_batch::<4>(c, &ch.ring, batch, p0, af, at, fresh),
+            3 => add_batch::<3>(c, &ch.ring, batch, p0, af, at, fresh),
+            2 => add_batch::<2>(c, &ch.ring, batch, p0, af, at, fresh),
+            _ => add_batch::<1>(c, &ch.ring, batch, p0, af, at, fresh),
+        }
+        fresh = false;
+    }
+    for (fi, fam) in c.layout.families.iter().enumerate() {
+        if batched.contains(&fi) {
+            continue;
+        }
         let r = c.ring_len[fi];
         let off = c.ring_off[fi];
         let ring = &ch.ring[off..off + c.comps * r];
         let (lo, hi) = fam.i_end();
         let (jl, jh) = fam.j_end();
-        if lo <= p0 && p1 <= hi && jl <= p0 && p1 <= jh {
-            // The family has an i end and a j end on every ball of the block (the common
-            // case): one pass adds both, reading and writing the sums once.
-            let (pi, pj) = ((p0 - lo) & (r - 1), (p0 - jl) & (r - 1));
-            let mut cuts = [0, (r - pi).min(m), (r - pj).min(m), m];
-            cuts.sort_unstable();
-            for w in cuts.windows(2) {
-                let (s0, s1) = (w[0], w[1]);
-                if s0 == s1 {
-                    continue;
-                }
-                let (qi, qj) = ((pi + s0) & (r - 1), (pj + s0) & (r - 1));
-                let len = s1 - s0;
-                for comp in 0..3 {
-                    let fi_ = &ring[comp * r + qi..comp * r + qi + len];
-                    let fj_ = &ring[comp * r + qj..comp * r + qj + len];
-                    if fresh {
-                        set_diff(&mut af[comp][s0..s1], fi_, fj_);
-                    } else {
-                        add_diff_into(&mut af[comp][s0..s1], fi_, fj_);
-                    }
-                    if rot {
-                        let ti_ = &ring[(3 + comp) * r + qi..(3 + comp) * r + qi + len];
-                        let tj_ = &ring[(6 + comp) * r + qj..(6 + comp) * r + qj + len];
-                        if fresh {
-                            set_sum(&mut at[comp][s0..s1], ti_, tj_);
-                        } else {
-                            add_sum_into(&mut at[comp][s0..s1], ti_, tj_);
-                        }
-                    }
-                }
-            }
-            fresh = false;
-            continue;
-        }
         zero(&mut af, &mut at, &mut fresh);
         // i ends: + F, + T_i.
         let (a, e) = (p0.max(lo), p1.min(hi));
@@ -719,6 +713,116 @@ fn gather<'a>(c: &Ctx<'a>, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
     s
 }
 
+/// Most families whose sums `gather` adds in batches (the rest go one by one).
+const MAX_BATCHED: usize = 16;
+
+/// The forces (and moments) of N families that have both ends on every ball of the block
+/// [p0, p0 + m), added to the sums (set when `fresh`) in one pass per component, family by
+/// family in the order given for every ball.
+#[inline(always)]
+fn add_batch<const N: usize>(
+    c: &Ctx,
+    ring: &[f64],
+    fis: &[usize],
+    p0: usize,
+    af: &mut [&mut [f64]; 3],
+    at: &mut [&mut [f64]; 3],
+    fresh: bool,
+) {
+    let m = af[0].len();
+    let mut base = [(0usize, 0usize, 0usize, 0usize); N];
+    // Segment ends: the block, cut where a family's i or j positions wrap around its ring.
+    let mut cuts = [m; 2 * MAX_BATCH + 2];
+    cuts[0] = 0;
+    for t in 0..N {
+        let fam = &c.layout.families[fis[t]];
+        let r = c.ring_len[fis[t]];
+        let (pi, pj) = (
+            (p0 - fam.i_end().0) & (r - 1),
+            (p0 - fam.j_end().0) & (r - 1),
+        );
+        base[t] = (c.ring_off[fis[t]], r, pi, pj);
+        cuts[1 + 2 * t] = (r - pi).min(m);
+        cuts[2 + 2 * t] = (r - pj).min(m);
+    }
+    let cuts = &mut cuts[..2 * N + 2];
+    cuts.sort_unstable();
+    for w in cuts.windows(2) {
+        let (s0, s1) = (w[0], w[1]);
+        if s0 == s1 {
+            continue;
+        }
+        let len = s1 - s0;
+        // The ring entries of component `comp` for slots s0..s1: i ends, j ends.
+        let part = |t: usize, comp: usize, j: bool| {
+            let (off, r, pi, pj) = base[t];
+            let q = ((if j { pj } else { pi }) + s0) & (r - 1);
+            &ring[off + comp * r + q..off + comp * r + q + len]
+        };
+        for comp in 0..3 {
+            let mut a: [&[f64]; N] = [&[]; N];
+            let mut b: [&[f64]; N] = [&[]; N];
+            for t in 0..N {
+                a[t] = part(t, comp, false);
+                b[t] = part(t, comp, true);
+            }
+            fold::<N, false>(&mut af[comp][s0..s1], a, b, fresh);
+            if c.bonded {
+                for t in 0..N {
+                    a[t] = part(t, 3 + comp, false);
+                    b[t] = part(t, 6 + comp, true);
+                }
+                fold::<N, true>(&mut at[comp][s0..s1], a, b, fresh);
+            }
+        }
+    }
+}
+
+/// Families per `add_batch` pass.
+const MAX_BATCH: usize = 4;
+
+/// dst = (dst +) (a_0 -+ b_0) + (a_1 -+ b_1) + ... in that order (dst left out when `fresh`;
+/// + between a and b when SUM).
+#[inline(always)]
+fn fold<const N: usize, const SUM: bool>(
+    dst: &mut [f64],
+    a: [&[f64]; N],
+    b: [&[f64]; N],
+    fresh: bool,
+) {
+    let n = dst.len();
+    let mut aa: [&[f64]; N] = [&[]; N];
+    let mut bb: [&[f64]; N] = [&[]; N];
+    for t in 0..N {
+        aa[t] = &a[t][..n];
+        bb[t] = &b[t][..n];
+    }
+    let term = |t: usize, k: usize| {
+        if SUM {
+            aa[t][k] + bb[t][k]
+        } else {
+            aa[t][k] - bb[t][k]
+        }
+    };
+    if fresh {
+        for k in 0..n {
+            let mut s = term(0, k);
+            for t in 1..N {
+                s += term(t, k);
+            }
+            dst[k] = s;
+        }
+    } else {
+        for k in 0..n {
+            let mut s = dst[k];
+            for t in 0..N {
+                s += term(t, k);
+            }
+            dst[k] = s;
+        }
+    }
+}
+
 #[inline(always)]
 fn add_into(dst: &mut [f64], src: &[f64]) {
     let n = dst.len().min(src.len());
@@ -734,46 +838,6 @@ fn three_of(acc: &mut [f64], m: usize) -> [&mut [f64]; 3] {
     let (a, rest) = acc.split_at_mut(BLOCK);
     let (b, rest) = rest.split_at_mut(BLOCK);
     [&mut a[..m], &mut b[..m], &mut rest[..m]]
-}
-
-/// dst = a - b.
-#[inline(always)]
-fn set_diff(dst: &mut [f64], a: &[f64], b: &[f64]) {
-    let n = dst.len().min(a.len()).min(b.len());
-    let (dst, a, b) = (&mut dst[..n], &a[..n], &b[..n]);
-    for k in 0..n {
-        dst[k] = a[k] - b[k];
-    }
-}
-
-/// dst = a + b.
-#[inline(always)]
-fn set_sum(dst: &mut [f64], a: &[f64], b: &[f64]) {
-    let n = dst.len().min(a.len()).min(b.len());
-    let (dst, a, b) = (&mut dst[..n], &a[..n], &b[..n]);
-    for k in 0..n {
-        dst[k] = a[k] + b[k];
-    }
-}
-
-/// dst += a - b.
-#[inline(always)]
-fn add_diff_into(dst: &mut [f64], a: &[f64], b: &[f64]) {
-    let n = dst.len().min(a.len()).min(b.len());
-    let (dst, a, b) = (&mut dst[..n], &a[..n], &b[..n]);
-    for k in 0..n {
-        dst[k] += a[k] - b[k];
-    }
-}
-
-/// dst += a + b.
-#[inline(always)]
-fn add_sum_into(dst: &mut [f64], a: &[f64], b: &[f64]) {
-    let n = dst.len().min(a.len()).min(b.len());
-    let (dst, a, b) = (&mut dst[..n], &a[..n], &b[..n]);
-    for k in 0..n {
-        dst[k] += a[k] + b[k];
-    }
 }
 
 #[inline(always)]
