@@ -57,6 +57,11 @@ pub struct ExplicitArgs {
     /// this run: on a shared machine the ratio holds better than either figure.
     #[arg(long)]
     pub liggghts: bool,
+    /// Also time YADE (CohFrict law, one thread) on the 102x12x6 parallel-bond beam for a fifth
+    /// of the steps, and print the native/YADE ratio of this run, each YADE run paired with a
+    /// native one.
+    #[arg(long)]
+    pub yade: bool,
     /// Only the beams whose name contains this text, e.g. "parallel" or "102x12x6 central".
     #[arg(long)]
     pub only: Option<String>,
@@ -235,6 +240,48 @@ LIGGGHTS 102x12x6 central, {} steps, one process: {ns:.2} ns per bond update \
     Ok(())
 }
 
+/// YADE's ns per bond update on the 102x12x6 parallel-bond beam, each run paired with a native
+/// run of the same beam, and the median ratio: the parallel-bond target (10 ns against YADE's
+/// 200 ns on the machine it was set on) in a form that holds on other machines.
+fn yade_reference(a: &ExplicitArgs) -> Result<()> {
+    let m = beam_102("parallel-bond")?;
+    let engine = crate::engine::by_name("yade")?;
+    let steps = (a.steps / 5).max(10);
+    let mut opts = RunOptions::default();
+    for (k, v) in [
+        ("max_steps", steps.to_string()),
+        // Never converged within the steps, and no residual check before the end.
+        ("tolerance", "1e-15".into()),
+        ("check_interval", steps.to_string()),
+        ("threads", "1".into()),
+    ] {
+        opts.settings.insert(k.into(), v);
+    }
+    let mut theirs = Vec::new();
+    let mut ratios = Vec::new();
+    for _ in 0..a.repeats.max(1) {
+        let r = engine.run(&m, &opts)?;
+        let ns = r
+            .info
+            .get("ns_per_interaction_step")
+            .and_then(|v| v.as_f64())
+            .ok_or_else(|| Error::Other("the YADE run reported no step time".into()))?;
+        let (ours, _) = throughput(&m, a.steps, 1)?;
+        theirs.push(ns);
+        ratios.push(ours / ns);
+    }
+    let ns = median(theirs);
+    let ratio = median(ratios);
+    println!(
+        "
+YADE 102x12x6 parallel-bond, {steps} steps, one thread: {ns:.1} ns per bond update (median \
+         of {}); native / YADE = {ratio:.4} (median of the paired runs; the target 10 ns is 0.05 \
+         of YADE's 200 ns)",
+        a.repeats.max(1)
+    );
+    Ok(())
+}
+
 /// (steps, seconds) until the deflection stays within `error` of `reference`, for one damping.
 pub fn time_to_error(
     model: &Model,
@@ -325,6 +372,9 @@ pub fn explicit_suite(a: &ExplicitArgs) -> Result<i32> {
     }
     if a.liggghts {
         liggghts_reference(a)?;
+    }
+    if a.yade {
+        yade_reference(a)?;
     }
     if !a.no_convergence {
         let central = beam_102("central")?;
