@@ -57,8 +57,8 @@ pub struct ExplicitArgs {
     /// this run: on a shared machine the ratio holds better than either figure.
     #[arg(long)]
     pub liggghts: bool,
-    /// Also time YADE (CohFrict law, one thread) on the 102x12x6 parallel-bond beam for a fifth
-    /// of the steps, and print the native/YADE ratio of this run, each YADE run paired with a
+    /// Also time YADE (CohFrict law, one thread) on the 102x12x6 parallel-bond beam for half
+    /// the steps, and print the native/YADE ratio of this run, each YADE run paired with a
     /// native one.
     #[arg(long)]
     pub yade: bool,
@@ -246,7 +246,9 @@ LIGGGHTS 102x12x6 central, {} steps, one process: {ns:.2} ns per bond update \
 fn yade_reference(a: &ExplicitArgs) -> Result<()> {
     let m = beam_102("parallel-bond")?;
     let engine = crate::engine::by_name("yade")?;
-    let steps = (a.steps / 5).max(10);
+    // Half the steps: a YADE step is about 20 x slower, and a run shorter than a few seconds
+    // wanders more.
+    let steps = (a.steps / 2).max(10);
     let mut opts = RunOptions::default();
     for (k, v) in [
         ("max_steps", steps.to_string()),
@@ -331,27 +333,27 @@ pub fn explicit_suite(a: &ExplicitArgs) -> Result<i32> {
         crate::solver::explicit::vector_unit(),
         a.repeats
     );
-    let mut beams: Vec<(String, Model)> = vec![
-        ("102x12x6 central".into(), beam_102("central")?),
-        ("102x12x6 parallel-bond".into(), beam_102("parallel-bond")?),
-    ];
-    if !a.no_paper {
-        beams.push(("paper central".into(), paper_beam(&a.paper, "central")?));
-        beams.push((
-            "paper parallel-bond".into(),
-            paper_beam(&a.paper, "parallel-bond")?,
-        ));
-    }
-    if let Some(only) = &a.only {
-        beams.retain(|(name, _)| name.contains(only.as_str()));
-        if beams.is_empty() {
-            return Err(Error::Other(format!(
-                "--only {only:?} matches no beam (102x12x6 central, 102x12x6 parallel-bond, \
-                 paper central, paper parallel-bond)"
-            )));
-        }
-    }
     if !a.no_throughput {
+        let mut beams: Vec<(String, Model)> = vec![
+            ("102x12x6 central".into(), beam_102("central")?),
+            ("102x12x6 parallel-bond".into(), beam_102("parallel-bond")?),
+        ];
+        if !a.no_paper {
+            beams.push(("paper central".into(), paper_beam(&a.paper, "central")?));
+            beams.push((
+                "paper parallel-bond".into(),
+                paper_beam(&a.paper, "parallel-bond")?,
+            ));
+        }
+        if let Some(only) = &a.only {
+            beams.retain(|(name, _)| name.contains(only.as_str()));
+            if beams.is_empty() {
+                return Err(Error::Other(format!(
+                    "--only {only:?} matches no beam (102x12x6 central, 102x12x6 parallel-bond, \
+                     paper central, paper parallel-bond)"
+                )));
+            }
+        }
         println!(
             "\n| beam | balls | bonds | steps | ns per bond update per core (wall x threads) | (CPU time) |"
         );

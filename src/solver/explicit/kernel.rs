@@ -1,6 +1,6 @@
 //! Geometrically exact bond laws, one slot (bond) at a time, written so that loops over a run of
 //! slots vectorise: no branches on data, no calls, every input a contiguous slice (the bonded law
-//! over the `lane` type, eight slots per AVX-512 register).
+//! over the `lane` type, eight slots per AVX-512 register or pair of AVX2 registers).
 //!
 //! Both laws take the current bond vector r = D + (u_j - u_i) from the displacements and the
 //! family's reference vector D, and the stretch x = |r|^2/r0^2 - 1 in the cancellation-free form
@@ -560,8 +560,9 @@ pub enum BondState<'a> {
 }
 
 /// Bonded law on a run of slots, from and into `state`. W = 8 runs whole groups of eight slots
-/// in AVX-512 registers, W = 4 groups of four in AVX2 registers (only from code compiled with
-/// those features, on a CPU that has them), the rest one by one, with the same bits.
+/// in AVX-512 registers, W = 4 groups of eight in pairs of AVX2 registers, then of four (only
+/// from code compiled with those features, on a CPU that has them), the rest one by one, with the
+/// same bits.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn bonded_run<const W: usize>(
@@ -629,8 +630,8 @@ pub fn bonded_run<const W: usize>(
 #[target_feature(enable = "avx2,avx,fma")]
 #[inline(never)]
 unsafe fn groups_avx2<const PE: bool>(run: &mut Run, n: usize) -> usize {
-    let k = run.groups::<PE, super::lane::F64x4x2>(0, n);
-    run.groups::<PE, super::lane::F64x4>(k, n)
+    let k = run.groups::<PE, true, super::lane::F64x4x2>(0, n);
+    run.groups::<PE, true, super::lane::F64x4>(k, n)
 }
 
 /// One bonded run's slices, each at least as long as the run (checked by `bonded_run`).
@@ -658,7 +659,8 @@ impl Run<'_, '_> {
         let mut k = 0;
         #[cfg(target_arch = "x86_64")]
         if W == 8 {
-            k = self.groups::<PE, super::lane::F64x8>(0, n);
+            // (Measured with a plain index, on a machine with AVX-512.)
+            k = self.groups::<PE, false, super::lane::F64x8>(0, n);
         } else if W == 4 {
             // SAFETY: W = 4 only from code compiled with AVX2 and FMA, on a CPU with them.
             k = unsafe { groups_avx2::<PE>(self, n) };
@@ -672,12 +674,17 @@ impl Run<'_, '_> {
     /// The whole groups of L::LANES slots from slot `from` on, each slot of a group that has one
     /// beyond the series alone; returns where the groups end.
     #[inline(always)]
-    fn groups<const PE: bool, L: Lane>(&mut self, from: usize, n: usize) -> usize {
+    fn groups<const PE: bool, const OPAQUE: bool, L: Lane>(
+        &mut self,
+        from: usize,
+        n: usize,
+    ) -> usize {
         let mut k = from;
         while k + L::LANES <= n {
-            // An opaque index: with forty-odd streams, strength reduction would turn each
-            // address into an induction variable of its own, and spill them.
-            let at = std::hint::black_box(k);
+            // OPAQUE: an opaque index. With forty-odd streams, strength reduction turned
+            // addresses into induction variables of their own and spilled them (AVX2 code,
+            // where it was measured; the AVX-512 path keeps the index it was measured with).
+            let at = if OPAQUE { std::hint::black_box(k) } else { k };
             // SAFETY: slots at..at + LANES lie in the run (loop condition).
             if !unsafe { self.group::<false, PE, L>(at) } {
                 for s in at..at + L::LANES {
