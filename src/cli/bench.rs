@@ -188,6 +188,24 @@ pub fn throughput(model: &Model, steps: u64, repeats: usize) -> Result<(f64, f64
     Ok((median(ns), median(cpu)))
 }
 
+/// `repeats` runs of another engine's ns per bond update on `m`, each followed by a native
+/// throughput run of `a.steps` on the same beam: the median of theirs and of the ratios
+/// native / theirs.
+fn paired(
+    m: &Model,
+    a: &ExplicitArgs,
+    mut theirs: impl FnMut() -> Result<f64>,
+) -> Result<(f64, f64)> {
+    let (mut ns, mut ratios) = (Vec::new(), Vec::new());
+    for _ in 0..a.repeats.max(1) {
+        let t = theirs()?;
+        let (ours, _) = throughput(m, a.steps, 1)?;
+        ns.push(t);
+        ratios.push(ours / t);
+    }
+    Ok((median(ns), median(ratios)))
+}
+
 /// LIGGGHTS's ns per bond update (its loop time over steps and bonds) on the 102x12x6 central
 /// lattice, median of `repeats` runs, each followed by the native solver on the same beam.
 fn liggghts_reference(a: &ExplicitArgs) -> Result<()> {
@@ -198,9 +216,7 @@ fn liggghts_reference(a: &ExplicitArgs) -> Result<()> {
         .insert("max_steps".into(), a.steps.to_string());
     // Never converged within the steps: every run times the same number of steps.
     opts.settings.insert("tolerance".into(), "1e-15".into());
-    let mut theirs = Vec::new();
-    let mut ratios = Vec::new();
-    for _ in 0..a.repeats.max(1) {
+    let (ns, ratio) = paired(&m, a, || {
         // The run stops at max_steps unconverged, which the engine reports as an error: the
         // loop time is read from its screen output in a directory the bench owns.
         let dir = tempfile::Builder::new()
@@ -222,13 +238,8 @@ fn liggghts_reference(a: &ExplicitArgs) -> Result<()> {
                 outcome.err().map(|e| format!(": {e}")).unwrap_or_default()
             )));
         };
-        let ns = screen.loop_time_s * 1e9 / (screen.loop_steps as f64 * m.bonds.len() as f64);
-        let (ours, _) = throughput(&m, a.steps, 1)?;
-        theirs.push(ns);
-        ratios.push(ours / ns);
-    }
-    let ns = median(theirs);
-    let ratio = median(ratios);
+        Ok(screen.loop_time_s * 1e9 / (screen.loop_steps as f64 * m.bonds.len() as f64))
+    })?;
     println!(
         "
 LIGGGHTS 102x12x6 central, {} steps, one process: {ns:.2} ns per bond update \
@@ -259,21 +270,14 @@ fn yade_reference(a: &ExplicitArgs) -> Result<()> {
     ] {
         opts.settings.insert(k.into(), v);
     }
-    let mut theirs = Vec::new();
-    let mut ratios = Vec::new();
-    for _ in 0..a.repeats.max(1) {
-        let r = engine.run(&m, &opts)?;
-        let ns = r
+    let (ns, ratio) = paired(&m, a, || {
+        engine
+            .run(&m, &opts)?
             .info
             .get("ns_per_interaction_step")
             .and_then(|v| v.as_f64())
-            .ok_or_else(|| Error::Other("the YADE run reported no step time".into()))?;
-        let (ours, _) = throughput(&m, a.steps, 1)?;
-        theirs.push(ns);
-        ratios.push(ours / ns);
-    }
-    let ns = median(theirs);
-    let ratio = median(ratios);
+            .ok_or_else(|| Error::Other("the YADE run reported no step time".into()))
+    })?;
     println!(
         "
 YADE 102x12x6 parallel-bond, {steps} steps, one thread: {ns:.1} ns per bond update (median \
