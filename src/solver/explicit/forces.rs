@@ -590,8 +590,8 @@ fn gather<'a>(c: &Ctx<'a>, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
         }
     };
     // The families with an i end and a j end on every ball of the block (the common case) are
-    // added first, up to four in one pass over the sums: each pass reads and writes the sums
-    // once, and stores are what a pass is short of (one per ball and component per pass).
+    // added first, up to MAX_BATCH in one pass over the sums, which reads and writes each sum
+    // once for all of them.
     let covers = |fam: &Family| {
         let ((lo, hi), (jl, jh)) = (fam.i_end(), fam.j_end());
         lo <= p0 && p1 <= hi && jl <= p0 && p1 <= jh
@@ -605,7 +605,7 @@ fn gather<'a>(c: &Ctx<'a>, ch: &mut Chunk, p0: usize, p1: usize) -> Sums {
         }
     }
     let batched = &full[..n_full];
-    for batch in batched.chunks(4) {
+    for batch in batched.chunks(MAX_BATCH) {
         let (af, at) = (&mut af, &mut at);
         match batch.len() {
             4 => add_batch::<4>(c, &ch.ring, batch, p0, af, at, fresh),
