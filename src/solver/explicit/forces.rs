@@ -778,8 +778,9 @@ fn add_batch<const N: usize>(
     }
 }
 
-/// Families per `add_batch` pass.
+/// Families per `add_batch` pass (`gather` has a match arm for each batch size up to it).
 const MAX_BATCH: usize = 4;
+const _: () = assert!(MAX_BATCH == 4);
 
 /// dst = (dst +) (a_0 -+ b_0) + (a_1 -+ b_1) + ... in that order (dst left out when `fresh`;
 /// + between a and b when SUM).
