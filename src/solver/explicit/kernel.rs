@@ -401,18 +401,18 @@ pub fn bonded_lanes<const EXACT: bool, L: Lane>(c: &BondedConst, x: &BondedIn<L>
 
 /// The relative rotation of a bond's ends (see `relative_rotation`).
 #[derive(Clone, Copy)]
-pub struct RelativeRotation<L> {
+struct RelativeRotation<L> {
     /// Rotation vector (rad), zero on a ghost slot.
-    pub psi: [L; 3],
+    psi: [L; 3],
     /// |v|^2 of the relative quaternion, zero on a ghost slot: beyond SERIES_LIMIT_SQ the
     /// series of `psi` is out of its range.
-    pub s2v: L,
+    s2v: L,
 }
 
 /// The rotation vector psi of q_i q_j^* = (w, v): 2 asin(|v|)/|v| v, with the angle taken in
 /// [-pi, pi] (q and -q are the same rotation). EXACT uses atan2 instead of the series.
 #[inline(always)]
-pub fn relative_rotation<const EXACT: bool, L: Lane>(
+fn relative_rotation<const EXACT: bool, L: Lane>(
     qi: [L; 4],
     qj: [L; 4],
     mask: L,
@@ -449,9 +449,10 @@ pub fn relative_rotation<const EXACT: bool, L: Lane>(
     }
 }
 
-/// The bonded law given the relative rotation of the slot's ends (x.qi and x.qj unread).
+/// The bonded law given the relative rotation of the slot's ends (x.qi and x.qj unread). Apart
+/// from `bonded_lanes`: folded back into it, the AVX2 law ran about 3 % slower (paired runs).
 #[inline(always)]
-pub fn bonded_given_rotation<const EXACT: bool, L: Lane>(
+fn bonded_given_rotation<const EXACT: bool, L: Lane>(
     c: &BondedConst,
     x: &BondedIn<L>,
     rot: RelativeRotation<L>,
@@ -659,7 +660,6 @@ impl Run<'_, '_> {
         let mut k = 0;
         #[cfg(target_arch = "x86_64")]
         if W == 8 {
-            // (Measured with a plain index, on a machine with AVX-512.)
             k = self.groups::<PE, false, super::lane::F64x8>(0, n);
         } else if W == 4 {
             // SAFETY: W = 4 only from code compiled with AVX2 and FMA, on a CPU with them.
