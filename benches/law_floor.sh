@@ -78,16 +78,13 @@ with open(f"{work}/loop.s", "w") as f:
         if not op.startswith("j"):
             args = re.sub(r"-?0x[0-9a-f]+\(%rip\)", "0(%rip)", re.sub(r"\s*#.*", "", args))
             f.write(f"{op} {args}\n")
-step = 0.0
+# Samples of the step's routines, and of the force pass's among them (percent of all).
+step = routine = 0.0
 for line in open(f"{work}/report.txt"):
-    m = re.match(r"\s+([\d.]+)%.*solver::explicit::(forces|integrate|fire)", line)
+    m = re.match(r"\s+([\d.]+)%.*solver::explicit::(forces|integrate|fire)(::chunk_avx)?", line)
     if m:
         step += float(m.group(1))
-routine = 0.0
-for line in open(f"{work}/report.txt"):
-    m = re.match(r"\s+([\d.]+)%.*solver::explicit::forces::chunk_avx", line)
-    if m:
-        routine += float(m.group(1))
+        routine += float(m.group(1)) if m.group(3) else 0.0
 print(f"loop: {len(hot)} instructions per 8 slots; loads {mix['load'] + mix['load spill']} "
       f"({mix['load spill']} off the stack), stores {mix['store'] + mix['store spill']} "
       f"({mix['store spill']} off the stack)")
