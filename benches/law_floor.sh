@@ -19,7 +19,8 @@ cargo build --release --quiet
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 bench="target/release/bbr-dem bench explicit --no-convergence --no-paper --repeats 3 --threads 1"
-RAYON_NUM_THREADS=1 perf record -q -o "$work/perf.data" $bench --only "102x12x6 parallel" \
+# No build-id cache: a stale cached copy of an earlier build would be annotated instead.
+RAYON_NUM_THREADS=1 perf record -q --no-buildid-cache -o "$work/perf.data" $bench --only "102x12x6 parallel" \
   >"$work/bench.txt" 2>&1
 unit=$(grep -o '[a-z0-9]* vector unit' "$work/bench.txt" | cut -d' ' -f1)
 case "$unit" in
