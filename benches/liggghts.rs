@@ -7,8 +7,8 @@
 use bbr_dem::engine::liggghts::Liggghts;
 use bbr_dem::engine::{self, RunOptions};
 use bbr_dem::measure::Measures;
+use bbr_dem::model::spec::Scene;
 use bbr_dem::model::Model;
-use bbr_dem::scene::Scene;
 use bbr_dem::solver::implicit;
 
 fn beam(nx: usize, ny: usize, nz: usize) -> Model {

@@ -2,7 +2,7 @@
 //! layer at the midspan section, S by Eq. 14, support reactions, profiles for the plots, and a
 //! per-ball stress for the field output.
 
-use crate::bond_law::{self, BondForce};
+use crate::model::law::{self, BondForce};
 use crate::model::Model;
 use crate::result::RunResult;
 use crate::theory::Theory;
@@ -33,7 +33,7 @@ impl Measures {
         let deflection_m = midspan_deflection_m(model, u);
         let sigma11_layers_pa = sigma11_layers(model, &result.bond_forces);
         let theory = Theory::of(model);
-        let (fsum, _) = bond_law::particle_loads(model, &result.bond_forces);
+        let (fsum, _) = law::particle_loads(model, &result.bond_forces);
         let nx = model.lattice.nx;
         let (mut left, mut right) = (0.0, 0.0);
         for &p in &model.groups.supports {

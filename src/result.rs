@@ -1,7 +1,7 @@
 //! What an engine returns: the raw answer (displacements, rotations, bond forces) and how it was
 //! reached. Measures are computed from this by the same Rust code for every engine.
 
-use crate::bond_law::BondForce;
+use crate::model::law::BondForce;
 use serde::{Deserialize, Serialize};
 
 /// Which kinematics produced the answer.

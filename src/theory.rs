@@ -149,7 +149,7 @@ pub fn bond_bending_rigidity_nm2(model: &Model) -> f64 {
         .groups
         .section
         .iter()
-        .filter(|s| model.bonds[s.bond].kind == crate::lattice::BondKind::Axis)
+        .filter(|s| model.bonds[s.bond].kind == crate::model::lattice::BondKind::Axis)
         .map(|s| {
             let b = &model.bonds[s.bond];
             let weight: f64 = s.shares.iter().map(|(_, w)| w).sum();

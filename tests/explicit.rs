@@ -2,13 +2,13 @@
 //! regime, energy conservation without damping, the analytic frequency of one bond, the
 //! stability bound, and bit-identical results at any thread count.
 
-use bbr_dem::bond::BondStiffness;
 use bbr_dem::engine::RunOptions;
-use bbr_dem::lattice::BondKind;
 use bbr_dem::measure::Measures;
+use bbr_dem::model::lattice::BondKind;
+use bbr_dem::model::spec::Scene;
+use bbr_dem::model::stiffness::BondStiffness;
 use bbr_dem::model::{Bond, Model, Particle};
 use bbr_dem::result::RunResult;
-use bbr_dem::scene::Scene;
 use bbr_dem::solver::{explicit, implicit};
 use bbr_dem::Error;
 

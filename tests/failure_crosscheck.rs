@@ -4,8 +4,8 @@
 #![cfg(feature = "crosscheck")]
 
 use bbr_dem::engine::{yade_failure, RunOptions};
+use bbr_dem::model::spec::Scene;
 use bbr_dem::model::Model;
-use bbr_dem::scene::Scene;
 use bbr_dem::solver::explicit;
 use bbr_dem::solver::failure::{self, FailureSettings};
 

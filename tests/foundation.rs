@@ -1,11 +1,11 @@
 //! The foundation against values derived independently: statics (reactions), symmetry, the
 //! homogenised moduli of both lattices, beam theory under refinement, and the refusals.
 
-use bbr_dem::bond_law;
 use bbr_dem::error::Error;
 use bbr_dem::measure::{ball_stress, Measures};
+use bbr_dem::model::law;
+use bbr_dem::model::spec::Scene;
 use bbr_dem::model::Model;
-use bbr_dem::scene::Scene;
 use bbr_dem::solver::implicit;
 use bbr_dem::theory::Theory;
 use std::path::Path;
@@ -66,7 +66,7 @@ fn displacement_field_is_symmetric_about_midspan() {
     for name in ["small_parallel.toml", "small_central.toml"] {
         let m = Model::from_scene(&scene_file(name)).unwrap();
         let r = implicit::solve_with(&m, false).unwrap();
-        let g = bbr_dem::lattice::Grid::of(&m.lattice);
+        let g = bbr_dem::model::lattice::Grid::of(&m.lattice);
         let umax = r
             .displacement_m
             .iter()
@@ -98,8 +98,8 @@ fn block_stress(bond: &str, eps: [[f64; 3]; 3]) -> ([f64; 6], Model) {
         .collect();
     let rot = vec![[0.0; 3]; m.particles.len()];
     let rot = (m.dofs_per_particle() == 6).then_some(rot.as_slice());
-    let forces = bond_law::bond_forces(&m, &disp, rot);
-    let centre = bbr_dem::lattice::Grid::of(&m.lattice).id(2, 2, 2);
+    let forces = law::bond_forces(&m, &disp, rot);
+    let centre = bbr_dem::model::lattice::Grid::of(&m.lattice).id(2, 2, 2);
     (ball_stress(&m, &forces)[centre], m)
 }
 
@@ -113,7 +113,7 @@ fn homogenised_moduli_from_a_uniform_strain() {
         let b = &m.bonds;
         let axis = b
             .iter()
-            .find(|b| b.kind == bbr_dem::lattice::BondKind::Axis)
+            .find(|b| b.kind == bbr_dem::model::lattice::BondKind::Axis)
             .unwrap()
             .stiffness;
         let h = m.homogenised;
@@ -129,7 +129,7 @@ fn homogenised_moduli_from_a_uniform_strain() {
             let k1 = axis.kn_n_per_m;
             let k2 = b
                 .iter()
-                .find(|b| b.kind == bbr_dem::lattice::BondKind::FaceDiagonal)
+                .find(|b| b.kind == bbr_dem::model::lattice::BondKind::FaceDiagonal)
                 .unwrap()
                 .stiffness
                 .kn_n_per_m;

@@ -6,9 +6,9 @@
 use bbr_dem::engine::liggghts::Liggghts;
 use bbr_dem::engine::{self, Engine, RunOptions};
 use bbr_dem::measure::Measures;
+use bbr_dem::model::spec::Scene;
 use bbr_dem::model::Model;
 use bbr_dem::result::RunResult;
-use bbr_dem::scene::Scene;
 use bbr_dem::solver::implicit;
 
 /// Load factor of the comparisons: LIGGGHTS is geometrically exact, and on these stubby beams

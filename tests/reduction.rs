@@ -1,8 +1,8 @@
 //! "Model only what a scene needs": every reduction gives the full model's answer.
 
-use bbr_dem::bond::BondStiffness;
+use bbr_dem::model::spec::Scene;
+use bbr_dem::model::stiffness::BondStiffness;
 use bbr_dem::model::{BondModel, Model};
-use bbr_dem::scene::Scene;
 use bbr_dem::solver::implicit;
 
 fn model(bond: &str, nx: usize, ny: usize, nz: usize) -> Model {

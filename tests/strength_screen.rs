@@ -2,8 +2,8 @@
 //! lattice's fast path (no contact list, no neighbour search), and gives its answer.
 
 use bbr_dem::engine::{self, RunOptions};
+use bbr_dem::model::spec::Scene;
 use bbr_dem::model::Model;
-use bbr_dem::scene::Scene;
 use bbr_dem::solver::implicit;
 
 fn model(strength: &str) -> Model {

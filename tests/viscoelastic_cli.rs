@@ -16,7 +16,7 @@ fn root() -> &'static Path {
 fn shipped_synthetic_file_is_what_the_generator_makes() {
     let shipped =
         std::fs::read_to_string(root().join("compare/data/bbr_synthetic_gm5.csv")).unwrap();
-    assert_eq!(shipped, bbr_dem::synthetic::shipped_gm5_csv());
+    assert_eq!(shipped, bbr_dem::bbr::synthetic::shipped_gm5_csv());
     assert!(shipped.starts_with("# SYNTHETIC DATA"));
 }
 
@@ -51,7 +51,7 @@ fn fit_then_bbr_with_the_fitted_model() {
         assert!(fit_dir.join(f).exists(), "{f}");
     }
     // The gm5 fit of data made from Table 2's gm5 gives back its E(60 s) = 192.8 MPa.
-    let fitted = bbr_dem::viscoelastic::NamedMaterial::from_preset_or_file(
+    let fitted = bbr_dem::bbr::viscoelastic::NamedMaterial::from_preset_or_file(
         fit_dir.join("gm5.json").to_str().unwrap(),
     )
     .unwrap();

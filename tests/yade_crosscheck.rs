@@ -15,9 +15,9 @@
 
 use bbr_dem::engine::{self, RunOptions};
 use bbr_dem::measure::Measures;
+use bbr_dem::model::spec::Scene;
 use bbr_dem::model::Model;
 use bbr_dem::result::RunResult;
-use bbr_dem::scene::Scene;
 use bbr_dem::solver::implicit;
 use std::path::{Path, PathBuf};
 

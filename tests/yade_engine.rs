@@ -2,11 +2,11 @@
 //! tests/fixtures/yade/, and each error path (fake YADE packages stand in for the failures;
 //! they need only python3).
 
-use bbr_dem::bond_law::BondForce;
 use bbr_dem::engine::yade::{self, Settings, Yade};
 use bbr_dem::engine::{Engine, RunOptions};
+use bbr_dem::model::law::BondForce;
+use bbr_dem::model::spec::Scene;
 use bbr_dem::model::Model;
-use bbr_dem::scene::Scene;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

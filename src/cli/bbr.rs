@@ -2,18 +2,18 @@
 //! method (one elastic solve per time with E(t), all from one factorization), and the true
 //! creep run of the same beam, with S(t), m(60), the Superpave check and the deflection window.
 
-use crate::bbr::{self, Curve, KeyModulus, MValue, Superpave};
-use crate::creep::{self, CreepOptions};
+use crate::bbr::creep::{self, CreepOptions};
+use crate::bbr::keytime::{self as bbr, Curve, KeyModulus, MValue, Superpave};
+use crate::bbr::viscoelastic::NamedMaterial;
 use crate::error::{Error, Result};
 use crate::measure;
+use crate::model::spec::Scene;
 use crate::model::Model;
-use crate::output;
-use crate::plot::{Chart, Mark};
+use crate::report::output;
+use crate::report::plot::{Chart, Mark};
 use crate::result::Timer;
-use crate::scene::Scene;
 use crate::solver::implicit::Factored;
 use crate::theory::Theory;
-use crate::viscoelastic::NamedMaterial;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget};
 use serde::Serialize;

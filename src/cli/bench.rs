@@ -8,8 +8,8 @@
 
 use crate::engine::RunOptions;
 use crate::error::{Error, Result};
+use crate::model::spec::Scene;
 use crate::model::Model;
-use crate::scene::Scene;
 use crate::solver::explicit::{self, Damping, Settings};
 use clap::{Args, Subcommand};
 use std::time::Instant;

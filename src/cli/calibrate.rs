@@ -1,11 +1,11 @@
 //! `bbr-dem calibrate SCENE`: the alpha calibration of Fig. 3 under every reading of Eqs. 6-7
 //! and of Eq. 14's dimensions, with the homogenised closed form beside it.
 
-use crate::calibrate::{self, Calibration, CalibrationSpec};
+use crate::bbr::calibrate::{self, Calibration, CalibrationSpec};
 use crate::error::{Error, Result};
-use crate::output;
-use crate::plot::{Chart, Mark};
-use crate::scene::{ParallelRadius, Scene};
+use crate::model::spec::{ParallelRadius, Scene};
+use crate::report::output;
+use crate::report::plot::{Chart, Mark};
 use clap::Args;
 use std::path::PathBuf;
 

@@ -3,9 +3,9 @@
 
 use crate::engine::{self, RunOptions};
 use crate::error::{Error, Result};
-use crate::failure_output::{self, FailureFile};
+use crate::model::spec::Scene;
 use crate::model::Model;
-use crate::scene::Scene;
+use crate::report::failure::{self as failure_output, FailureFile};
 use crate::solver::failure::{self, FailureSettings};
 use clap::Args;
 use std::path::PathBuf;

@@ -2,12 +2,12 @@
 //! parameters, R^2 and RMSE, the data and curves, and a chart of the data against every model
 //! (Figs. 6-7).
 
-use crate::bbr_data::{self, BbrData, BeamDimensions, StiffnessSource};
+use crate::bbr::data::{self, BbrData, BeamDimensions, StiffnessSource};
+use crate::bbr::fit::{self, FitModel, FitOptions, FitResult, Weighting};
+use crate::bbr::viscoelastic::NamedMaterial;
 use crate::error::{Error, Result};
-use crate::fit::{self, FitModel, FitOptions, FitResult, Weighting};
-use crate::output;
-use crate::plot::{Chart, Mark};
-use crate::viscoelastic::NamedMaterial;
+use crate::report::output;
+use crate::report::plot::{Chart, Mark};
 use clap::Args;
 use serde::Serialize;
 use std::path::PathBuf;
@@ -71,7 +71,7 @@ pub fn main(a: FitArgs) -> Result<i32> {
         width_m: a.width_mm * 1e-3,
         height_m: a.height_mm * 1e-3,
     };
-    let data = bbr_data::read(&a.data, dims, a.from_time)?;
+    let data = data::read(&a.data, dims, a.from_time)?;
     let opts = FitOptions {
         weighting,
         ..Default::default()

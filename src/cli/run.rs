@@ -3,10 +3,10 @@
 use crate::engine::{self, RunOptions};
 use crate::error::{Error, Result};
 use crate::measure::Measures;
+use crate::model::spec::Scene;
 use crate::model::Model;
-use crate::output::{self, ResultFile};
+use crate::report::output::{self, ResultFile};
 use crate::result::Timer;
-use crate::scene::Scene;
 use clap::Args;
 use std::path::PathBuf;
 

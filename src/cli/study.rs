@@ -95,7 +95,7 @@ pub fn main(a: StudyArgs, threads: Option<usize>) -> Result<i32> {
                 outcomes.push(o);
             }
             std::fs::create_dir_all(&s.out).map_err(|e| Error::io(&s.out, e))?;
-            crate::output::write_json(&s.out.join("stability.json"), &outcomes)?;
+            crate::report::output::write_json(&s.out.join("stability.json"), &outcomes)?;
             let md = stability::markdown(&outcomes);
             std::fs::write(s.out.join("stability.md"), &md).map_err(|e| Error::io(&s.out, e))?;
             print!("{md}");

@@ -8,8 +8,8 @@ pub mod suite;
 
 use crate::engine::{self, RunOptions};
 use crate::error::{Error, Result};
+use crate::model::spec::Scene;
 use crate::model::Model;
-use crate::scene::Scene;
 use crate::theory::Theory;
 use compare::{Row, Verdict};
 use record::{RunRecord, RunStatus};
@@ -332,7 +332,9 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
                 rep.wall_time_s = start.elapsed().as_secs_f64();
                 rep.refresh_verdict();
                 // Partial results survive an interrupted suite.
-                if let Err(e) = crate::output::write_json(&opts.out.join("report.json"), &*rep) {
+                if let Err(e) =
+                    crate::report::output::write_json(&opts.out.join("report.json"), &*rep)
+                {
                     *write_error.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
                 }
                 drop(rep);

@@ -6,13 +6,13 @@ use super::record::RunStatus;
 use super::suite::Regime;
 use super::{CaseReport, Report};
 use crate::error::{Error, Result};
-use crate::plot::{Chart, Mark};
+use crate::report::plot::{Chart, Mark};
 use std::fmt::Write as _;
 use std::path::Path;
 
 pub fn write_all(dir: &Path, rep: &Report) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    crate::output::write_json(&dir.join("report.json"), rep)?;
+    crate::report::output::write_json(&dir.join("report.json"), rep)?;
     write_rows_csv(&dir.join("rows.csv"), rep)?;
     write_runs_csv(&dir.join("runs.csv"), rep)?;
     for c in &rep.cases {

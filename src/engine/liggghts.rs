@@ -24,8 +24,8 @@
 //! geometrically exact).
 
 use super::{Engine, RunOptions};
-use crate::bond_law::{self, BondForce};
 use crate::error::{Error, Result};
+use crate::model::law::{self, BondForce};
 use crate::model::{BondModel, Model};
 use crate::result::{Convergence, Kinematics, RunResult, Timer};
 use crate::theory::{self, Theory};
@@ -200,7 +200,7 @@ impl Plan {
         let load_norm_n = model
             .loads
             .iter()
-            .map(|(_, f)| bond_law::dot(*f, *f))
+            .map(|(_, f)| law::dot(*f, *f))
             .sum::<f64>()
             .sqrt();
         let reference_mass = reference_mass_kg(model);
@@ -387,14 +387,11 @@ pub fn highest_mode_rad_s(model: &Model) -> f64 {
         for b in &model.bonds {
             let nv = model.bond_normal(b);
             let (si, sj) = (inv_sqrt_m[b.i], inv_sqrt_m[b.j]);
-            let stretch = bond_law::dot(
-                nv,
-                bond_law::sub(bond_law::scale(v[b.j], sj), bond_law::scale(v[b.i], si)),
-            );
-            let f = bond_law::scale(nv, b.stiffness.kn_n_per_m * stretch);
+            let stretch = law::dot(nv, law::sub(law::scale(v[b.j], sj), law::scale(v[b.i], si)));
+            let f = law::scale(nv, b.stiffness.kn_n_per_m * stretch);
             // Gradient of kn s^2 / 2 with respect to the scaled coordinates of i and j.
-            w[b.i] = bond_law::sub(w[b.i], bond_law::scale(f, si));
-            w[b.j] = bond_law::add(w[b.j], bond_law::scale(f, sj));
+            w[b.i] = law::sub(w[b.i], law::scale(f, si));
+            w[b.j] = law::add(w[b.j], law::scale(f, sj));
         }
         let (mut vw, mut vv, mut ww) = (0.0, 0.0, 0.0);
         for p in 0..n {
@@ -457,7 +454,7 @@ impl Types {
             model.groups.deflection.iter().copied().collect();
         let mut load = vec![[0.0; 3]; model.particles.len()];
         for &(p, f) in &model.loads {
-            load[p] = bond_law::add(load[p], f);
+            load[p] = law::add(load[p], f);
         }
         type AtomKey = ([bool; 3], [u64; 3], u64, bool);
         let mut atom_index: HashMap<AtomKey, usize> = HashMap::new();
@@ -1023,15 +1020,15 @@ pub fn parse_bond_forces(
                 w[3], w[4]
             ));
         }
-        let rij = bond_law::sub(positions[j], positions[i]);
-        let len = bond_law::dot(rij, rij).sqrt();
+        let rij = law::sub(positions[j], positions[i]);
+        let len = law::dot(rij, rij).sqrt();
         if (len - dist).abs() > 1e-9 * model.bonds[k].rest_length_m {
             return Err(format!(
                 "{BONDS_FILE}: bond {a}-{b} is {dist} m long there but {len} m from {POSITIONS_FILE}"
             ));
         }
         let tension = -force;
-        forces[k].force_on_i_n = bond_law::scale(rij, tension / len);
+        forces[k].force_on_i_n = law::scale(rij, tension / len);
     }
     Ok(forces)
 }
@@ -1375,7 +1372,7 @@ impl Liggghts {
         let displacement: Vec<[f64; 3]> = positions
             .iter()
             .zip(&model.particles)
-            .map(|(x, p)| bond_law::sub(*x, p.position_m))
+            .map(|(x, p)| law::sub(*x, p.position_m))
             .collect();
         let residual =
             crate::solver::implicit::relative_residual(model, &displacement, None, &forces);
@@ -1664,7 +1661,7 @@ impl Engine for Liggghts {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::Scene;
+    use crate::model::spec::Scene;
     use std::collections::{BTreeSet, HashSet};
     use std::os::unix::process::ExitStatusExt;
 
@@ -1962,7 +1959,7 @@ mod tests {
         let n = free.len();
         let mut k = nalgebra::DMatrix::<f64>::zeros(n, n);
         for b in &m.bonds {
-            let kb = bond_law::bond_stiffness_matrix(m, b, 3);
+            let kb = law::bond_stiffness_matrix(m, b, 3);
             let dofs: Vec<(usize, usize)> = (0..3)
                 .map(|a| (b.i, a))
                 .chain((0..3).map(|a| (b.j, a)))
@@ -2079,21 +2076,21 @@ mod tests {
         let u: Vec<[f64; 3]> = x
             .iter()
             .zip(&m.particles)
-            .map(|(x, p)| bond_law::sub(*x, p.position_m))
+            .map(|(x, p)| law::sub(*x, p.position_m))
             .collect();
         // Statics: the bond forces balance the loads on every free DOF.
         let r = crate::solver::implicit::relative_residual(&m, &u, None, &forces);
         assert!(r < 1e-8, "residual {r}");
         let fmax = forces
             .iter()
-            .map(|f| bond_law::dot(f.force_on_i_n, f.force_on_i_n).sqrt())
+            .map(|f| law::dot(f.force_on_i_n, f.force_on_i_n).sqrt())
             .fold(0.0, f64::max);
         for (b, f) in m.bonds.iter().zip(&forces) {
             // Harmonic spring on the current length, pulling i toward j in tension.
-            let rij = bond_law::sub(x[b.j], x[b.i]);
-            let len = bond_law::dot(rij, rij).sqrt();
+            let rij = law::sub(x[b.j], x[b.i]);
+            let len = law::dot(rij, rij).sqrt();
             let tension = b.stiffness.kn_n_per_m * (len - b.rest_length_m);
-            let expected = bond_law::scale(rij, tension / len);
+            let expected = law::scale(rij, tension / len);
             for a in 0..3 {
                 assert!((f.force_on_i_n[a] - expected[a]).abs() < 1e-9 * fmax);
             }

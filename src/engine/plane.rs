@@ -9,7 +9,7 @@
 //! stiffness bound lacks the y-bonds' share). The row's answer is copied to every row and the
 //! y-bonds get zero force, so the measures are computed on the full beam as for any engine.
 
-use crate::bond_law::BondForce;
+use crate::model::law::BondForce;
 use crate::model::{Groups, Model, SectionBond};
 use crate::result::RunResult;
 use std::collections::HashMap;
@@ -32,7 +32,7 @@ impl RowModel {
         if full.is_failure_scene() {
             return Err("bonds can break (a crack need not stay uniform across the width)".into());
         }
-        crate::solver::symmetry::plane_problem(full)?;
+        crate::model::symmetry::plane_problem(full)?;
         let mut sub_of = vec![usize::MAX; full.particles.len()];
         let mut particles = Vec::new();
         let mut fixed = Vec::new();
@@ -198,7 +198,7 @@ impl RowModel {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::Scene;
+    use crate::model::spec::Scene;
 
     fn model(bond: &str) -> Model {
         let s = Scene::from_toml(

@@ -19,8 +19,8 @@
 //! environment variables [`PYTHON_ENV`] and [`LIB_ENV`].
 
 use super::{Engine, RunOptions};
-use crate::bond_law::{bond_stiffness_matrix, BondForce};
 use crate::error::{Error, Result};
+use crate::model::law::{bond_stiffness_matrix, BondForce};
 use crate::model::{BondModel, Model};
 use crate::result::{Convergence, Kinematics, RunResult, Timer};
 use serde::{Deserialize, Serialize};
@@ -959,7 +959,7 @@ impl Engine for Yade {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::Scene;
+    use crate::model::spec::Scene;
     use nalgebra::DMatrix;
 
     fn beam(model: &str, nx: usize, ny: usize, nz: usize) -> Model {

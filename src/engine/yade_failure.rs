@@ -12,8 +12,8 @@
 
 use super::yade::{self, Yade};
 use crate::error::{Error, Result};
+use crate::model::spec::{BondSpec, LoadControl};
 use crate::model::{BondModel, Model};
-use crate::scene::{BondSpec, LoadControl};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::process::Command;
@@ -170,8 +170,8 @@ fn contact_share(model: &Model, k: usize) -> Result<(f64, f64)> {
         BondSpec::ParallelBond { alpha, .. } => {
             let (fa, fb) = (model.modulus_factor[b.i], model.modulus_factor[b.j]);
             let e = model.youngs_modulus_pa * 2.0 * fa * fb / (fa + fb);
-            let (ec, _) = crate::bond::split_modulus(e, alpha);
-            let k = crate::bond::contact_bond_stiffness(
+            let (ec, _) = crate::model::stiffness::split_modulus(e, alpha);
+            let k = crate::model::stiffness::contact_bond_stiffness(
                 ec,
                 model.particles[b.i].radius_m,
                 model.particles[b.j].radius_m,

@@ -81,7 +81,7 @@ pub fn check_mechanism(model: &Model) -> Result<()> {
     let no_diagonals = !model
         .bonds
         .iter()
-        .any(|b| b.kind == crate::lattice::BondKind::FaceDiagonal);
+        .any(|b| b.kind == crate::model::lattice::BondKind::FaceDiagonal);
     if springs < free {
         let modes = if no_diagonals {
             "shear of every lattice cell in the xy, xz and yz planes (there are no face-diagonal \
@@ -156,7 +156,7 @@ fn free_rigid_modes(model: &Model, comp: &[usize], ndof: usize) -> Vec<String> {
         if a < 3 {
             let mut ev = [0.0; 3];
             ev[e] = 1.0;
-            let u = crate::bond_law::cross(ev, r);
+            let u = crate::model::law::cross(ev, r);
             u[a]
         } else if a - 3 == e {
             1.0
@@ -227,7 +227,7 @@ fn free_rigid_modes(model: &Model, comp: &[usize], ndof: usize) -> Vec<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::Scene;
+    use crate::model::spec::Scene;
 
     fn model(text_extra: &str) -> Model {
         let s = Scene::from_toml(

@@ -6,9 +6,9 @@
 //! stiffness, and a unit diagonal makes the singularity test a plain pivot threshold.
 
 use super::ordering::{nested_dissection, Graph};
-use super::symmetry::Reduction;
-use crate::bond_law::{self, bond_stiffness_matrix};
 use crate::error::{Error, Result};
+use crate::model::law::{self, bond_stiffness_matrix};
+use crate::model::symmetry::Reduction;
 use crate::model::{Model, DOF_NAMES};
 use crate::result::{Convergence, Kinematics, RunResult, Timer};
 use faer::dyn_stack::{MemBuffer, MemStack};
@@ -346,7 +346,7 @@ fn restore_pins(model: &Model, disp: &mut [[f64; 3]], mut rot: Option<&mut [[f64
         let mut e = [0.0; 3];
         e[m - 3] = 1.0;
         if a < 3 {
-            bond_law::cross(e, r)[a]
+            law::cross(e, r)[a]
         } else if a - 3 == m - 3 {
             1.0 / d
         } else {
@@ -616,7 +616,7 @@ pub fn solve_with(model: &Model, reduce: bool) -> Result<RunResult> {
     let mut timer = Timer::start();
     let (disp, rot) = factored.solve(model, 1.0, 1.0);
     timer.lap("solve");
-    let forces = bond_law::bond_forces(model, &disp, rot.as_deref());
+    let forces = law::bond_forces(model, &disp, rot.as_deref());
     timer.lap("bond forces");
     let mut timings = factored.timings_s.clone();
     timings.extend(timer.into_phases());
@@ -661,11 +661,11 @@ pub fn relative_residual(
     model: &Model,
     _disp: &[[f64; 3]],
     rot: Option<&[[f64; 3]]>,
-    forces: &[bond_law::BondForce],
+    forces: &[law::BondForce],
 ) -> f64 {
-    let (mut f, m) = bond_law::particle_loads(model, forces);
+    let (mut f, m) = law::particle_loads(model, forces);
     for &(p, load) in &model.loads {
-        f[p] = bond_law::add(f[p], load);
+        f[p] = law::add(f[p], load);
     }
     let mut sum = 0.0;
     for (p, fp) in f.iter().enumerate() {
@@ -686,7 +686,7 @@ pub fn relative_residual(
     let load: f64 = model
         .loads
         .iter()
-        .map(|(_, l)| bond_law::dot(*l, *l))
+        .map(|(_, l)| law::dot(*l, *l))
         .sum::<f64>();
     (sum / load.max(f64::MIN_POSITIVE)).sqrt()
 }
@@ -694,7 +694,7 @@ pub fn relative_residual(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::Scene;
+    use crate::model::spec::Scene;
 
     fn model(bond: &str, nx: usize, ny: usize, nz: usize) -> Model {
         let s = Scene::from_toml(

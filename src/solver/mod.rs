@@ -6,4 +6,3 @@ pub mod explicit;
 pub mod failure;
 pub mod implicit;
 pub mod ordering;
-pub mod symmetry;

@@ -16,8 +16,8 @@ use super::child;
 use super::suite::{CaseSpec, Family, Suite};
 use crate::engine;
 use crate::error::{Error, Result};
-use crate::plot::{Chart, Mark};
-use crate::scene::Scene;
+use crate::model::spec::Scene;
+use crate::report::plot::{Chart, Mark};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -378,7 +378,7 @@ pub fn read_report(path: &Path) -> Result<Report> {
 
 pub fn write_all(dir: &Path, rep: &Report) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    crate::output::write_json(&dir.join("speed_error.json"), rep)?;
+    crate::report::output::write_json(&dir.join("speed_error.json"), rep)?;
     let path = dir.join("speed_error.csv");
     let mut w = csv::Writer::from_path(&path)
         .map_err(|e| Error::io(&path, std::io::Error::other(e.to_string())))?;

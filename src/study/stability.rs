@@ -22,9 +22,9 @@
 use crate::engine::{self, RunOptions};
 use crate::error::{Error, Result};
 use crate::measure::Measures;
+use crate::model::spec::Scene;
 use crate::model::Model;
 use crate::result::RunResult;
-use crate::scene::Scene;
 use crate::solver::{explicit, implicit};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -248,7 +248,7 @@ pub fn small_strain_residual(model: &Model, r: &RunResult) -> f64 {
     let forces: Vec<_> = model
         .bonds
         .iter()
-        .map(|b| crate::bond_law::bond_force(model, b, &r.displacement_m, rot))
+        .map(|b| crate::model::law::bond_force(model, b, &r.displacement_m, rot))
         .collect();
     implicit::relative_residual(model, &r.displacement_m, rot, &forces)
 }

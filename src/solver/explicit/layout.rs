@@ -7,8 +7,8 @@
 //! *ghost* slots with a zero mask, so that every loop runs over contiguous particle ranges. A gap
 //! longer than `MAX_GAP` starts a new family instead.
 
-use crate::bond::BondStiffness;
 use crate::error::{Error, Result};
+use crate::model::stiffness::BondStiffness;
 use crate::model::Model;
 use std::collections::HashMap;
 

@@ -32,9 +32,9 @@ pub fn vector_unit() -> &'static str {
     shared::VectorUnit::detect().name()
 }
 
-use crate::bond_law::BondForce;
 use crate::engine::RunOptions;
 use crate::error::{Error, Result};
+use crate::model::law::BondForce;
 use crate::model::{BondModel, Model};
 use crate::result::{Convergence, Kinematics, RunResult, Timer};
 use fire::Fire;

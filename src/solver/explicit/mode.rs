@@ -6,7 +6,7 @@
 //! (Timoshenko), and the lowest Ritz value bounds omega_1^2 from above with the model's own small
 //! strain stiffness (`bond_law`) and the masses in use, scaled or not.
 
-use crate::bond_law::{bond_forces, particle_loads};
+use crate::model::law::{bond_forces, particle_loads};
 use crate::model::Model;
 use std::f64::consts::PI;
 

@@ -1,5 +1,5 @@
 //! Stability bound of the explicit step and mass scaling, from the small-strain stiffness matrix
-//! of the constrained model (`bond_law::bond_stiffness_matrix`), rotational DOFs included.
+//! of the constrained model (`law::bond_stiffness_matrix`), rotational DOFs included.
 //!
 //! Two safe upper bounds on the highest eigenvalue of M^-1 K; the smaller one is used:
 //! - Gershgorin, per free DOF a: lambda <= max_a sum_b |K_ab| / m_a;
@@ -9,7 +9,7 @@
 //!
 //! Leapfrog is stable for dt < 2 / sqrt(lambda).
 
-use crate::bond_law::bond_stiffness_matrix;
+use crate::model::law::bond_stiffness_matrix;
 use crate::model::{Model, DOF_NAMES};
 use nalgebra::{DMatrix, SymmetricEigen};
 use rayon::prelude::*;

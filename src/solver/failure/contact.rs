@@ -17,8 +17,8 @@
 //! force of the fast path, split by part.
 
 use super::super::explicit::kernel::{bonded_slot, BondedConst, BondedIn, BondedOut};
-use crate::bond::ParallelBond;
-use crate::bond_law::{cross, dot, scale, sub};
+use crate::model::law::{cross, dot, scale, sub};
+use crate::model::stiffness::ParallelBond;
 use serde::Serialize;
 
 /// Stiffness and geometry of a parallel bond.

@@ -1,8 +1,8 @@
 //! The loading history at the load rows: the applied force or the imposed displacement at each
 //! time, and when a run ends.
 
+use crate::model::spec::{LoadControl, LoadHistory};
 use crate::model::Model;
-use crate::scene::{LoadControl, LoadHistory};
 
 /// The history a run follows (a static load without one is a step to the full load at t = 0,
 /// held until the run is static again).

@@ -25,13 +25,13 @@ pub mod history;
 pub mod screen;
 pub mod strength;
 
-use crate::bond::{self, BondStiffness};
-use crate::bond_law::BondForce;
 use crate::engine::RunOptions;
 use crate::error::{Error, Result};
+use crate::model::law::BondForce;
+use crate::model::spec::BondSpec;
+use crate::model::stiffness::{self, BondStiffness};
 use crate::model::{BondModel, Model};
 use crate::result::{Convergence, Kinematics, RunResult, Timer};
-use crate::scene::BondSpec;
 use crate::solver::explicit::integrate::{self, Rule};
 use crate::solver::explicit::state::{State, Statics};
 use crate::solver::explicit::{self, Damping, Progress, Settings};
@@ -265,7 +265,7 @@ fn parts_of(model: &Model) -> Result<Parts> {
     let mut contacts = Vec::with_capacity(model.bonds.len());
     for (k, b) in model.bonds.iter().enumerate() {
         let (pi, pj) = (&model.particles[b.i], &model.particles[b.j]);
-        let d = crate::bond_law::sub(pj.position_m, pi.position_m);
+        let d = crate::model::law::sub(pj.position_m, pi.position_m);
         let (kn, ks, parallel) = match model.spec {
             BondSpec::ParallelBond {
                 alpha,
@@ -273,7 +273,7 @@ fn parts_of(model: &Model) -> Result<Parts> {
                 parallel_shear_ratio,
             } => {
                 let e = pair_modulus(model, b.i, b.j);
-                let p = bond::parallel_bond_model_parts(
+                let p = stiffness::parallel_bond_model_parts(
                     e,
                     alpha,
                     pi.radius_m,
@@ -311,15 +311,21 @@ fn parts_of(model: &Model) -> Result<Parts> {
     let new_contact: NewContact = match model.spec {
         BondSpec::ParallelBond { alpha, .. } => Box::new(move |m: &Model, i: usize, j: usize| {
             // The contact model of the unbonded balls: Eq. 4's kn = ks with Ec of Eq. 3.
-            let (ec, _) = bond::split_modulus(pair_modulus(m, i, j), alpha);
-            let k =
-                bond::contact_bond_stiffness(ec, m.particles[i].radius_m, m.particles[j].radius_m);
+            let (ec, _) = stiffness::split_modulus(pair_modulus(m, i, j), alpha);
+            let k = stiffness::contact_bond_stiffness(
+                ec,
+                m.particles[i].radius_m,
+                m.particles[j].radius_m,
+            );
             (k, k)
         }),
         BondSpec::Central { diagonal_ratio, .. } => {
             Box::new(move |m: &Model, i: usize, j: usize| {
-                let (k_axis, _) =
-                    bond::central_springs(pair_modulus(m, i, j), m.beam.spacing_m, diagonal_ratio);
+                let (k_axis, _) = stiffness::central_springs(
+                    pair_modulus(m, i, j),
+                    m.beam.spacing_m,
+                    diagonal_ratio,
+                );
                 (k_axis, 0.0)
             })
         }
@@ -493,7 +499,7 @@ fn run_in_pool(model: &Model, fs: &FailureSettings, opts: &RunOptions) -> Result
                         i,
                         j,
                         None,
-                        crate::bond_law::sub(x0j, x0i),
+                        crate::model::law::sub(x0j, x0i),
                         radius[i],
                         radius[j],
                         kn,

@@ -10,11 +10,11 @@
 //! answer by at most a factor 2 (undamped, linear; damping only lowers it). The geometric effect at
 //! a load that keeps the utilisation below 1/2 is far below that margin (1e-3 at the BBR load).
 
-use crate::bond::{self, BondStiffness};
-use crate::bond_law;
 use crate::error::Result;
+use crate::model::law;
+use crate::model::spec::BondSpec;
+use crate::model::stiffness::{self, BondStiffness};
 use crate::model::Model;
-use crate::scene::BondSpec;
 use serde::Serialize;
 
 /// Largest overshoot of a suddenly applied load over its static answer.
@@ -54,7 +54,7 @@ pub fn screen(model: &Model) -> Result<Option<Screen>> {
             } => {
                 let (pi, pj) = (&model.particles[b.i], &model.particles[b.j]);
                 let e = super::pair_modulus(model, b.i, b.j);
-                let p = bond::parallel_bond_model_parts(
+                let p = stiffness::parallel_bond_model_parts(
                     e,
                     alpha,
                     pi.radius_m,
@@ -96,5 +96,5 @@ pub fn screen(model: &Model) -> Result<Option<Screen>> {
 }
 
 fn norm(v: [f64; 3]) -> f64 {
-    bond_law::dot(v, v).sqrt()
+    law::dot(v, v).sqrt()
 }

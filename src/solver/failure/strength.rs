@@ -10,8 +10,8 @@
 //!
 //! A strength left out never breaks that way.
 
-use crate::bond::ParallelBond;
-use crate::scene::Strength;
+use crate::model::spec::Strength;
+use crate::model::stiffness::ParallelBond;
 use serde::Serialize;
 
 /// Which part of a bond broke.
@@ -105,8 +105,8 @@ pub fn parallel_bond(s: &Strength, sigma_pa: f64, tau_pa: f64) -> Option<Exceede
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bond::parallel_bond as pb;
-    use crate::scene::ParallelRadius;
+    use crate::model::spec::ParallelRadius;
+    use crate::model::stiffness::parallel_bond as pb;
 
     #[test]
     fn peripheral_stress_of_a_disc_in_bending_is_m_r_over_i() {

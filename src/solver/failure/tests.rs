@@ -3,10 +3,10 @@
 //! runs only where a bond can break.
 
 use super::*;
-use crate::bond::{parallel_bond, parallel_bond_model_parts, BondParts};
-use crate::lattice::BondKind;
+use crate::model::lattice::BondKind;
+use crate::model::spec::{LoadControl, LoadHistory, ParallelRadius, Scene, Strength};
+use crate::model::stiffness::{parallel_bond, parallel_bond_model_parts, BondParts};
 use crate::model::Bond;
-use crate::scene::{LoadControl, LoadHistory, ParallelRadius, Scene, Strength};
 
 const E: f64 = 1e8;
 const ALPHA: f64 = 1.0;
@@ -210,8 +210,8 @@ fn the_neighbour_search_makes_a_contact_that_carries_the_load() {
     let run = run(&m, &fs, &o).unwrap();
     assert_eq!(run.search.contacts_made, 1);
     assert!(run.stop.starts_with("static"), "{}", run.stop);
-    let (ec, _) = bond::split_modulus(E, ALPHA);
-    let kn = bond::contact_bond_stiffness(ec, r, r);
+    let (ec, _) = stiffness::split_modulus(E, ALPHA);
+    let kn = stiffness::contact_bond_stiffness(ec, r, r);
     let uz = run.result.displacement_m[1][2];
     let want = -(gap + f / kn);
     assert!((uz / want - 1.0).abs() < 1e-3, "uz {uz} vs {want}");

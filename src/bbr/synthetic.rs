@@ -2,9 +2,9 @@
 //! seeded Gaussian noise on force and deflection. Used by the tests of `fit` and to make the
 //! shipped example file (compare/data/bbr_synthetic_gm5.csv), which is labelled synthetic.
 
-use crate::bbr_data::BeamDimensions;
+use crate::bbr::data::BeamDimensions;
+use crate::bbr::viscoelastic::{presets, Viscoelastic};
 use crate::theory;
-use crate::viscoelastic::{presets, Viscoelastic};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};

@@ -298,7 +298,7 @@ impl Mirror {
         let n = model.particles.len();
         let d = model.lattice.spacing_m;
         let tol = 1e-9 * d;
-        let g = crate::lattice::Grid::of(&model.lattice);
+        let g = crate::model::lattice::Grid::of(&model.lattice);
         if g.len() != n {
             return Err("the particles are not the scene's lattice".into());
         }
@@ -400,7 +400,7 @@ impl Mirror {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::Scene;
+    use crate::model::spec::Scene;
 
     fn model(nx: usize, ny: usize) -> Model {
         let s = Scene::from_toml(

@@ -238,10 +238,10 @@ fn skew(n: [f64; 3]) -> [[f64; 3]; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bond::BondStiffness;
-    use crate::lattice::BondKind;
+    use crate::model::lattice::BondKind;
+    use crate::model::spec::Scene;
+    use crate::model::stiffness::BondStiffness;
     use crate::model::Particle;
-    use crate::scene::Scene;
 
     /// Two balls of radius 0.5 at (0,0,0) and (1,0,0) with KN=1, KS=2, KB=3, KT=4.
     fn pair() -> Model {

@@ -1,8 +1,8 @@
 use super::*;
-use crate::creep::{self, CreepOptions};
-use crate::scene::Scene;
+use crate::bbr::creep::{self, CreepOptions};
+use crate::bbr::viscoelastic::{convert, presets, NamedMaterial};
+use crate::model::spec::Scene;
 use crate::solver::implicit;
-use crate::viscoelastic::{convert, presets, NamedMaterial};
 
 fn scene(e_pa: f64) -> Scene {
     Scene::from_toml(

@@ -4,7 +4,7 @@
 //! KN = kn + kbar_n*A, KS = ks + kbar_s*A, KB = kbar_n*I, KT = kbar_s*J,
 //! with kn = ks the contact bond (Eq. 4) and kbar_n, kbar_s the parallel bond per unit area (Eq. 5).
 
-use crate::scene::{BondSpec, Material, ParallelRadius};
+use crate::model::spec::{BondSpec, Material, ParallelRadius};
 use serde::Serialize;
 use std::f64::consts::PI;
 

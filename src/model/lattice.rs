@@ -4,7 +4,7 @@
 //! [0, nx d] x [0, ny d] x [0, nz d]; x is the beam axis, z points up. Ids run with iz fastest and
 //! ix slowest, which keeps the bandwidth of the natural order at one cross-section.
 
-use crate::scene::LatticeSpec;
+use crate::model::spec::LatticeSpec;
 use serde::Serialize;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]

@@ -103,7 +103,7 @@ fn bulk_closed_form_agrees_with_bond_homogenised() {
             youngs_modulus_pa: 2e8,
             density_kg_m3: 1.0,
         };
-        let ex = bond::homogenised(&spec, &m, 5e-4).e_x_pa;
+        let ex = stiffness::homogenised(&spec, &m, 5e-4).e_x_pa;
         assert!(
             (ex / 2e8 - 1.0).abs() < 1e-12,
             "{:?}: {ex}",

@@ -9,11 +9,11 @@
 //! E: the 15 random moduli give one and the same relative error (reported as `spread`, which is
 //! round-off), and one factorization per alpha serves all of them.
 
-use crate::bond;
 use crate::error::{Error, Result};
 use crate::measure;
+use crate::model::spec::{BondSpec, Material, ParallelRadius, Scene};
+use crate::model::stiffness;
 use crate::model::{Beam, Model};
-use crate::scene::{BondSpec, Material, ParallelRadius, Scene};
 use crate::solver::implicit::Factored;
 use crate::theory;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -299,7 +299,7 @@ pub fn parabola_vertex(points: &[(f64, f64)]) -> Option<f64> {
 }
 
 /// The homogenised lattice and beam theory's prediction of (S - E)/E: E_x and G of the bulk
-/// lattice (closed forms of `bond::homogenised`), bending with the discrete-layer inertia
+/// lattice (closed forms of `stiffness::homogenised`), bending with the discrete-layer inertia
 /// I (1 - 1/n^2) plus Timoshenko shear, read through Eq. 14 with the given (l, h).
 pub fn homogenised_error(
     beam: &Beam,
@@ -315,7 +315,7 @@ pub fn homogenised_error(
         parallel_radius: radius,
         parallel_shear_ratio: shear,
     };
-    let hom = bond::homogenised(
+    let hom = stiffness::homogenised(
         &spec,
         &Material {
             youngs_modulus_pa: e,

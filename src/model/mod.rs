@@ -12,10 +12,16 @@
 //!   counts half to each) over ny*d^2; for odd nx, the mean over the two planes beside the middle
 //!   column.
 
-use crate::bond::{self, BondStiffness, Homogenised};
+pub mod lattice;
+pub mod law;
+pub mod spec;
+pub mod stiffness;
+pub mod symmetry;
+
+use self::lattice::{BondKind, Grid};
+use self::stiffness::{BondStiffness, Homogenised};
 use crate::error::{Error, Result};
-use crate::lattice::{self, BondKind, Grid};
-use crate::scene::{BondSpec, LatticeSpec, LoadControl, LoadHistory, Scene, Strength};
+use crate::model::spec::{BondSpec, LatticeSpec, LoadControl, LoadHistory, Scene, Strength};
 use serde::Serialize;
 use std::f64::consts::PI;
 
@@ -168,7 +174,7 @@ impl Model {
                         alpha,
                         parallel_radius,
                         parallel_shear_ratio,
-                    } => bond::parallel_bond_model_stiffness(
+                    } => stiffness::parallel_bond_model_stiffness(
                         e,
                         alpha,
                         a.radius_m,
@@ -177,7 +183,7 @@ impl Model {
                         parallel_shear_ratio,
                     ),
                     BondSpec::Central { diagonal_ratio, .. } => {
-                        let (k_axis, k_diag) = bond::central_springs(e, d, diagonal_ratio);
+                        let (k_axis, k_diag) = stiffness::central_springs(e, d, diagonal_ratio);
                         BondStiffness {
                             kn_n_per_m: if p.kind == BondKind::Axis {
                                 k_axis
@@ -275,7 +281,7 @@ impl Model {
                 layers: nz,
                 spacing_m: d,
             },
-            homogenised: bond::homogenised(&scene.bond, &scene.material, d),
+            homogenised: stiffness::homogenised(&scene.bond, &scene.material, d),
             strength: scene.strength,
             history: scene.load.history,
             modulus_factor,
@@ -427,7 +433,7 @@ fn section_bonds(m: &Model) -> Vec<SectionBond> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::Scene;
+    use crate::model::spec::Scene;
 
     pub(crate) fn scene(model: &str, nx: usize, ny: usize, nz: usize) -> Scene {
         let bond = if model == "central" {

@@ -3,9 +3,9 @@
 //! break points so that the crack path opens in ParaView next to the final beam.vtk.
 
 use crate::error::{Error, Result};
+use crate::model::spec::{LoadHistory, Strength};
 use crate::model::Model;
-use crate::plot::{Chart, Mark};
-use crate::scene::{LoadHistory, Strength};
+use crate::report::plot::{Chart, Mark};
 use crate::solver::failure::{BreakEvent, Energy, FailureRun, Peak, SearchStats};
 use serde::Serialize;
 use std::io::Write;
@@ -342,11 +342,11 @@ pub fn write_curve_svg(path: &Path, model: &Model, run: &FailureRun) -> Result<(
 /// Every file of a failure run into `dir`.
 pub fn write_all(dir: &Path, model: &Model, run: &FailureRun, file: &FailureFile) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(io(dir))?;
-    crate::output::write_json(&dir.join("failure.json"), file)?;
+    crate::report::output::write_json(&dir.join("failure.json"), file)?;
     write_curve_csv(&dir.join("load_deflection.csv"), run)?;
     write_curve_svg(&dir.join("load_deflection.svg"), model, run)?;
     write_breaks_csv(&dir.join("breaks.csv"), run)?;
     write_per_step_csv(&dir.join("broken_per_step.csv"), run)?;
     write_breaks_vtk(&dir.join("broken_bonds.vtk"), model, run)?;
-    crate::output::write_vtk(&dir.join("beam.vtk"), model, &run.result)
+    crate::report::output::write_vtk(&dir.join("beam.vtk"), model, &run.result)
 }

@@ -2,7 +2,7 @@
 //! title, axis labels that carry their units, and a legend. One helper for every report.
 //!
 //! ```no_run
-//! use bbr_dem::plot::Chart;
+//! use bbr_dem::report::plot::Chart;
 //! Chart::new("S(t)", "time t (s)", "stiffness S (MPa)")
 //!     .log_x()
 //!     .points("data", vec![(8.0, 350.0), (60.0, 190.0)])

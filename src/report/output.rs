@@ -293,10 +293,10 @@ pub fn write_bonds_csv(path: &Path, model: &Model, result: &RunResult) -> Result
     .map_err(io)?;
     for (b, f) in model.bonds.iter().zip(&result.bond_forces) {
         let n = model.bond_normal(b);
-        let norm = |v: [f64; 3]| crate::bond_law::dot(v, v).sqrt();
+        let norm = |v: [f64; 3]| crate::model::law::dot(v, v).sqrt();
         let kind = match b.kind {
-            crate::lattice::BondKind::Axis => "axis",
-            crate::lattice::BondKind::FaceDiagonal => "diagonal",
+            crate::model::lattice::BondKind::Axis => "axis",
+            crate::model::lattice::BondKind::FaceDiagonal => "diagonal",
         };
         w.write_record([
             b.i.to_string(),
@@ -354,7 +354,7 @@ pub fn write_vtk(path: &Path, model: &Model, result: &RunResult) -> Result<()> {
     }
     out += "SCALARS displacement_magnitude_m double 1\nLOOKUP_TABLE default\n";
     for u in &result.displacement_m {
-        line(&mut out, &[crate::bond_law::dot(*u, *u).sqrt()]);
+        line(&mut out, &[crate::model::law::dot(*u, *u).sqrt()]);
     }
     out += "VECTORS displacement_m double\n";
     for u in &result.displacement_m {

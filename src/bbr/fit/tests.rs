@@ -1,7 +1,7 @@
 use super::*;
-use crate::bbr_data::{self, BeamDimensions};
-use crate::synthetic::{self, Noise};
-use crate::viscoelastic::presets;
+use crate::bbr::data::{self, BeamDimensions};
+use crate::bbr::synthetic::{self, Noise};
+use crate::bbr::viscoelastic::presets;
 
 const MPA: f64 = 1e6;
 
@@ -22,7 +22,7 @@ fn noisy_stiffness(material: &Viscoelastic, seed: u64) -> (Vec<f64>, Vec<f64>) {
     for r in rows {
         csv.push_str(&format!("{},{},{}\n", r.time_s, r.force_n, r.deflection_m));
     }
-    let d = bbr_data::parse(&csv, "synthetic", dims, None).unwrap();
+    let d = data::parse(&csv, "synthetic", dims, None).unwrap();
     (d.times_s, d.stiffness_pa)
 }
 

@@ -7,10 +7,10 @@
 //! retardation) times, each with the moduli that make the model linear-least-squares best for
 //! those times. The best end point wins. R^2 and RMSE are reported on S as in Table 3.
 
-use crate::error::{Error, Result};
-use crate::viscoelastic::{
+use crate::bbr::viscoelastic::{
     GeneralizedKelvin, GeneralizedMaxwell, KelvinElement, MaxwellArm, Viscoelastic,
 };
+use crate::error::{Error, Result};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
 use serde::Serialize;

@@ -17,14 +17,14 @@
 //! (correspondence principle), which the tests check against D(t) from
 //! `viscoelastic::convert`.
 
-use crate::bbr::Curve;
-use crate::bond_law::{self, BondForce};
+use crate::bbr::keytime::Curve;
+use crate::bbr::viscoelastic::GeneralizedMaxwell;
 use crate::error::{Error, Result};
 use crate::measure;
+use crate::model::law::{self, BondForce};
 use crate::model::Model;
 use crate::solver::implicit::Factored;
 use crate::theory::Theory;
-use crate::viscoelastic::GeneralizedMaxwell;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -97,9 +97,9 @@ fn scale(y: &mut [BondForce], a: f64) {
 
 /// Load of one step: external forces plus what the bond forces exert on each particle.
 fn step_load(model: &Model, bond_forces: &[BondForce]) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
-    let (mut f, m) = bond_law::particle_loads(model, bond_forces);
+    let (mut f, m) = law::particle_loads(model, bond_forces);
     for &(p, load) in &model.loads {
-        f[p] = bond_law::add(f[p], load);
+        f[p] = law::add(f[p], load);
     }
     (f, m)
 }
@@ -117,7 +117,7 @@ fn relative_residual(model: &Model, f: &[[f64; 3]], m: &[[f64; 3]], rotations: b
             }
         }
     }
-    let load: f64 = model.loads.iter().map(|(_, l)| bond_law::dot(*l, *l)).sum();
+    let load: f64 = model.loads.iter().map(|(_, l)| law::dot(*l, *l)).sum();
     (sum / load.max(f64::MIN_POSITIVE)).sqrt()
 }
 
@@ -180,7 +180,7 @@ pub fn creep(
     // t = 0+: the instantaneous (glassy) response; every arm holds E_n/E_ref of the elastic force.
     let e0 = relaxation.glassy_modulus_pa();
     let (mut u, mut rot) = factored.solve(model, 1.0, e0 / e_ref);
-    let mut f_ref = bond_law::bond_forces(model, &u, rot.as_deref());
+    let mut f_ref = law::bond_forces(model, &u, rot.as_deref());
     let mut h: Vec<Vec<BondForce>> = arms
         .iter()
         .map(|&(e, _)| {
@@ -265,17 +265,17 @@ pub fn creep(
         }
         let (f, m) = step_load(model, &known);
         let (du, drot) = factored.solve_forces(model, &f, Some(&m), e_eff / e_ref);
-        let df = bond_law::bond_forces(model, &du, drot.as_deref());
+        let df = law::bond_forces(model, &du, drot.as_deref());
         axpy(&mut f_ref, 1.0, &df);
         for (hn, (&(e, _), &(_, g))) in h.iter_mut().zip(arms.iter().zip(&decay)) {
             axpy(hn, e * g / e_ref, &df);
         }
         for (a, b) in u.iter_mut().zip(&du) {
-            *a = bond_law::add(*a, *b);
+            *a = law::add(*a, *b);
         }
         if let (Some(r), Some(dr)) = (rot.as_mut(), drot.as_ref()) {
             for (a, b) in r.iter_mut().zip(dr) {
-                *a = bond_law::add(*a, *b);
+                *a = law::add(*a, *b);
             }
         }
         if is_requested(t1) {
