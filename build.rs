@@ -11,7 +11,25 @@ fn ident(s: &str) -> String {
         .collect()
 }
 
+/// The vector units of the machine that builds (and, for `cargo test`, runs) the tests: the lane
+/// tests of units the CPU lacks are ignored with the reason instead of passing without a check.
+fn host_vector_units() {
+    println!("cargo:rustc-check-cfg=cfg(host_avx512)");
+    println!("cargo:rustc-check-cfg=cfg(host_avx2)");
+    #[cfg(target_arch = "x86_64")]
+    {
+        let fma = std::is_x86_feature_detected!("fma");
+        if fma && std::is_x86_feature_detected!("avx512f") {
+            println!("cargo:rustc-cfg=host_avx512");
+        }
+        if fma && std::is_x86_feature_detected!("avx2") {
+            println!("cargo:rustc-cfg=host_avx2");
+        }
+    }
+}
+
 fn main() {
+    host_vector_units();
     let suite = "compare/quick.toml";
     println!("cargo:rerun-if-changed={suite}");
     println!("cargo:rerun-if-changed=build.rs");

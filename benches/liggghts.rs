@@ -54,7 +54,9 @@ fn main() {
             for _ in 0..n {
                 let opts = RunOptions {
                     time_limit_s: 1800.0,
-                    settings: [("method".to_string(), method.to_string())].into(),
+                    settings: [("method".to_string(), method.to_string())]
+                        .into_iter()
+                        .collect(),
                     ..Default::default()
                 };
                 let r = engine::run(&Liggghts::default(), &model, &opts).unwrap();

@@ -14,8 +14,11 @@ pub mod model;
 pub mod report;
 pub mod result;
 pub mod scene;
+pub mod settings;
 pub mod solver;
 pub mod study;
+#[doc(hidden)]
+pub mod testkit;
 pub mod theory;
 
 pub use error::{Error, Result};

@@ -45,6 +45,10 @@ use crate::model::spec::*;
 use serde::Deserialize;
 use std::path::Path;
 
+/// Smallest ball spacing a scene may give (m): a micron, below any grain a DEM beam models, and
+/// far enough from underflow that stiffness, loads and displacements keep their digits.
+const MIN_SPACING_M: f64 = 1e-6;
+
 // ---- raw, as written in the file -------------------------------------------------------------
 
 #[derive(Deserialize)]
@@ -160,6 +164,18 @@ impl Check<'_> {
         Ok(v)
     }
 
+    /// lo <= v <= hi, finite, with the unit in the message: the range where the solvers' numbers
+    /// stay far from underflow and overflow.
+    pub fn within_unit(&self, v: f64, field: &str, lo: f64, hi: f64, unit: &str) -> Result<f64> {
+        if !v.is_finite() || v < lo || v > hi {
+            return Err(self.err(
+                field,
+                format!("{v} is out of range (accepted: {lo:e} <= {field} <= {hi:e} {unit})"),
+            ));
+        }
+        Ok(v)
+    }
+
     pub fn count(&self, v: i64, field: &str, lo: i64) -> Result<usize> {
         if v < lo || v > MAX_PARTICLES as i64 {
             return Err(self.err(
@@ -171,6 +187,17 @@ impl Check<'_> {
         }
         Ok(v as usize)
     }
+}
+
+/// Reads the TOML file `path` and parses it with `parse(text, file name, folder)`: suites resolve
+/// the scene paths they name against the folder they sit in.
+pub(crate) fn read_beside<T>(
+    path: &Path,
+    parse: impl FnOnce(&str, &str, &Path) -> Result<T>,
+) -> Result<T> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    parse(&text, &path.display().to_string(), dir)
 }
 
 /// Turns a toml/serde message into a field-named error. The field is read off the text at the
@@ -427,13 +454,13 @@ fn validate_lattice(c: &Check, l: RawLattice) -> Result<LatticeSpec> {
             let nx = c.count(c.required(l.nx, "lattice.nx", "integer >= 3")?, "lattice.nx", 3)?;
             let ny = c.count(c.required(l.ny, "lattice.ny", "integer >= 1")?, "lattice.ny", 1)?;
             let nz = c.count(c.required(l.nz, "lattice.nz", "integer >= 1")?, "lattice.nz", 1)?;
-            let d = c.required(l.spacing_m, "lattice.spacing_m", "0 < m <= 1")?;
-            let spacing_m = c.positive(d, "lattice.spacing_m", 1.0, "m")?;
+            let d = c.required(l.spacing_m, "lattice.spacing_m", "1e-6 <= m <= 1")?;
+            let spacing_m = c.within_unit(d, "lattice.spacing_m", MIN_SPACING_M, 1.0, "m")?;
             LatticeSpec::regular(nx, ny, nz, spacing_m)
         }
         (false, true) => {
-            let r = c.required(l.ball_radius_m, "lattice.ball_radius_m", "0 < m <= 0.5")?;
-            let r = c.positive(r, "lattice.ball_radius_m", 0.5, "m")?;
+            let r = c.required(l.ball_radius_m, "lattice.ball_radius_m", "5e-7 <= m <= 0.5")?;
+            let r = c.within_unit(r, "lattice.ball_radius_m", 0.5 * MIN_SPACING_M, 0.5, "m")?;
             let d = 2.0 * r;
             let mut counts = [0usize; 3];
             for (k, (field, v, lo)) in [
@@ -456,7 +483,18 @@ fn validate_lattice(c: &Check, l: RawLattice) -> Result<LatticeSpec> {
                         ),
                     ));
                 }
-                counts[k] = c.count(rounded as i64, field, lo)?;
+                if rounded < lo as f64 || rounded > MAX_PARTICLES as f64 {
+                    return Err(c.err(
+                        field,
+                        format!(
+                            "{v} m is {rounded} ball diameters of {d} m (accepted: {lo} to \
+                             {MAX_PARTICLES} balls, {} m <= {field} <= {} m at this ball radius)",
+                            lo as f64 * d,
+                            MAX_PARTICLES as f64 * d
+                        ),
+                    ));
+                }
+                counts[k] = rounded as usize;
             }
             LatticeSpec::regular(counts[0], counts[1], counts[2], d)
         }
@@ -507,11 +545,21 @@ fn validate_layers(c: &Check, raw: Vec<RawLayer>, nz: usize) -> Result<Vec<Layer
                 format!("{to} is out of range (accepted: {from} <= iz_to <= {top})"),
             ));
         }
-        let factor = c.required(l.modulus_factor, &f("modulus_factor"), "0 < factor <= 1e9")?;
+        let factor = c.required(
+            l.modulus_factor,
+            &f("modulus_factor"),
+            "1e-9 <= factor <= 1e9",
+        )?;
         out.push(Layer {
             iz_from: from as usize,
             iz_to: to as usize,
-            modulus_factor: c.positive(factor, &f("modulus_factor"), 1e9, "(factor on E)")?,
+            modulus_factor: c.within_unit(
+                factor,
+                &f("modulus_factor"),
+                1e-9,
+                1e9,
+                "(factor on E)",
+            )?,
         });
     }
     Ok(out)
@@ -521,11 +569,11 @@ fn validate_material(c: &Check, m: RawMaterial) -> Result<Material> {
     let e = c.required(
         m.youngs_modulus_pa,
         "material.youngs_modulus_pa",
-        "0 < Pa <= 1e13",
+        "1 <= Pa <= 1e13",
     )?;
-    let youngs_modulus_pa = c.positive(e, "material.youngs_modulus_pa", 1e13, "Pa")?;
+    let youngs_modulus_pa = c.within_unit(e, "material.youngs_modulus_pa", 1.0, 1e13, "Pa")?;
     let density_kg_m3 = match m.density_kg_m3 {
-        Some(rho) => c.positive(rho, "material.density_kg_m3", 1e5, "kg/m^3")?,
+        Some(rho) => c.within_unit(rho, "material.density_kg_m3", 1.0, 1e5, "kg/m^3")?,
         None => DEFAULT_DENSITY_KG_M3,
     };
     Ok(Material {

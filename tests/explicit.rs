@@ -5,11 +5,11 @@
 use bbr_dem::engine::RunOptions;
 use bbr_dem::measure::Measures;
 use bbr_dem::model::lattice::BondKind;
-use bbr_dem::model::spec::Scene;
 use bbr_dem::model::stiffness::BondStiffness;
 use bbr_dem::model::{Bond, Model, Particle};
 use bbr_dem::result::RunResult;
 use bbr_dem::solver::{explicit, implicit};
+use bbr_dem::testkit::Beam;
 use bbr_dem::Error;
 
 fn beam(model: &str, nx: usize, ny: usize, nz: usize) -> Model {
@@ -17,20 +17,10 @@ fn beam(model: &str, nx: usize, ny: usize, nz: usize) -> Model {
 }
 
 fn beam_loaded(model: &str, nx: usize, ny: usize, nz: usize, force_n: f64) -> Model {
-    let bond = if model == "central" {
-        "model = \"central\"".to_string()
-    } else {
-        "model = \"parallel-bond\"\nalpha = 1.0941".to_string()
-    };
-    let s = Scene::from_toml(
-        &format!(
-            "[lattice]\nnx = {nx}\nny = {ny}\nnz = {nz}\nspacing_m = 0.001\n[material]\n\
-             youngs_modulus_pa = 1e8\ndensity_kg_m3 = 1000.0\n[bond]\n{bond}\n[load]\ntotal_force_n = {force_n}\n"
-        ),
-        "test",
-    )
-    .unwrap();
-    Model::from_scene(&s).unwrap()
+    Beam::unit(model, nx, ny, nz)
+        .density_kg_m3(1000.0)
+        .force_n(force_n)
+        .model()
 }
 
 fn opts(pairs: &[(&str, &str)]) -> RunOptions {
@@ -42,7 +32,9 @@ fn opts(pairs: &[(&str, &str)]) -> RunOptions {
 }
 
 fn run(model: &Model, pairs: &[(&str, &str)]) -> bbr_dem::Result<RunResult> {
-    explicit::solve(model, &opts(pairs))
+    let o = opts(pairs);
+    let s = explicit::Settings::from_settings(&o.settings, explicit::NAME)?;
+    explicit::solve(model, &s, &o.control())
 }
 
 fn rel(a: f64, b: f64) -> f64 {
@@ -99,14 +91,30 @@ fn viscous_and_local_damping_reach_the_same_answer() {
 
 #[test]
 fn full_load_is_stiffer_or_softer_only_by_geometry() {
-    // Geometric nonlinearity grows with the load: at full load the answer departs from the
-    // linear one by far more than at 1e-5 of it, and the departure is small (< 1 %).
+    // The departure from the linear answer is geometric: odd in the load and, to first order,
+    // proportional to it. Held to that scaling law (independent of the code's own numbers):
+    // halving the load halves it, reversing the load reverses it, and it stays small (< 1 %).
     let m = beam("central", 14, 3, 4);
     let exact = Measures::of(&m, &implicit::solve(&m).unwrap()).deflection_m;
-    let r = run(&m, &[("tolerance", "1e-10")]).unwrap();
-    let got = Measures::of(&m, &r).deflection_m;
-    let d = rel(got, exact);
-    assert!(d > 1e-5 && d < 1e-2, "nonlinear departure {d:e}");
+    let departure = |scale: f64| {
+        let ms = m.with_load_scale(scale);
+        let r = run(&ms, &[("tolerance", "1e-12")]).unwrap();
+        assert!(r.convergence.converged, "{:?}", r.convergence);
+        (Measures::of(&ms, &r).deflection_m - scale * exact) / (scale * exact)
+    };
+    let (full, half, reversed) = (departure(1.0), departure(0.5), departure(-1.0));
+    assert!(
+        full.abs() > 1e-5 && full.abs() < 1e-2,
+        "nonlinear departure {full:e}"
+    );
+    assert!(
+        (full / half - 2.0).abs() < 0.05,
+        "{full:e} vs {half:e} at half the load"
+    );
+    assert!(
+        (full + reversed).abs() < 0.05 * full.abs(),
+        "{full:e} vs {reversed:e} under the reversed load"
+    );
 }
 
 /// Total energy (kinetic, averaged over the two half steps around each force pass, plus bond
@@ -129,8 +137,8 @@ fn energy_drift(model_name: &str) {
         ("mass_scaling", "false"),
         ("dt_safety", "0.5"),
     ]);
-    let s = explicit::Settings::from_options(&o, explicit::NAME).unwrap();
-    explicit::solve_observed(&m, &s, &o, &mut obs).unwrap();
+    let s = explicit::Settings::from_settings(&o.settings, explicit::NAME).unwrap();
+    explicit::solve_observed(&m, &s, &o.control(), &mut obs).unwrap();
     let n = kin.len() - 1;
     let total: Vec<f64> = (0..n)
         .map(|k| 0.5 * (kin[k] + kin[k + 1]) + pot[k] - work[k])
@@ -209,8 +217,8 @@ fn measured_omega(m: &Model, steps: u64, dt: f64) -> f64 {
         ("dt", &format!("{dt:e}")),
         ("mass_scaling", "false"),
     ]);
-    let s = explicit::Settings::from_options(&o, explicit::NAME).unwrap();
-    explicit::solve_observed(m, &s, &o, &mut obs).unwrap();
+    let s = explicit::Settings::from_settings(&o.settings, explicit::NAME).unwrap();
+    explicit::solve_observed(m, &s, &o.control(), &mut obs).unwrap();
     let mean = series.iter().sum::<f64>() / series.len() as f64;
     let mut crossings = Vec::new();
     for k in 1..series.len() {
@@ -273,7 +281,7 @@ fn a_shear_spring_vibrates_at_its_frequency() {
 #[test]
 fn a_step_above_the_bound_is_refused() {
     let m = beam("parallel-bond", 6, 2, 2);
-    let s = explicit::Settings::from_options(&opts(&[]), explicit::NAME).unwrap();
+    let s = explicit::Settings::from_settings(&opts(&[]).settings, explicit::NAME).unwrap();
     let limit = explicit::plan(&m, &s).unwrap().dt_limit_s;
     let too_big = format!("{:e}", 1.2 * limit);
     let err = run(&m, &[("dt", &too_big)]).unwrap_err();
@@ -288,7 +296,7 @@ fn a_step_above_the_bound_is_refused() {
 fn a_forced_unstable_step_is_caught_within_a_few_steps() {
     for model_name in ["central", "parallel-bond"] {
         let m = beam(model_name, 8, 2, 3);
-        let s = explicit::Settings::from_options(&opts(&[]), explicit::NAME).unwrap();
+        let s = explicit::Settings::from_settings(&opts(&[]).settings, explicit::NAME).unwrap();
         let limit = explicit::plan(&m, &s).unwrap().dt_limit_s;
         let dt = format!("{:e}", 1.5 * limit);
         let err = run(
@@ -403,15 +411,88 @@ fn a_run_that_hits_max_steps_says_so() {
     assert!(r.convergence.history.len() >= 2);
 }
 
+/// The lowest omega (rad/s) of K u = omega^2 M u by inverse iteration with the exact solver's
+/// factorization `k`, from `x`: u <- K^-1 M u, whose Rayleigh quotient u.M x / u.M u falls to
+/// omega_1^2 of the modes `x` and `k` reach.
+fn inverse_iteration(m: &Model, k: &implicit::Factored, mass: &[f64], mut x: Vec<[f64; 3]>) -> f64 {
+    let times_mass = |u: &[[f64; 3]]| -> Vec<[f64; 3]> {
+        u.iter()
+            .zip(mass)
+            .map(|(u, &mp)| [mp * u[0], mp * u[1], mp * u[2]])
+            .collect()
+    };
+    let dot = |a: &[[f64; 3]], b: &[[f64; 3]]| -> f64 {
+        a.iter()
+            .zip(b)
+            .map(|(p, q)| p[0] * q[0] + p[1] * q[1] + p[2] * q[2])
+            .sum()
+    };
+    let mut lambda = f64::INFINITY;
+    for _ in 0..500 {
+        let mx = times_mass(&x);
+        let (y, _) = k.solve_forces(m, &mx, None, 1.0);
+        let my = times_mass(&y);
+        let next = dot(&y, &mx) / dot(&y, &my);
+        let norm = dot(&y, &my).sqrt();
+        x = y
+            .iter()
+            .map(|u| [u[0] / norm, u[1] / norm, u[2] / norm])
+            .collect();
+        let done = (lambda - next).abs() <= 1e-13 * next;
+        lambda = next;
+        if done {
+            break;
+        }
+    }
+    lambda.sqrt()
+}
+
 #[test]
 fn the_mode_estimate_bounds_the_lowest_frequency_from_above() {
-    // The viscous run tracks omega_1 by the Rayleigh quotient of the displacement; it ends
-    // below the two-shape Ritz estimate and both stay upper bounds of the true omega_1 of a
-    // simply supported Timoshenko beam with the lattice's homogenised moduli, which is softer.
+    // The viscous run starts from the two-shape Ritz estimate of the lowest vertical bending
+    // mode and then tracks the Rayleigh quotient of its displacement. By Rayleigh's principle
+    // both are upper bounds: the Ritz value (symmetric trial shapes) of the lowest symmetric
+    // mode, every Rayleigh quotient of the lowest mode of all. The true ones by a second method,
+    // inverse iteration with the exact solver's factorization: on the symmetry-reduced one
+    // (vertical bending) and on the full model (this narrow beam bends sideways lower still).
     let m = beam("central", 20, 3, 4);
-    let r = run(&m, &[("damping", "viscous"), ("tolerance", "1e-9")]).unwrap();
+    let pairs = [
+        ("damping", "viscous"),
+        ("tolerance", "1e-9"),
+        ("mass_scaling", "false"),
+    ];
+    let r = run(&m, &pairs).unwrap();
     let ritz = r.info["omega1_estimate_rad_s"].as_f64().unwrap();
     let tracked = r.info["viscous_omega1_final_rad_s"].as_f64().unwrap();
-    assert!(tracked <= ritz, "{tracked} > {ritz}");
-    assert!(tracked > 0.3 * ritz, "{tracked} vs {ritz}");
+    let s = explicit::Settings::from_settings(&opts(&pairs).settings, explicit::NAME).unwrap();
+    let mass = explicit::plan(&m, &s).unwrap().mass;
+    let start = implicit::solve(&m).unwrap().displacement_m;
+    let symmetric = inverse_iteration(
+        &m,
+        &implicit::Factored::new(&m).unwrap(),
+        &mass,
+        start.clone(),
+    );
+    // A start with an antisymmetric part, so that the full model's lowest mode is reached.
+    let tilted: Vec<[f64; 3]> = start
+        .iter()
+        .zip(&m.particles)
+        .map(|(u, p)| [u[0], u[1] + 1e-3 * u[2].abs() * p.position_m[1], u[2]])
+        .collect();
+    let full = implicit::Factored::with_reduction(&m, false).unwrap();
+    let lowest = inverse_iteration(&m, &full, &mass, tilted);
+    eprintln!(
+        "omega: lowest {lowest}, lowest symmetric {symmetric}, tracked {tracked}, Ritz {ritz}"
+    );
+    let slack = 1.0 + 1e-9;
+    assert!(lowest <= symmetric * slack, "{lowest} > {symmetric}");
+    assert!(
+        symmetric <= ritz * slack,
+        "lowest symmetric {symmetric} > Ritz {ritz}"
+    );
+    assert!(
+        lowest <= tracked * slack,
+        "lowest {lowest} > tracked {tracked}"
+    );
+    assert!(tracked <= ritz * slack, "tracked {tracked} > Ritz {ritz}");
 }

@@ -13,9 +13,9 @@ fn compare(scene: &str) {
     let model = Model::from_scene(&Scene::load(std::path::Path::new(scene)).unwrap()).unwrap();
     let mut opts = RunOptions::default();
     opts.settings.insert("stop_after_breaks".into(), "1".into());
-    let fs = FailureSettings::from_options(&opts).unwrap();
+    let fs = FailureSettings::from_settings(&opts.settings).unwrap();
     let plan = explicit::plan(&model, &fs.base).unwrap();
-    let ours = failure::run(&model, &fs, &opts).unwrap();
+    let ours = failure::run(&model, &fs, &opts.control()).unwrap();
     let b = ours.breaks.first().expect("bbr-dem: a bond broke");
     let dir = tempfile::Builder::new()
         .prefix("bbr-dem-yade-failure-")

@@ -7,6 +7,7 @@ use bbr_dem::model::law;
 use bbr_dem::model::spec::Scene;
 use bbr_dem::model::Model;
 use bbr_dem::solver::implicit;
+use bbr_dem::testkit::Beam;
 use bbr_dem::theory::Theory;
 use std::path::Path;
 
@@ -20,15 +21,12 @@ fn scene_file(name: &str) -> Scene {
 }
 
 fn beam(bond: &str, nx: usize, ny: usize, nz: usize, spacing_m: f64) -> Model {
-    let s = Scene::from_toml(
-        &format!(
-            "[lattice]\nnx={nx}\nny={ny}\nnz={nz}\nspacing_m={spacing_m}\n[material]\nyoungs_modulus_pa=2e8\n\
-             [bond]\n{bond}\n[load]\ntotal_force_n=0.5\n"
-        ),
-        "test",
-    )
-    .unwrap();
-    Model::from_scene(&s).unwrap()
+    Beam::paper("central", nx, ny, nz)
+        .bond_toml(bond)
+        .spacing_m(spacing_m)
+        .youngs_modulus_pa(2e8)
+        .force_n(0.5)
+        .model()
 }
 
 const PARALLEL: &str = "model=\"parallel-bond\"\nalpha=1.0941";

@@ -6,10 +6,10 @@
 use bbr_dem::engine::liggghts::Liggghts;
 use bbr_dem::engine::{self, Engine, RunOptions};
 use bbr_dem::measure::Measures;
-use bbr_dem::model::spec::Scene;
 use bbr_dem::model::Model;
 use bbr_dem::result::RunResult;
 use bbr_dem::solver::implicit;
+use bbr_dem::testkit::Beam;
 
 /// Load factor of the comparisons: LIGGGHTS is geometrically exact, and on these stubby beams
 /// its deflection grows by about 1.6 % of the load scale over the linear answer (1.6e-7 here),
@@ -19,17 +19,15 @@ const LOAD_SCALE: f64 = 1e-5;
 const TOLERANCE: f64 = 1e-5;
 
 fn beam(nx: usize, ny: usize, nz: usize, diagonal_ratio: f64) -> Model {
-    let s = Scene::from_toml(
-        &format!(
-            "name = \"b{nx}x{ny}x{nz}\"\n[lattice]\nnx = {nx}\nny = {ny}\nnz = {nz}\nspacing_m = 0.0005\n\
-             [material]\nyoungs_modulus_pa = 192.8e6\ndensity_kg_m3 = 1030.0\n\
-             [bond]\nmodel = \"central\"\ndiagonal_ratio = {diagonal_ratio}\n\
-             [load]\ntotal_force_n = 0.98\n"
-        ),
-        "crosscheck",
-    )
-    .unwrap();
-    Model::from_scene(&s).unwrap().with_load_scale(LOAD_SCALE)
+    Beam::paper("central", nx, ny, nz)
+        .name(&format!("b{nx}x{ny}x{nz}"))
+        .density_kg_m3(1030.0)
+        .bond_toml(&format!(
+            "model = \"central\"\ndiagonal_ratio = {diagonal_ratio}"
+        ))
+        .file("crosscheck")
+        .model()
+        .with_load_scale(LOAD_SCALE)
 }
 
 /// An even-nx beam with isotropic springs and an odd-nx one with softer diagonals.

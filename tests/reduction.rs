@@ -1,20 +1,17 @@
 //! "Model only what a scene needs": every reduction gives the full model's answer.
 
-use bbr_dem::model::spec::Scene;
 use bbr_dem::model::stiffness::BondStiffness;
 use bbr_dem::model::{BondModel, Model};
 use bbr_dem::solver::implicit;
+use bbr_dem::testkit::Beam;
 
 fn model(bond: &str, nx: usize, ny: usize, nz: usize) -> Model {
-    let s = Scene::from_toml(
-        &format!(
-            "[lattice]\nnx={nx}\nny={ny}\nnz={nz}\nspacing_m=0.0005\n[material]\nyoungs_modulus_pa=2e8\n\
-             [bond]\n{bond}\n[load]\ntotal_force_n=0.5\n"
-        ),
-        "t",
-    )
-    .unwrap();
-    Model::from_scene(&s).unwrap()
+    Beam::paper("central", nx, ny, nz)
+        .bond_toml(bond)
+        .youngs_modulus_pa(2e8)
+        .force_n(0.5)
+        .file("t")
+        .model()
 }
 
 fn max_rel(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {

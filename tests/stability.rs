@@ -8,6 +8,7 @@ use bbr_dem::study::stability::{self, Outcome};
 
 fn case(id: &str) -> Outcome {
     let o = stability::run_case(id).unwrap_or_else(|e| panic!("{id}: {e}"));
+    assert_eq!(o.id, id, "the runner of {id} reports another case");
     eprintln!("{id}: {}", o.observed);
     o
 }
@@ -83,6 +84,10 @@ fn stiffness_contrast_of_1e3_and_1e6_between_layers() {
 fn a_slender_beam_of_span_100_depths() {
     let o = assert_converges("slender_l_over_h_100");
     assert!((value(&o, "span_over_depth") - 100.0).abs() < 1e-9);
+    // At span / depth 100 the lattice is a beam: its exact answer is the discrete Timoshenko
+    // closed form's (the discrete layers' I and the bonds' bending springs) to 1e-4.
+    let gap = value(&o, "exact_vs_discrete_timoshenko");
+    assert!(gap.abs() < 1e-4, "exact vs discrete Timoshenko: {gap:e}");
 }
 
 #[test]
@@ -163,13 +168,40 @@ fn single_precision_is_not_offered() {
 }
 
 #[test]
-fn every_case_has_a_runner() {
-    // Names only: an unknown id is refused, naming the accepted ones.
+fn every_case_has_a_runner_and_a_test() {
+    // The table pairs each id with its runner (a case cannot be listed without one); each id is
+    // listed once, each is exercised by a test of this file, and an unknown id is refused,
+    // naming the accepted ones.
+    let ids: Vec<&str> = stability::CASES.iter().map(|(c, _)| *c).collect();
+    let unique: std::collections::BTreeSet<&str> = ids.iter().copied().collect();
+    assert_eq!(unique.len(), ids.len(), "{ids:?}");
+    let tested: std::collections::BTreeSet<&str> = TESTED.iter().copied().collect();
+    assert_eq!(unique, tested, "cases without a test, or tests of no case");
     let err = stability::run_case("no_such_case").unwrap_err().to_string();
-    for id in stability::CASES {
+    for id in &ids {
         assert!(err.contains(id), "{err}");
     }
 }
+
+/// The ids the tests above run (`case`, `assert_converges`).
+const TESTED: &[&str] = &[
+    "dt_0.9_fire2",
+    "dt_1.0_fire2",
+    "dt_1.1_fire2",
+    "dt_0.9_local",
+    "dt_1.0_local",
+    "dt_1.1_local",
+    "contrast_1e3",
+    "contrast_1e6",
+    "slender_l_over_h_100",
+    "one_layer_parallel",
+    "one_layer_central",
+    "polydisperse_ratio_3",
+    "load_100x",
+    "rigid_body_mode",
+    "mechanism_central",
+    "single_precision",
+];
 
 /// native-explicit against YADE at 100x the BBR load: both geometrically exact with the same
 /// CohFrict law, each converged to a residual of 1e-8, held to the suites' full-load tolerance.

@@ -115,7 +115,7 @@ fn bad_data_is_refused_with_its_row() {
 }
 
 #[test]
-fn calibrate_on_a_small_beam() {
+fn calibrate_on_a_small_beam_gives_the_closed_form_bulk_calibration() {
     let dir = tempfile::tempdir().unwrap();
     let out = bin()
         .args([
@@ -140,4 +140,20 @@ fn calibrate_on_a_small_beam() {
             .unwrap();
     assert_eq!(json["results"].as_array().unwrap().len(), 8);
     assert!(dir.path().join("calibrate.svg").exists());
+    // The bulk calibration against its closed form, by hand: with the parallel-bond radius R
+    // (reading (i), lambda = 1), E_x / E = (2 + k alpha) / (1 + alpha) with k = pi / 4, so
+    // E_x = E at alpha = 1 / (1 - pi / 4) = 4.65979, and at the scene's alpha = 1.0941
+    // E_x / E = (2 + 0.859313) / 2.0941 = 1.365410.
+    let reading_i = json["homogenised"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|h| h["parallel_radius"] == "ball-radius")
+        .expect("a bulk calibration of reading (i)");
+    let k = std::f64::consts::PI / 4.0;
+    let alpha = reading_i["alpha_for_e_x_equal_e"].as_f64().unwrap();
+    assert!((alpha - 1.0 / (1.0 - k)).abs() < 1e-9, "{alpha}");
+    assert!((alpha - 4.65979).abs() < 1e-5, "{alpha}");
+    let ratio = reading_i["e_x_over_e_at_scene_alpha"].as_f64().unwrap();
+    assert!((ratio - 1.365410).abs() < 1e-6, "{ratio}");
 }

@@ -15,10 +15,10 @@
 
 use bbr_dem::engine::{self, RunOptions};
 use bbr_dem::measure::Measures;
-use bbr_dem::model::spec::Scene;
 use bbr_dem::model::Model;
 use bbr_dem::result::RunResult;
 use bbr_dem::solver::implicit;
+use bbr_dem::testkit::Beam;
 use std::path::{Path, PathBuf};
 
 /// Load scale of the linear-regime comparisons.
@@ -27,21 +27,10 @@ const LINEAR_LOAD_SCALE: f64 = 2e-4;
 const LINEAR_TOLERANCE: &str = "2e-7";
 
 fn beam(model: &str, nx: usize, ny: usize, nz: usize) -> Model {
-    let bond = if model == "central" {
-        "model = \"central\"".to_string()
-    } else {
-        "model = \"parallel-bond\"\nalpha = 1.0941".to_string()
-    };
-    let s = Scene::from_toml(
-        &format!(
-            "[lattice]\nnx = {nx}\nny = {ny}\nnz = {nz}\nspacing_m = 0.0005\n[material]\n\
-             youngs_modulus_pa = 192.8e6\ndensity_kg_m3 = 1030.0\n[bond]\n{bond}\n[load]\n\
-             total_force_n = 0.98\n"
-        ),
-        &format!("{model}-{nx}x{ny}x{nz}"),
-    )
-    .unwrap();
-    Model::from_scene(&s).unwrap()
+    Beam::paper(model, nx, ny, nz)
+        .density_kg_m3(1030.0)
+        .file(&format!("{model}-{nx}x{ny}x{nz}"))
+        .model()
 }
 
 fn options(settings: &[(&str, &str)]) -> RunOptions {

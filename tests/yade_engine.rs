@@ -7,6 +7,7 @@ use bbr_dem::engine::{Engine, RunOptions};
 use bbr_dem::model::law::BondForce;
 use bbr_dem::model::spec::Scene;
 use bbr_dem::model::Model;
+use bbr_dem::testkit::Beam;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -20,20 +21,7 @@ fn three_balls() -> Model {
 }
 
 fn beam(model: &str, nx: usize, ny: usize, nz: usize) -> Model {
-    let bond = if model == "central" {
-        "model = \"central\"".to_string()
-    } else {
-        "model = \"parallel-bond\"\nalpha = 1.0941".to_string()
-    };
-    let s = Scene::from_toml(
-        &format!(
-            "[lattice]\nnx = {nx}\nny = {ny}\nnz = {nz}\nspacing_m = 0.0005\n[material]\n\
-             youngs_modulus_pa = 192.8e6\n[bond]\n{bond}\n[load]\ntotal_force_n = 0.98\n"
-        ),
-        "test",
-    )
-    .unwrap();
-    Model::from_scene(&s).unwrap()
+    Beam::paper(model, nx, ny, nz).model()
 }
 
 fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {

@@ -15,7 +15,7 @@ Writes (repr floats, full precision), then status.json last:
 Prints progress lines "bbr-yade progress step=... residual=... deflection_m=... elapsed_s=..." on
 stdout for the Rust side.
 
-Why it is built this way (facts measured on YADE 2023.02a, see ENGINES.md):
+Why it is built this way (facts measured on YADE 2023.02a, see docs/ENGINES.md):
 - no collider: the bonds are exactly the exported pairs, made with utils.createInteraction, which
   also joins the non-touching face-diagonal pairs of the central lattice;
 - the stiffness of every interaction is set directly on its CohFrictPhys (YADE's own conversion

@@ -95,32 +95,6 @@ fn scale(y: &mut [BondForce], a: f64) {
     });
 }
 
-/// Load of one step: external forces plus what the bond forces exert on each particle.
-fn step_load(model: &Model, bond_forces: &[BondForce]) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
-    let (mut f, m) = law::particle_loads(model, bond_forces);
-    for &(p, load) in &model.loads {
-        f[p] = law::add(f[p], load);
-    }
-    (f, m)
-}
-
-/// |unbalanced force on the free DOFs| / |load| (moments over R), as `implicit` measures it.
-fn relative_residual(model: &Model, f: &[[f64; 3]], m: &[[f64; 3]], rotations: bool) -> f64 {
-    let mut sum = 0.0;
-    for (p, fp) in f.iter().enumerate() {
-        for a in 0..3 {
-            if !model.fixed[p][a] {
-                sum += fp[a] * fp[a];
-            }
-            if rotations && !model.fixed[p][3 + a] {
-                sum += (m[p][a] / model.particles[p].radius_m).powi(2);
-            }
-        }
-    }
-    let load: f64 = model.loads.iter().map(|(_, l)| law::dot(*l, *l)).sum();
-    (sum / load.max(f64::MIN_POSITIVE)).sqrt()
-}
-
 /// Creep under the model's load held from t = 0, reported at `times_s`.
 pub fn creep(
     model: &Model,
@@ -214,8 +188,8 @@ pub fn creep(
                 "the creep deflection at t = {t} s is not finite"
             )));
         }
-        let (f, m) = step_load(model, f_total);
-        *max_residual = max_residual.max(relative_residual(model, &f, &m, rotations));
+        let (f, m) = law::unbalanced_loads(model, f_total);
+        *max_residual = max_residual.max(law::relative_residual_of(model, rotations, &f, &m));
         curve.times_s.push(t);
         curve.deflection_m.push(d);
         curve.stiffness_pa.push(theory.stiffness_eq14_pa(d));
@@ -263,7 +237,7 @@ pub fn creep(
             scale(hn, ex);
             axpy(&mut known, 1.0, hn);
         }
-        let (f, m) = step_load(model, &known);
+        let (f, m) = law::unbalanced_loads(model, &known);
         let (du, drot) = factored.solve_forces(model, &f, Some(&m), e_eff / e_ref);
         let df = law::bond_forces(model, &du, drot.as_deref());
         axpy(&mut f_ref, 1.0, &df);

@@ -10,7 +10,9 @@ use crate::engine::RunOptions;
 use crate::error::{Error, Result};
 use crate::model::spec::Scene;
 use crate::model::Model;
+use crate::settings::SettingMap;
 use crate::solver::explicit::{self, Damping, Settings};
+use crate::solver::Control;
 use clap::{Args, Subcommand};
 use std::time::Instant;
 
@@ -123,12 +125,15 @@ pub fn paper_beam(path: &std::path::Path, model: &str) -> Result<Model> {
     Model::from_scene(&Scene::from_toml(&text, &path.display().to_string())?)
 }
 
-fn settings(pairs: &[(&str, String)]) -> Result<(Settings, RunOptions)> {
-    let mut opts = RunOptions::default();
-    for (k, v) in pairs {
-        opts.settings.insert(k.to_string(), v.clone());
-    }
-    Ok((Settings::from_options(&opts, explicit::NAME)?, opts))
+fn settings(pairs: &[(&str, String)]) -> Result<(Settings, Control)> {
+    let map: SettingMap = pairs
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.clone()))
+        .collect();
+    Ok((
+        Settings::from_settings(&map, explicit::NAME)?,
+        Control::default(),
+    ))
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -169,9 +174,9 @@ pub fn throughput(model: &Model, steps: u64, repeats: usize) -> Result<(f64, f64
     let (one, _) = settings(&[("damping", "none".into()), ("max_steps", "1".into())])?;
     for _ in 0..repeats {
         let c0 = process_cpu_ns();
-        explicit::solve_with(model, &one, &opts)?;
+        explicit::solve(model, &one, &opts)?;
         let c1 = process_cpu_ns();
-        let r = explicit::solve_with(model, &s, &opts)?;
+        let r = explicit::solve(model, &s, &opts)?;
         let c2 = process_cpu_ns();
         if let (Some(a), Some(b), Some(c)) = (c0, c1, c2) {
             // Run of `steps` minus a run of one step: the bond updates alone.
@@ -390,7 +395,7 @@ pub fn explicit_suite(a: &ExplicitArgs) -> Result<i32> {
             ("tolerance", format!("{:e}", a.reference_tolerance)),
             ("max_steps", (10 * a.max_steps).to_string()),
         ])?;
-        let r = explicit::solve_with(m, &s, &opts)?;
+        let r = explicit::solve(m, &s, &opts)?;
         let reference = crate::measure::Measures::of(m, &r).deflection_m;
         println!(
             "\n102x12x6 central, deflection within {:e} of the converged {reference:.9e} m \

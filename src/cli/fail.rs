@@ -1,7 +1,7 @@
 //! `bbr-dem fail SCENE`: load a beam with bond strengths through its loading history to failure;
 //! write the load-deflection curve, the broken bonds and the energy balance.
 
-use crate::engine::{self, RunOptions};
+use crate::engine::RunOptions;
 use crate::error::{Error, Result};
 use crate::model::spec::Scene;
 use crate::model::Model;
@@ -71,11 +71,11 @@ pub fn main(a: FailArgs) -> Result<i32> {
     let opts = RunOptions {
         time_limit_s: a.time_limit,
         progress: !a.quiet,
-        settings: engine::parse_settings(&a.settings)?,
+        settings: crate::settings::SettingMap::parse(&a.settings)?,
         ..Default::default()
     };
-    let fs = FailureSettings::from_options(&opts)?;
-    let run = failure::run(&model, &fs, &opts)?;
+    let fs = FailureSettings::from_settings(&opts.settings)?;
+    let run = failure::run(&model, &fs, &opts.control())?;
     let file = FailureFile::new(&model, &run, start.elapsed().as_secs_f64());
     failure_output::write_all(&a.out, &model, &run, &file)?;
     print!("{}", file.summary());

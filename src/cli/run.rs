@@ -85,7 +85,7 @@ pub fn main(a: RunArgs) -> Result<i32> {
         progress: true,
         mpi_ranks: a.mpi,
         full_model: a.full_model,
-        settings: engine::parse_settings(&a.settings)?,
+        settings: crate::settings::SettingMap::parse(&a.settings)?,
     };
     let result = engine::run(eng.as_ref(), &model, &opts)?;
     let mut after = Timer::start();

@@ -75,7 +75,10 @@ pub fn main(a: StudyArgs, threads: Option<usize>) -> Result<i32> {
         }
         Which::Stability(s) => {
             let ids: Vec<String> = if s.cases.is_empty() {
-                stability::CASES.iter().map(|c| c.to_string()).collect()
+                stability::CASES
+                    .iter()
+                    .map(|(c, _)| c.to_string())
+                    .collect()
             } else {
                 s.cases
             };

@@ -157,7 +157,11 @@ pub fn run_engine(
         progress: false,
         mpi_ranks: 1,
         full_model: case.full_model,
-        settings: case.settings.get(engine_name).cloned().unwrap_or_default(),
+        settings: case
+            .settings
+            .get(engine_name)
+            .map(|m| m.clone().into_iter().collect())
+            .unwrap_or_default(),
     };
     let start = std::time::Instant::now();
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {

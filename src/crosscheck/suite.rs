@@ -107,9 +107,7 @@ struct RawCase {
 
 impl Suite {
     pub fn load(path: &Path) -> Result<Suite> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let dir = path.parent().unwrap_or(Path::new("."));
-        Suite::from_toml(&text, &path.display().to_string(), dir)
+        crate::scene::read_beside(path, Suite::from_toml)
     }
 
     /// Parses a suite; scene paths are resolved against `dir` and must exist.

@@ -16,7 +16,7 @@
 //! - `minimize`: conjugate gradients (`min_style cg`, `min_modify line quadratic`, the load's
 //!   energy counted through `fix_modify energy yes`).
 //!
-//! LIGGGHTS has no usable convergence criterion here (see ENGINES.md), so the deck runs the
+//! LIGGGHTS has no usable convergence criterion here (see docs/ENGINES.md), so the deck runs the
 //! solve in chunks and stops when the relative change of the midspan deflection over one chunk
 //! has been below its tolerance for two chunks in a row and fnorm/|load| is below its own. The
 //! reported residual is recomputed in Rust from the dumped state: |sum of bond forces + loads on
@@ -104,9 +104,10 @@ pub struct Settings {
 
 impl Settings {
     pub fn from_options(opts: &RunOptions) -> Result<Settings> {
-        opts.check_setting_keys(ENGINE_NAME, SETTING_KEYS)?;
+        opts.settings.check_keys(ENGINE_NAME, SETTING_KEYS)?;
         let method = match opts
-            .setting_choice("method", "relax", &["relax", "minimize"])?
+            .settings
+            .choice("method", "relax", &["relax", "minimize"])?
             .as_str()
         {
             "minimize" => Method::Minimize,
@@ -129,25 +130,11 @@ impl Settings {
         only_for("damping", Method::Relax)?;
         only_for("dt_factor", Method::Relax)?;
         only_for("dmax_m", Method::Minimize)?;
-        let integer = |key: &str, default: u64, hi: f64| -> Result<Option<u64>> {
-            if !opts.settings.contains_key(key) {
-                return Ok(None);
-            }
-            let v = opts.setting_f64(key, default as f64, 1.0, hi)?;
-            if v.fract() != 0.0 {
-                return Err(Error::input(
-                    "--set",
-                    key,
-                    format!("{v} is not a whole number (accepted: integer 1 <= {key} <= {hi:e})"),
-                ));
-            }
-            Ok(Some(v as u64))
-        };
         Ok(Settings {
             method,
             // CG runs into the round-off floor of the residual sooner than damped relaxation
             // and then creeps: its default change per chunk is looser.
-            tolerance: opts.setting_f64(
+            tolerance: opts.settings.real(
                 "tolerance",
                 match method {
                     Method::Relax => 1e-9,
@@ -156,16 +143,14 @@ impl Settings {
                 1e-15,
                 0.1,
             )?,
-            residual_tolerance: opts.setting_f64("residual", 1e-3, 1e-15, 1.0)?,
-            damping_ratio: opts.setting_f64("damping", 0.9, 0.01, 10.0)?,
-            dt_factor: opts.setting_f64("dt_factor", 0.9, 0.01, 1.0)?,
-            chunk: integer("chunk", 1, 1e9)?,
-            max_steps: integer("max_steps", 1, 1e12)?.unwrap_or(1_000_000),
-            dmax_m: if opts.settings.contains_key("dmax_m") {
-                Some(opts.setting_f64("dmax_m", 1e-6, 1e-15, 1.0)?)
-            } else {
-                None
-            },
+            residual_tolerance: opts.settings.real("residual", 1e-3, 1e-15, 1.0)?,
+            damping_ratio: opts.settings.real("damping", 0.9, 0.01, 10.0)?,
+            dt_factor: opts.settings.real("dt_factor", 0.9, 0.01, 1.0)?,
+            chunk: opts.settings.integer_opt("chunk", 1, 1_000_000_000)?,
+            max_steps: opts
+                .settings
+                .integer("max_steps", 1_000_000, 1, 1_000_000_000_000)?,
+            dmax_m: opts.settings.real_opt("dmax_m", 1e-15, 1.0)?,
         })
     }
 }
@@ -293,7 +278,7 @@ fn reference_mass_kg(model: &Model) -> f64 {
 
 /// First bending mode of the beam as a simply supported Timoshenko beam (no rotary inertia):
 /// omega^2 = (pi/l)^4 E I / mu / (1 + (pi/l)^2 E I / (kappa G A)), with the lattice's
-/// homogenised E_x and G, I of the discrete layers (DESIGN.md) and mu the mass per length.
+/// homogenised E_x and G, I of the discrete layers (docs/ARCHITECTURE.md) and mu the mass per length.
 /// An estimate: short lattice beams are softer (support and load indentation), so their true
 /// first mode is lower.
 pub fn first_bending_mode_rad_s(model: &Model) -> f64 {
@@ -1374,8 +1359,7 @@ impl Liggghts {
             .zip(&model.particles)
             .map(|(x, p)| law::sub(*x, p.position_m))
             .collect();
-        let residual =
-            crate::solver::implicit::relative_residual(model, &displacement, None, &forces);
+        let residual = crate::model::law::relative_residual(model, false, &forces);
         let (reason, steps) = screen.done.clone().unwrap_or_default();
         let last = screen.chunks.last().copied();
         let s = &plan.settings;
@@ -2079,7 +2063,7 @@ mod tests {
             .map(|(x, p)| law::sub(*x, p.position_m))
             .collect();
         // Statics: the bond forces balance the loads on every free DOF.
-        let r = crate::solver::implicit::relative_residual(&m, &u, None, &forces);
+        let r = crate::model::law::relative_residual(&m, false, &forces);
         assert!(r < 1e-8, "residual {r}");
         let fmax = forces
             .iter()

@@ -10,7 +10,7 @@ pub mod yade_failure;
 use crate::error::{Error, Result};
 use crate::model::Model;
 use crate::result::RunResult;
-use std::collections::BTreeMap;
+use crate::settings::SettingMap;
 use std::path::PathBuf;
 
 /// Settings common to every engine run.
@@ -29,7 +29,7 @@ pub struct RunOptions {
     /// Solve the full model even where a symmetry-reduced one gives the same answer.
     pub full_model: bool,
     /// Engine-specific settings (`--set key=value`), read and validated by the engine.
-    pub settings: BTreeMap<String, String>,
+    pub settings: SettingMap,
 }
 
 impl Default for RunOptions {
@@ -41,7 +41,17 @@ impl Default for RunOptions {
             progress: false,
             mpi_ranks: 1,
             full_model: false,
-            settings: BTreeMap::new(),
+            settings: SettingMap::default(),
+        }
+    }
+}
+
+impl RunOptions {
+    /// How a native solver runs under these options.
+    pub fn control(&self) -> crate::solver::Control {
+        crate::solver::Control {
+            progress: self.progress,
+            time_limit_s: self.time_limit_s,
         }
     }
 }
@@ -116,79 +126,4 @@ pub fn run(engine: &dyn Engine, model: &Model, opts: &RunOptions) -> Result<RunR
             Ok(result)
         }
     }
-}
-
-impl RunOptions {
-    /// Refuses settings this engine does not know, naming the ones it does.
-    pub fn check_setting_keys(&self, engine: &str, known: &[&str]) -> Result<()> {
-        for key in self.settings.keys() {
-            if !known.contains(&key.as_str()) {
-                return Err(Error::input(
-                    "--set",
-                    key.clone(),
-                    format!(
-                        "unknown setting for {engine} (accepted: {})",
-                        known.join(", ")
-                    ),
-                ));
-            }
-        }
-        Ok(())
-    }
-
-    /// A real-valued setting within [lo, hi], or `default` when not given.
-    pub fn setting_f64(&self, key: &str, default: f64, lo: f64, hi: f64) -> Result<f64> {
-        match self.settings.get(key) {
-            None => Ok(default),
-            Some(text) => {
-                let v: f64 = text.trim().parse().map_err(|_| {
-                    Error::input(
-                        "--set",
-                        key,
-                        format!("\"{text}\" is not a number (accepted: {lo} <= {key} <= {hi})"),
-                    )
-                })?;
-                if !v.is_finite() || v < lo || v > hi {
-                    return Err(Error::input(
-                        "--set",
-                        key,
-                        format!("{v} is out of range (accepted: {lo} <= {key} <= {hi})"),
-                    ));
-                }
-                Ok(v)
-            }
-        }
-    }
-
-    /// One of `accepted` words, or `default` when not given.
-    pub fn setting_choice(&self, key: &str, default: &str, accepted: &[&str]) -> Result<String> {
-        match self.settings.get(key) {
-            None => Ok(default.to_string()),
-            Some(v) if accepted.contains(&v.as_str()) => Ok(v.clone()),
-            Some(v) => Err(Error::input(
-                "--set",
-                key,
-                format!(
-                    "\"{v}\" is not accepted (accepted: {})",
-                    accepted.join(", ")
-                ),
-            )),
-        }
-    }
-}
-
-/// Parses `key=value` pairs given with `--set`.
-pub fn parse_settings(pairs: &[String]) -> Result<BTreeMap<String, String>> {
-    let mut out = BTreeMap::new();
-    for p in pairs {
-        let (k, v) = p.split_once('=').ok_or_else(|| {
-            Error::input(
-                "--set",
-                p.clone(),
-                "expected key=value (e.g. --set tolerance=1e-8)",
-            )
-        })?;
-        out.insert(k.trim().to_string(), v.trim().to_string());
-    }
-    Ok(out)
 }

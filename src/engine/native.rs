@@ -4,6 +4,7 @@ use super::{Engine, RunOptions};
 use crate::error::Result;
 use crate::model::Model;
 use crate::result::RunResult;
+use crate::solver::{explicit, failure};
 
 /// Exact static solve with a sparse Cholesky factorization (small strain).
 pub struct Implicit;
@@ -16,7 +17,7 @@ impl Engine for Implicit {
         Ok(())
     }
     fn run(&self, model: &Model, opts: &RunOptions) -> Result<RunResult> {
-        opts.check_setting_keys(self.name(), &[])?;
+        opts.settings.check_keys(self.name(), &[])?;
         crate::solver::implicit::solve_with(model, !opts.full_model)
     }
     fn reduces_itself(&self) -> bool {
@@ -30,12 +31,16 @@ pub struct Explicit;
 
 impl Engine for Explicit {
     fn name(&self) -> &'static str {
-        crate::solver::explicit::NAME
+        explicit::NAME
     }
     fn supports(&self, _model: &Model) -> std::result::Result<(), String> {
         Ok(())
     }
     fn run(&self, model: &Model, opts: &RunOptions) -> Result<RunResult> {
-        crate::solver::explicit::solve(model, opts)
+        let s = explicit::Settings::from_settings(&opts.settings, explicit::NAME)?;
+        if model.is_failure_scene() {
+            return failure::solve_as_engine(model, &s, &opts.settings, &opts.control());
+        }
+        explicit::solve(model, &s, &opts.control())
     }
 }

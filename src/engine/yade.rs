@@ -132,41 +132,24 @@ impl Default for Settings {
 impl Settings {
     /// Reads and validates `--set` values; every rejection names the key and the accepted range.
     pub fn from_options(opts: &RunOptions) -> Result<Settings> {
-        opts.check_setting_keys(ENGINE, SETTING_KEYS)?;
+        opts.settings.check_keys(ENGINE, SETTING_KEYS)?;
         let d = Settings::default();
         Ok(Settings {
-            tolerance: opts.setting_f64("tolerance", d.tolerance, 1e-15, 1e-1)?,
-            max_steps: setting_count(opts, "max_steps", d.max_steps, 1, 1_000_000_000)?,
-            damping: opts.setting_f64("damping", d.damping, 0.0, 0.99)?,
-            dt_safety: opts.setting_f64("dt_safety", d.dt_safety, 1e-3, 4.0)?,
-            check_interval: setting_count(opts, "check_interval", d.check_interval, 1, 1_000_000)?,
-            threads: setting_count(opts, "threads", d.threads, 1, 256)?,
+            tolerance: opts.settings.real("tolerance", d.tolerance, 1e-15, 1e-1)?,
+            max_steps: opts
+                .settings
+                .integer("max_steps", d.max_steps, 1, 1_000_000_000)?,
+            damping: opts.settings.real("damping", d.damping, 0.0, 0.99)?,
+            dt_safety: opts.settings.real("dt_safety", d.dt_safety, 1e-3, 4.0)?,
+            check_interval: opts.settings.integer(
+                "check_interval",
+                d.check_interval,
+                1,
+                1_000_000,
+            )?,
+            threads: opts.settings.integer("threads", d.threads, 1, 256)?,
         })
     }
-}
-
-/// An integer setting within [lo, hi], or `default` when not given.
-fn setting_count(opts: &RunOptions, key: &str, default: u64, lo: u64, hi: u64) -> Result<u64> {
-    let Some(text) = opts.settings.get(key) else {
-        return Ok(default);
-    };
-    let range = format!("accepted: integer {lo} <= {key} <= {hi}");
-    // Accept 1e6 as well as 1000000, but only whole numbers.
-    let v: f64 = text.trim().parse().map_err(|_| {
-        Error::input(
-            "--set",
-            key,
-            format!("\"{text}\" is not a number ({range})"),
-        )
-    })?;
-    if !v.is_finite() || v.fract() != 0.0 || v < lo as f64 || v > hi as f64 {
-        return Err(Error::input(
-            "--set",
-            key,
-            format!("{text} is out of range ({range})"),
-        ));
-    }
-    Ok(v as u64)
 }
 
 /// Upper bound of the highest angular frequency (rad/s) of the free DOFs, rotations included:
@@ -210,7 +193,7 @@ pub fn max_frequency_bound_rad_s(model: &Model) -> f64 {
 }
 
 /// A stable time step (s) for YADE's leapfrog with local damping D: the undamped bound 2/omega_max
-/// shrunk by sqrt(1 + D), because local damping can amplify a force by up to (1 + D) (ENGINES.md),
+/// shrunk by sqrt(1 + D), because local damping can amplify a force by up to (1 + D) (docs/ENGINES.md),
 /// times the safety factor.
 pub fn stable_time_step_s(model: &Model, damping: f64, safety: f64) -> f64 {
     let omega = max_frequency_bound_rad_s(model);

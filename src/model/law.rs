@@ -129,6 +129,45 @@ pub fn bond_forces(model: &Model, disp: &[[f64; 3]], rot: Option<&[[f64; 3]]>) -
         .collect()
 }
 
+/// The unbalanced load of every particle: its external load plus what its bonds exert on it
+/// (N, N m).
+pub fn unbalanced_loads(model: &Model, forces: &[BondForce]) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    let (mut f, m) = particle_loads(model, forces);
+    for &(p, load) in &model.loads {
+        f[p] = add(f[p], load);
+    }
+    (f, m)
+}
+
+/// |unbalanced force on the free DOFs| / |load|, moments over R, with rotational DOFs when
+/// `rotations`: the one residual every solver and engine reports.
+pub fn relative_residual(model: &Model, rotations: bool, forces: &[BondForce]) -> f64 {
+    let (f, m) = unbalanced_loads(model, forces);
+    relative_residual_of(model, rotations, &f, &m)
+}
+
+/// As [`relative_residual`], from the unbalanced loads already summed.
+pub fn relative_residual_of(model: &Model, rotations: bool, f: &[[f64; 3]], m: &[[f64; 3]]) -> f64 {
+    let mut sum = 0.0;
+    for (p, fp) in f.iter().enumerate() {
+        for a in 0..3 {
+            if !model.fixed[p][a] {
+                sum += fp[a] * fp[a];
+            }
+        }
+        if rotations {
+            let r = model.particles[p].radius_m;
+            for a in 0..3 {
+                if !model.fixed[p][3 + a] {
+                    sum += (m[p][a] / r).powi(2);
+                }
+            }
+        }
+    }
+    let load: f64 = model.loads.iter().map(|(_, l)| dot(*l, *l)).sum::<f64>();
+    (sum / load.max(f64::MIN_POSITIVE)).sqrt()
+}
+
 /// Net force and moment on every particle from its bonds (N, N m).
 pub fn particle_loads(model: &Model, forces: &[BondForce]) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
     let mut f = vec![[0.0; 3]; model.particles.len()];

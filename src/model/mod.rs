@@ -12,8 +12,10 @@
 //!   counts half to each) over ny*d^2; for odd nx, the mean over the two planes beside the middle
 //!   column.
 
+pub mod budget;
 pub mod lattice;
 pub mod law;
+pub mod modes;
 pub mod spec;
 pub mod stiffness;
 pub mod symmetry;
@@ -145,6 +147,19 @@ impl Model {
     /// Builds the beam of a scene.
     pub fn from_scene(scene: &Scene) -> Result<Model> {
         let spec = scene.lattice;
+        let balls = (spec.nx * spec.ny * spec.nz) as f64;
+        // Axis bonds, and the face diagonals of the central lattice: about 3 and 9 per ball.
+        let bonds_per_ball = match scene.bond {
+            BondSpec::Central {
+                diagonals: true, ..
+            } => 9.0,
+            _ => 3.0,
+        };
+        budget::check(
+            &format!("a beam of {balls} balls"),
+            "lattice.nx, lattice.ny, lattice.nz",
+            budget::model_bytes(balls, bonds_per_ball * balls),
+        )?;
         let g = Grid::of(&spec);
         let d = spec.spacing_m;
         let rho = scene.material.density_kg_m3;
@@ -436,19 +451,10 @@ mod tests {
     use crate::model::spec::Scene;
 
     pub(crate) fn scene(model: &str, nx: usize, ny: usize, nz: usize) -> Scene {
-        let bond = if model == "central" {
-            "model = \"central\"".to_string()
-        } else {
-            "model = \"parallel-bond\"\nalpha = 1.0".to_string()
-        };
-        Scene::from_toml(
-            &format!(
-                "[lattice]\nnx = {nx}\nny = {ny}\nnz = {nz}\nspacing_m = 0.001\n[material]\nyoungs_modulus_pa = 1e8\n\
-                 [bond]\n{bond}\n[load]\ntotal_force_n = 1.0\n"
-            ),
-            "test",
-        )
-        .unwrap()
+        let bond = crate::testkit::bond_table(model, 1.0);
+        crate::testkit::Beam::unit(model, nx, ny, nz)
+            .bond_toml(&bond)
+            .scene()
     }
 
     #[test]

@@ -79,7 +79,7 @@ pub struct Layer {
     pub modulus_factor: f64,
 }
 
-/// How the parallel-bond radius of Eqs. 6-7 is read (see DESIGN.md).
+/// How the parallel-bond radius of Eqs. 6-7 is read (see docs/ARCHITECTURE.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ParallelRadius {

@@ -1,6 +1,6 @@
 //! The paper's bond stiffness (Eqs. 1-7) and the micro -> macro relations of the two lattices.
 //!
-//! Per bond, in small strain (DESIGN.md):
+//! Per bond, in small strain (docs/ARCHITECTURE.md, "The paper's model in numbers"):
 //! KN = kn + kbar_n*A, KS = ks + kbar_s*A, KB = kbar_n*I, KT = kbar_s*J,
 //! with kn = ks the contact bond (Eq. 4) and kbar_n, kbar_s the parallel bond per unit area (Eq. 5).
 
@@ -64,7 +64,7 @@ pub struct ParallelBond {
 
 /// Eqs. 5-7: the parallel bond between balls of radii ra, rb carrying modulus ep.
 ///
-/// The paper writes Ec in Eq. 5; the parallel bond carries Ep (Eq. 3), as DESIGN.md reads it.
+/// The paper writes Ec in Eq. 5; the parallel bond carries Ep (Eq. 3), as docs/ARCHITECTURE.md reads it.
 pub fn parallel_bond(
     ep_pa: f64,
     ra_m: f64,
@@ -140,7 +140,7 @@ pub fn parallel_bond_model_parts(
     }
 }
 
-/// The total stiffness of a contact bond + parallel bond pair (DESIGN.md, Eqs. 3-7).
+/// The total stiffness of a contact bond + parallel bond pair (docs/ARCHITECTURE.md, Eqs. 3-7).
 pub fn parallel_bond_model_stiffness(
     e_pa: f64,
     alpha: f64,

@@ -247,26 +247,8 @@ impl Mirror {
                 ));
             }
         }
-        let pins: std::collections::HashSet<(usize, usize)> =
-            model.groups.pins.iter().copied().collect();
-        for p in 0..n {
-            for a in 0..6 {
-                let mine = model.fixed[p][a] && !pins.contains(&(p, a));
-                let theirs = model.fixed[image[p]][a] && !pins.contains(&(image[p], a));
-                if mine != theirs {
-                    return Err(format!(
-                        "support of {} is not mirrored",
-                        model.describe_particle(p)
-                    ));
-                }
-            }
-        }
-        let mut load = vec![[0.0; 3]; n];
-        for &(p, f) in &model.loads {
-            for a in 0..3 {
-                load[p][a] += f[a];
-            }
-        }
+        supports_alike(model, &image, &[0, 1, 2, 3, 4, 5], "is not mirrored")?;
+        let load = loads_per_particle(model);
         for p in 0..n {
             for a in 0..3 {
                 let want = sign[a] * load[p][a];
@@ -356,26 +338,8 @@ impl Mirror {
                 ));
             }
         }
-        let pins: std::collections::HashSet<(usize, usize)> =
-            model.groups.pins.iter().copied().collect();
-        for p in 0..n {
-            for a in [0usize, 2, 4] {
-                let mine = model.fixed[p][a] && !pins.contains(&(p, a));
-                let theirs = model.fixed[image[p]][a] && !pins.contains(&(image[p], a));
-                if mine != theirs {
-                    return Err(format!(
-                        "support of {} differs from its row-0 ball",
-                        model.describe_particle(p)
-                    ));
-                }
-            }
-        }
-        let mut load = vec![[0.0; 3]; n];
-        for &(p, f) in &model.loads {
-            for a in 0..3 {
-                load[p][a] += f[a];
-            }
-        }
+        supports_alike(model, &image, &[0, 2, 4], "differs from its row-0 ball")?;
+        let load = loads_per_particle(model);
         let small = 1e-12 * model.total_load_n.abs();
         for p in 0..n {
             if load[p][1].abs() > small
@@ -395,6 +359,42 @@ impl Mirror {
             forced_zero: [false, true, false, true, false, true],
         })
     }
+}
+
+/// Whether every ball's supports on the DOFs `axes` are those of its image (the pins, which only
+/// remove rigid motion, aside); `differs` ends the message when one is not.
+fn supports_alike(
+    model: &Model,
+    image: &[usize],
+    axes: &[usize],
+    differs: &str,
+) -> Result<(), String> {
+    let pins: std::collections::HashSet<(usize, usize)> =
+        model.groups.pins.iter().copied().collect();
+    for p in 0..model.particles.len() {
+        for &a in axes {
+            let mine = model.fixed[p][a] && !pins.contains(&(p, a));
+            let theirs = model.fixed[image[p]][a] && !pins.contains(&(image[p], a));
+            if mine != theirs {
+                return Err(format!(
+                    "support of {} {differs}",
+                    model.describe_particle(p)
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The external load on each ball (N).
+fn loads_per_particle(model: &Model) -> Vec<[f64; 3]> {
+    let mut load = vec![[0.0; 3]; model.particles.len()];
+    for &(p, f) in &model.loads {
+        for a in 0..3 {
+            load[p][a] += f[a];
+        }
+    }
+    load
 }
 
 #[cfg(test)]

@@ -54,8 +54,16 @@ pub fn check_rigid_modes(model: &Model) -> Result<()> {
                     model.describe_particle(comp[0])
                 )
             };
+            // One ball wide, the supports and pins all lie on one line along x: the beam turns
+            // about it, whatever the supports. Name the field that causes it.
+            let cause = if model.lattice.ny == 1 && comp.len() == model.particles.len() {
+                "lattice.ny = 1: a beam one ball wide has all its supports on one line and turns \
+                 about it (accepted: lattice.ny >= 2). "
+            } else {
+                ""
+            };
             return Err(Error::Singular(format!(
-                "{what} can move as a rigid body; free rigid-body modes: {}. Supports must hold every mode \
+                "{cause}{what} can move as a rigid body; free rigid-body modes: {}. Supports must hold every mode \
                  (the convention: u_z = 0 under both end columns, u_x = u_y = 0 at ball (0,0,0), u_y = 0 at \
                  ball (nx-1,0,0))",
                 free.join("; ")

@@ -85,6 +85,14 @@ impl Factored {
     fn build(model: &Model, reduction: Reduction) -> Result<Factored> {
         let mut timer = Timer::start();
         let nrep = reduction.representatives;
+        crate::model::budget::check(
+            &format!(
+                "the exact solve of {nrep} balls ({} DOFs each, after the reductions)",
+                model.dofs_per_particle()
+            ),
+            "lattice.nx, lattice.ny, lattice.nz",
+            crate::model::budget::cholesky_bytes((nrep * model.dofs_per_particle()) as f64),
+        )?;
         let bonds: Vec<ReducedBond> = model
             .bonds
             .iter()
@@ -620,7 +628,7 @@ pub fn solve_with(model: &Model, reduce: bool) -> Result<RunResult> {
     timer.lap("bond forces");
     let mut timings = factored.timings_s.clone();
     timings.extend(timer.into_phases());
-    let residual = relative_residual(model, &disp, rot.as_deref(), &forces);
+    let residual = law::relative_residual(model, rot.is_some(), &forces);
     let mut info = serde_json::Map::new();
     info.insert(
         "factor".into(),
@@ -656,56 +664,17 @@ pub fn solve_with(model: &Model, reduce: bool) -> Result<RunResult> {
     Ok(result)
 }
 
-/// |unbalanced force on the free DOFs| / |load|, forces and moments (moments over R).
-pub fn relative_residual(
-    model: &Model,
-    _disp: &[[f64; 3]],
-    rot: Option<&[[f64; 3]]>,
-    forces: &[law::BondForce],
-) -> f64 {
-    let (mut f, m) = law::particle_loads(model, forces);
-    for &(p, load) in &model.loads {
-        f[p] = law::add(f[p], load);
-    }
-    let mut sum = 0.0;
-    for (p, fp) in f.iter().enumerate() {
-        for a in 0..3 {
-            if !model.fixed[p][a] {
-                sum += fp[a] * fp[a];
-            }
-        }
-        if rot.is_some() {
-            let r = model.particles[p].radius_m;
-            for a in 0..3 {
-                if !model.fixed[p][3 + a] {
-                    sum += (m[p][a] / r).powi(2);
-                }
-            }
-        }
-    }
-    let load: f64 = model
-        .loads
-        .iter()
-        .map(|(_, l)| law::dot(*l, *l))
-        .sum::<f64>();
-    (sum / load.max(f64::MIN_POSITIVE)).sqrt()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::spec::Scene;
 
     fn model(bond: &str, nx: usize, ny: usize, nz: usize) -> Model {
-        let s = Scene::from_toml(
-            &format!(
-                "[lattice]\nnx={nx}\nny={ny}\nnz={nz}\nspacing_m=0.0005\n[material]\nyoungs_modulus_pa=2e8\n\
-                 [bond]\n{bond}\n[load]\ntotal_force_n=0.5\n"
-            ),
-            "t",
-        )
-        .unwrap();
-        Model::from_scene(&s).unwrap()
+        crate::testkit::Beam::paper("central", nx, ny, nz)
+            .bond_toml(bond)
+            .youngs_modulus_pa(2e8)
+            .force_n(0.5)
+            .file("t")
+            .model()
     }
 
     fn max_rel_diff(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {

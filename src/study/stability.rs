@@ -43,23 +43,27 @@ pub const RESIDUAL_TOLERANCE: f64 = 1e-9;
 pub const ERROR_PER_RESIDUAL: f64 = 10.0;
 
 /// Case ids, in report order.
-pub const CASES: &[&str] = &[
-    "dt_0.9_fire2",
-    "dt_1.0_fire2",
-    "dt_1.1_fire2",
-    "dt_0.9_local",
-    "dt_1.0_local",
-    "dt_1.1_local",
-    "contrast_1e3",
-    "contrast_1e6",
-    "slender_l_over_h_100",
-    "one_layer_parallel",
-    "one_layer_central",
-    "polydisperse_ratio_3",
-    "load_100x",
-    "rigid_body_mode",
-    "mechanism_central",
-    "single_precision",
+/// A case's runner.
+pub type Runner = fn() -> Result<Outcome>;
+
+/// Every case, in report order, with its runner: a case cannot be listed without one.
+pub const CASES: &[(&str, Runner)] = &[
+    ("dt_0.9_fire2", || dt_case("dt_0.9_fire2", 0.9, "fire2")),
+    ("dt_1.0_fire2", || dt_case("dt_1.0_fire2", 1.0, "fire2")),
+    ("dt_1.1_fire2", || dt_case("dt_1.1_fire2", 1.1, "fire2")),
+    ("dt_0.9_local", || dt_case("dt_0.9_local", 0.9, "local")),
+    ("dt_1.0_local", || dt_case("dt_1.0_local", 1.0, "local")),
+    ("dt_1.1_local", || dt_case("dt_1.1_local", 1.1, "local")),
+    ("contrast_1e3", || contrast_case("contrast_1e3", 1e3)),
+    ("contrast_1e6", || contrast_case("contrast_1e6", 1e6)),
+    ("slender_l_over_h_100", slender_case),
+    ("one_layer_parallel", one_layer_parallel),
+    ("one_layer_central", one_layer_central),
+    ("polydisperse_ratio_3", polydisperse),
+    ("load_100x", load_100x),
+    ("rigid_body_mode", rigid_body_mode),
+    ("mechanism_central", mechanism_central),
+    ("single_precision", single_precision),
 ];
 
 #[derive(Debug, Clone, Serialize)]
@@ -250,7 +254,7 @@ pub fn small_strain_residual(model: &Model, r: &RunResult) -> f64 {
         .iter()
         .map(|b| crate::model::law::bond_force(model, b, &r.displacement_m, rot))
         .collect();
-    implicit::relative_residual(model, &r.displacement_m, rot, &forces)
+    crate::model::law::relative_residual(model, rot.is_some(), &forces)
 }
 
 fn tol_pairs(extra: &[(&'static str, String)]) -> Vec<(&'static str, String)> {
@@ -273,8 +277,10 @@ pub fn base_beam() -> Result<Model> {
 
 /// The stability bound of `model` under `damping` (what `dt` is compared with).
 pub fn dt_bound_s(model: &Model, damping: &str) -> Result<f64> {
-    let s =
-        explicit::Settings::from_options(&options(&[("damping", damping.into())]), explicit::NAME)?;
+    let s = explicit::Settings::from_settings(
+        &options(&[("damping", damping.into())]).settings,
+        explicit::NAME,
+    )?;
     Ok(explicit::plan(model, &s)?.dt_limit_s)
 }
 
@@ -399,6 +405,14 @@ fn slender_case() -> Result<Outcome> {
         "converges to the exact solve within 10 x residual tolerance x stiffness spread + max bond |du|/L0".into(),
     );
     o.value("span_over_depth", model.beam.span_m / model.beam.height_m);
+    // The slender beam is where beam theory holds: the exact answer against the discrete
+    // Timoshenko value (I (1 - 1/n^2), bond bending), a closed form independent of both solvers.
+    let theory = crate::theory::Theory::of(&model);
+    let exact = Measures::of(&model, &implicit::solve(&model)?).deflection_m;
+    o.value(
+        "exact_vs_discrete_timoshenko",
+        (exact - theory.timoshenko_discrete_m) / theory.timoshenko_discrete_m,
+    );
     converges_to_exact(
         &mut o,
         &model,
@@ -437,9 +451,9 @@ fn one_layer_parallel() -> Result<Outcome> {
 }
 
 fn refused_before_any_step(o: &mut Outcome, model: &Model, must_name: &[&str]) -> Result<()> {
-    let s = explicit::Settings::from_options(&options(&[]), explicit::NAME)?;
+    let s = explicit::Settings::from_settings(&options(&[]).settings, explicit::NAME)?;
     let mut steps = 0u64;
-    let r = explicit::solve_observed(model, &s, &options(&[]), &mut |_| steps += 1);
+    let r = explicit::solve_observed(model, &s, &options(&[]).control(), &mut |_| steps += 1);
     o.value("force_passes_before_refusal", steps as f64);
     match r {
         Err(Error::Singular(m)) if must_name.iter().all(|w| m.contains(w)) && steps == 0 => {
@@ -481,7 +495,7 @@ fn polydisperse() -> Result<Outcome> {
             .into(),
     );
     let plain = [("mass_scaling", "false".to_string())];
-    let s_poly = explicit::Settings::from_options(&options(&plain), explicit::NAME)?;
+    let s_poly = explicit::Settings::from_settings(&options(&plain).settings, explicit::NAME)?;
     let dt_poly = explicit::plan(&model, &s_poly)?.dt_limit_s;
     let dt_mono = explicit::plan(&mono, &s_poly)?.dt_limit_s;
     o.value("dt_bound_s", dt_poly);
@@ -630,27 +644,15 @@ fn single_precision() -> Result<Outcome> {
 
 /// Runs one case by id.
 pub fn run_case(id: &str) -> Result<Outcome> {
-    match id {
-        "dt_0.9_fire2" => dt_case(id, 0.9, "fire2"),
-        "dt_1.0_fire2" => dt_case(id, 1.0, "fire2"),
-        "dt_1.1_fire2" => dt_case(id, 1.1, "fire2"),
-        "dt_0.9_local" => dt_case(id, 0.9, "local"),
-        "dt_1.0_local" => dt_case(id, 1.0, "local"),
-        "dt_1.1_local" => dt_case(id, 1.1, "local"),
-        "contrast_1e3" => contrast_case(id, 1e3),
-        "contrast_1e6" => contrast_case(id, 1e6),
-        "slender_l_over_h_100" => slender_case(),
-        "one_layer_parallel" => one_layer_parallel(),
-        "one_layer_central" => one_layer_central(),
-        "polydisperse_ratio_3" => polydisperse(),
-        "load_100x" => load_100x(),
-        "rigid_body_mode" => rigid_body_mode(),
-        "mechanism_central" => mechanism_central(),
-        "single_precision" => single_precision(),
-        other => Err(Error::input(
+    match CASES.iter().find(|(c, _)| *c == id) {
+        Some((_, runner)) => runner(),
+        None => Err(Error::input(
             "study stability",
             "--case",
-            format!("unknown case \"{other}\" (accepted: {})", CASES.join(", ")),
+            format!(
+                "unknown case \"{id}\" (accepted: {})",
+                CASES.iter().map(|(c, _)| *c).collect::<Vec<_>>().join(", ")
+            ),
         )),
     }
 }

@@ -22,7 +22,7 @@
 //! resolution; the suite must hold that case.
 
 use crate::crosscheck::suite::SUITE_ENGINES;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::scene::{toml_error, Check};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -127,9 +127,7 @@ struct RawCase {
 
 impl Suite {
     pub fn load(path: &Path) -> Result<Suite> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let dir = path.parent().unwrap_or(Path::new("."));
-        Suite::from_toml(&text, &path.display().to_string(), dir)
+        crate::scene::read_beside(path, Suite::from_toml)
     }
 
     /// Parses a suite; scene paths are resolved against `dir` and must exist.

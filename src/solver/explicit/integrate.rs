@@ -10,7 +10,7 @@
 //! Rotations follow the same rule with the inertia; the orientation turns by the rotation vector
 //! of the step: q' = exp(phi) q, normalised.
 
-use super::forces::{arr3, BLOCK};
+use super::shared::{arr3, BLOCK};
 use super::shared::{weighted_square_lanes, SharedMut, VectorUnit};
 use super::state::{State, Statics};
 use rayon::prelude::*;

@@ -18,11 +18,9 @@ pub(crate) mod integrate;
 pub(crate) mod kernel;
 mod lane;
 mod layout;
-mod mode;
 mod settings;
 mod shared;
 pub(crate) mod state;
-pub(crate) mod stiffness;
 
 pub use settings::{Damping, Settings};
 
@@ -32,11 +30,12 @@ pub fn vector_unit() -> &'static str {
     shared::VectorUnit::detect().name()
 }
 
-use crate::engine::RunOptions;
 use crate::error::{Error, Result};
 use crate::model::law::BondForce;
+use crate::model::modes::{bound as stiffness, first as mode};
 use crate::model::{BondModel, Model};
 use crate::result::{Convergence, Kinematics, RunResult, Timer};
+use crate::solver::Control;
 use fire::Fire;
 use forces::{Advance, Forces, Wants};
 use integrate::Rule;
@@ -130,16 +129,11 @@ pub fn plan(model: &Model, s: &Settings) -> Result<StepPlan> {
     })
 }
 
-/// Solves `model` to static equilibrium (or runs it for max_steps with damping=none).
-pub fn solve(model: &Model, opts: &RunOptions) -> Result<RunResult> {
-    let settings = Settings::from_options(opts, NAME)?;
-    solve_with(model, &settings, opts)
-}
-
-/// As `solve`, with settings already read.
-pub fn solve_with(model: &Model, s: &Settings, opts: &RunOptions) -> Result<RunResult> {
+/// Solves `model` to static equilibrium (or runs it for max_steps with damping=none). A scene
+/// whose bonds can break or whose load follows a history is `solver::failure`'s, and refused.
+pub fn solve(model: &Model, s: &Settings, ctl: &Control) -> Result<RunResult> {
     // On a pool worker: see `solve_observed`.
-    rayon::scope(|_| solve_in_pool(model, s, opts, None))
+    rayon::scope(|_| solve_in_pool(model, s, ctl, None))
 }
 
 /// What an observer sees after every force pass.
@@ -163,42 +157,32 @@ pub struct Sample {
 pub fn solve_observed(
     model: &Model,
     s: &Settings,
-    opts: &RunOptions,
+    ctl: &Control,
     observer: &mut (dyn FnMut(&Sample) + Send),
 ) -> Result<RunResult> {
     // The time loop runs on a worker of the pool, so that its parallel passes start there: a
     // pass started from outside the pool wakes a worker and puts the caller to sleep, twice per
     // pass, which cost 20 % of the run on a one-thread pool on this machine (perf).
-    rayon::scope(|_| solve_in_pool(model, s, opts, Some(observer)))
+    rayon::scope(|_| solve_in_pool(model, s, ctl, Some(observer)))
 }
 
 /// The solve; without an observer the kinetic energy is summed only on the steps that read it.
 fn solve_in_pool(
     model: &Model,
     s: &Settings,
-    opts: &RunOptions,
+    ctl: &Control,
     mut observer: Option<&mut (dyn FnMut(&Sample) + Send)>,
 ) -> Result<RunResult> {
     // Only scenes that can break or load in time take the failure solver's general contact
-    // list; the intact static lattice keeps the fixed bond families below.
-    if crate::solver::failure::applies(model) {
-        // ... unless the static load cannot break any bond: then the intact lattice is the
-        // whole model (issue 8: model only what a scene needs).
-        if let Some(screen) = crate::solver::failure::screen::screen(model)? {
-            if screen.no_bond_can_break {
-                let intact = Model {
-                    strength: None,
-                    ..model.clone()
-                };
-                let mut r = solve_in_pool(&intact, s, opts, observer)?;
-                r.info.insert(
-                    "strength_screen".into(),
-                    serde_json::to_value(screen).unwrap_or_default(),
-                );
-                return Ok(r);
-            }
-        }
-        return crate::solver::failure::solve_as_engine(model, s, opts);
+    // list (`solver::failure`); the intact static lattice keeps the fixed bond families below.
+    if model.is_failure_scene() {
+        return Err(Error::Engine {
+            engine: NAME.into(),
+            message: "this scene has bond strengths or a loading history: the failure solver \
+                      (`solver::failure`, `bbr-dem fail`) runs it, not the static time loop"
+                .into(),
+            run_dir: None,
+        });
     }
     crate::solver::constraints::check_rigid_modes(model)?;
     // Time stepping a mechanism drifts without end: refuse it before the first step.
@@ -253,7 +237,7 @@ fn solve_in_pool(
     };
 
     let start = Instant::now();
-    let bar = Progress::new(opts.progress, s.max_steps);
+    let bar = Progress::new(ctl.progress, s.max_steps);
     let mut history: Vec<(u64, f64)> = Vec::new();
     let mut every = s.history_every;
     let mut mv2_half = 0.0;
@@ -338,7 +322,7 @@ fn solve_in_pool(
         }
         if step.is_multiple_of(256) {
             let elapsed = start.elapsed().as_secs_f64();
-            if elapsed > opts.time_limit_s {
+            if elapsed > ctl.time_limit_s {
                 stop = "time_limit";
                 break;
             }
@@ -413,7 +397,7 @@ fn solve_in_pool(
         "max_steps" => criterion.push_str(&format!("; stopped at max_steps = {}", s.max_steps)),
         "time_limit" => criterion.push_str(&format!(
             "; stopped at the time limit ({} s)",
-            opts.time_limit_s
+            ctl.time_limit_s
         )),
         _ => {}
     }

@@ -1,7 +1,7 @@
 //! The engine's `--set key=value` settings, validated into typed values.
 
-use crate::engine::RunOptions;
 use crate::error::{Error, Result};
+use crate::settings::SettingMap;
 
 /// How the run reaches static equilibrium.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -90,15 +90,15 @@ impl Settings {
         "fire_f_alpha",
     ];
 
-    /// Reads and validates the settings of `opts` for the engine called `engine`.
-    pub fn from_options(opts: &RunOptions, engine: &str) -> Result<Settings> {
-        opts.check_setting_keys(engine, &Self::KEYS)?;
-        let damping = Damping::parse(&opts.setting_choice("damping", "fire2", &Damping::NAMES)?);
-        let dt_s = match opts.settings.get("dt") {
+    /// Reads and validates `settings` for the engine called `engine`.
+    pub fn from_settings(settings: &SettingMap, engine: &str) -> Result<Settings> {
+        settings.check_keys(engine, &Self::KEYS)?;
+        let damping = Damping::parse(&settings.choice("damping", "fire2", &Damping::NAMES)?);
+        let dt_s = match settings.get("dt") {
             None => None,
-            Some(_) => Some(opts.setting_f64("dt", 0.0, 1e-300, 1e3)?),
+            Some(_) => Some(settings.real("dt", 0.0, 1e-300, 1e3)?),
         };
-        let force_dt = opts.setting_choice("force_dt", "false", &["true", "false"])? == "true";
+        let force_dt = settings.choice("force_dt", "false", &["true", "false"])? == "true";
         if force_dt && dt_s.is_none() {
             return Err(Error::input(
                 "--set",
@@ -106,55 +106,29 @@ impl Settings {
                 "force_dt=true needs a time step (accepted: together with --set dt=SECONDS)",
             ));
         }
-        let max_steps = integer(opts, "max_steps", 10_000_000, 1, 1_000_000_000_000)?;
+        let max_steps = settings.integer("max_steps", 10_000_000, 1, 1_000_000_000_000)?;
         Ok(Settings {
             damping,
-            local_coefficient: opts.setting_f64("local_coefficient", 0.8, 0.0, 0.99)?,
-            damping_ratio: opts.setting_f64("damping_ratio", 1.0, 0.01, 100.0)?,
+            local_coefficient: settings.real("local_coefficient", 0.8, 0.0, 0.99)?,
+            damping_ratio: settings.real("damping_ratio", 1.0, 0.01, 100.0)?,
             dt_s,
             force_dt,
-            dt_safety: opts.setting_f64("dt_safety", 0.95, 0.01, 1.0)?,
-            tolerance: opts.setting_f64("tolerance", 1e-7, 1e-15, 1.0)?,
+            dt_safety: settings.real("dt_safety", 0.95, 0.01, 1.0)?,
+            tolerance: settings.real("tolerance", 1e-7, 1e-15, 1.0)?,
             max_steps,
-            mass_scaling: opts.setting_choice("mass_scaling", "true", &["true", "false"])?
-                == "true",
-            history_every: integer(opts, "history_every", 10, 1, 1_000_000_000)?,
-            energy_every: integer(opts, "energy_every", 4, 1, 1_000_000)?,
-            fire_alpha_start: match (opts.settings.contains_key("fire_alpha_start"), damping) {
-                (true, _) => Some(opts.setting_f64("fire_alpha_start", 0.1, 0.0, 1.0)?),
+            mass_scaling: settings.choice("mass_scaling", "true", &["true", "false"])? == "true",
+            history_every: settings.integer("history_every", 10, 1, 1_000_000_000)?,
+            energy_every: settings.integer("energy_every", 4, 1, 1_000_000)?,
+            fire_alpha_start: match (settings.contains_key("fire_alpha_start"), damping) {
+                (true, _) => Some(settings.real("fire_alpha_start", 0.1, 0.0, 1.0)?),
                 (false, Damping::Fire2) => Some(FIRE2_ALPHA_START),
                 _ => None,
             },
-            fire_f_alpha: match (opts.settings.contains_key("fire_f_alpha"), damping) {
-                (true, _) => Some(opts.setting_f64("fire_f_alpha", 0.99, 0.5, 1.0)?),
+            fire_f_alpha: match (settings.contains_key("fire_f_alpha"), damping) {
+                (true, _) => Some(settings.real("fire_f_alpha", 0.99, 0.5, 1.0)?),
                 (false, Damping::Fire2) => Some(FIRE2_F_ALPHA),
                 _ => None,
             },
         })
-    }
-}
-
-/// A whole-number setting within [lo, hi].
-fn integer(opts: &RunOptions, key: &str, default: u64, lo: u64, hi: u64) -> Result<u64> {
-    match opts.settings.get(key) {
-        None => Ok(default),
-        Some(text) => {
-            let t = text.trim().replace('_', "");
-            let v: Option<u64> = t.parse::<u64>().ok().or_else(|| {
-                // Accept 1e6-style input when it is a whole number.
-                t.parse::<f64>()
-                    .ok()
-                    .filter(|f| f.is_finite() && *f >= 0.0 && f.fract() == 0.0 && *f <= 1.8e19)
-                    .map(|f| f as u64)
-            });
-            match v {
-                Some(v) if v >= lo && v <= hi => Ok(v),
-                _ => Err(Error::input(
-                    "--set",
-                    key,
-                    format!("\"{text}\" is not accepted (accepted: a whole number, {lo} <= {key} <= {hi})"),
-                )),
-            }
-        }
     }
 }

@@ -158,3 +158,12 @@ fn lanes_total(acc: [f64; L]) -> f64 {
     }
     ((half[0] + half[1]) + (half[2] + half[3])) + ((half[4] + half[5]) + (half[6] + half[7]))
 }
+
+/// Particle ids per block; chunk boundaries are multiples of it.
+pub const BLOCK: usize = 128;
+
+/// [f(0), f(1), f(2)]: `std::array::from_fn` is not inlined into the vectorised chunk code.
+#[inline(always)]
+pub(super) fn arr3<T>(mut f: impl FnMut(usize) -> T) -> [T; 3] {
+    [f(0), f(1), f(2)]
+}

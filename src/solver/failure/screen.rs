@@ -13,7 +13,7 @@
 use crate::error::Result;
 use crate::model::law;
 use crate::model::spec::BondSpec;
-use crate::model::stiffness::{self, BondStiffness};
+use crate::model::stiffness::BondStiffness;
 use crate::model::Model;
 use serde::Serialize;
 
@@ -52,13 +52,10 @@ pub fn screen(model: &Model) -> Result<Option<Screen>> {
                 parallel_radius,
                 parallel_shear_ratio,
             } => {
-                let (pi, pj) = (&model.particles[b.i], &model.particles[b.j]);
-                let e = super::pair_modulus(model, b.i, b.j);
-                let p = stiffness::parallel_bond_model_parts(
-                    e,
+                let p = super::parts::parallel_parts(
+                    model,
+                    b,
                     alpha,
-                    pi.radius_m,
-                    pj.radius_m,
                     parallel_radius,
                     parallel_shear_ratio,
                 );

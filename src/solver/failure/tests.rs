@@ -5,7 +5,7 @@
 use super::*;
 use crate::model::lattice::BondKind;
 use crate::model::spec::{LoadControl, LoadHistory, ParallelRadius, Scene, Strength};
-use crate::model::stiffness::{parallel_bond, parallel_bond_model_parts, BondParts};
+use crate::model::stiffness::{self, parallel_bond, parallel_bond_model_parts, BondParts};
 use crate::model::Bond;
 
 const E: f64 = 1e8;
@@ -64,8 +64,12 @@ fn two_balls(
     m
 }
 
-fn quiet() -> RunOptions {
-    RunOptions::default()
+fn quiet() -> SettingMap {
+    SettingMap::default()
+}
+
+fn ctl() -> crate::solver::Control {
+    crate::solver::Control::default()
 }
 
 /// Runs the two balls with the force reaching `f_break` after about `ramp_steps` steps; returns
@@ -76,13 +80,13 @@ fn ramp_to_break(
     strength: Strength,
     f_break: f64,
 ) -> (FailureRun, f64) {
-    let fs = FailureSettings::from_options(&quiet()).unwrap();
+    let fs = FailureSettings::from_settings(&quiet()).unwrap();
     let probe = two_balls(dir, hold_rotation, strength, 1.0, 1.5 * f_break);
     let dt = explicit::plan(&probe, &fs.base).unwrap().dt_s;
     let ramp_steps = 20_000.0;
     let rate = f_break / (ramp_steps * dt);
     let m = two_balls(dir, hold_rotation, strength, rate, 1.5 * f_break);
-    (run(&m, &fs, &quiet()).unwrap(), rate * dt)
+    (run(&m, &fs, &ctl()).unwrap(), rate * dt)
 }
 
 /// The part broke at the first step its force (or stress) passed the strength, so by less than
@@ -198,8 +202,8 @@ fn the_neighbour_search_makes_a_contact_that_carries_the_load() {
     m.fixed[1] = [true, true, false, true, true, true];
     // No bond bounds the step: give one (about 0.1 of the contact's critical step).
     let mut o = quiet();
-    o.settings.insert("dt".into(), "2e-7".into());
-    let fs = FailureSettings::from_options(&o).unwrap();
+    o.insert("dt".into(), "2e-7".into());
+    let fs = FailureSettings::from_settings(&o).unwrap();
     m.history = Some(LoadHistory {
         control: LoadControl::Force {
             rate_n_per_s: f / 2e-3,
@@ -207,7 +211,7 @@ fn the_neighbour_search_makes_a_contact_that_carries_the_load() {
         final_displacement_m: Some(10.0 * gap),
         steps: Some(2_000_000),
     });
-    let run = run(&m, &fs, &o).unwrap();
+    let run = run(&m, &fs, &ctl()).unwrap();
     assert_eq!(run.search.contacts_made, 1);
     assert!(run.stop.starts_with("static"), "{}", run.stop);
     let (ec, _) = stiffness::split_modulus(E, ALPHA);
@@ -239,8 +243,8 @@ fn the_work_of_the_load_is_stored_kinetic_and_dissipated_energy() {
     // Driven past the peak: bonds break, slip and damping dissipate. Tolerance: 1 % of the work
     // (the trapezoidal work and the sudden energy changes at breaks are O(dt); measured 7e-4).
     let m = small_beam(BREAKABLE, DRIVEN);
-    let fs = FailureSettings::from_options(&quiet()).unwrap();
-    let r = run(&m, &fs, &quiet()).unwrap();
+    let fs = FailureSettings::from_settings(&quiet()).unwrap();
+    let r = run(&m, &fs, &ctl()).unwrap();
     assert!(r.breaks.len() >= 3, "only {} parts broke", r.breaks.len());
     let e = r.energy;
     assert!(
@@ -262,20 +266,21 @@ fn the_work_of_the_load_is_stored_kinetic_and_dissipated_energy() {
 
 #[test]
 fn the_neighbour_search_runs_only_where_a_bond_can_break() {
-    let fs = FailureSettings::from_options(&quiet()).unwrap();
+    let fs = FailureSettings::from_settings(&quiet()).unwrap();
     let intact = small_beam("", DRIVEN);
-    let r = run(&intact, &fs, &quiet()).unwrap();
+    let r = run(&intact, &fs, &ctl()).unwrap();
     assert_eq!(r.search.searches, 0);
     assert_eq!(r.result.info["neighbour_searches"], 0);
     let breakable = small_beam(BREAKABLE, DRIVEN);
-    let r = run(&breakable, &fs, &quiet()).unwrap();
+    let r = run(&breakable, &fs, &ctl()).unwrap();
     assert!(r.search.searches >= 1);
     // A static intact scene never enters this path: the fast path reports no search at all.
     let plain = small_beam("", "total_force_n = 0.01");
     assert!(!applies(&plain));
     let mut o = quiet();
-    o.settings.insert("tolerance".into(), "1e-4".into());
-    let r = explicit::solve(&plain, &o).unwrap();
+    o.insert("tolerance".into(), "1e-4".into());
+    let s = explicit::Settings::from_settings(&o, explicit::NAME).unwrap();
+    let r = explicit::solve(&plain, &s, &ctl()).unwrap();
     assert!(!r.info.contains_key("neighbour_searches"));
 }
 
@@ -340,7 +345,8 @@ fn engines_other_than_native_explicit_refuse_a_failure_scene() {
     let m = small_beam(BREAKABLE, DRIVEN);
     for name in ["native-implicit", "yade", "liggghts"] {
         let e = crate::engine::by_name(name).unwrap();
-        let err = crate::engine::run(e.as_ref(), &m, &quiet()).unwrap_err();
+        let err =
+            crate::engine::run(e.as_ref(), &m, &crate::engine::RunOptions::default()).unwrap_err();
         assert!(err.to_string().contains("bbr-dem fail"), "{name}: {err}");
     }
 }

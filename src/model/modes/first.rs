@@ -4,7 +4,7 @@
 //! w(x) = sin(pi (x - x0) / L): the deflection u_z = w alone, and the plane-section rotation that
 //! goes with it, u_x = -(z - z_c) w', theta_y = -w'. Their best combination lets the section shear
 //! (Timoshenko), and the lowest Ritz value bounds omega_1^2 from above with the model's own small
-//! strain stiffness (`bond_law`) and the masses in use, scaled or not.
+//! strain stiffness (`law`) and the masses in use, scaled or not.
 
 use crate::model::law::{bond_forces, particle_loads};
 use crate::model::Model;
