@@ -52,7 +52,7 @@ fn underflowing_physical_values_are_refused_naming_the_field() {
 
 #[test]
 fn a_size_that_rounds_to_no_balls_is_refused_in_metres() {
-    let lattice = "length_m = 0.01\nwidth_m = 0.0001\nheight_m = 0.002\nball_radius_m = 0.0005";
+    let lattice = "length_m = 0.01\nwidth_m = 1e-10\nheight_m = 0.002\nball_radius_m = 0.0005";
     let e = refused(&with(lattice, MATERIAL));
     assert!(e.contains("lattice.width_m"), "{e}");
     // The range is given in metres at this ball radius, not as a ball count for a metre field.
