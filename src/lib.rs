@@ -27,6 +27,7 @@ pub mod solver;
 pub mod study;
 pub mod synthetic;
 pub mod theory;
+pub mod theory_discrete;
 pub mod viscoelastic;
 
 pub use error::{Error, Result};

@@ -24,6 +24,14 @@ pub struct Errors {
     pub stiffness_eq14_vs_e_x: f64,
     /// (R_left + R_right - P) / P.
     pub reactions_vs_load: f64,
+    /// Against the discrete beam theory of the section (docs/BEAM_THEORY.md).
+    #[serde(default)]
+    pub deflection_vs_discrete: f64,
+    #[serde(default)]
+    pub sigma11_bottom_vs_discrete: f64,
+    /// Top layer against the discrete beam theory without the load's local compression.
+    #[serde(default)]
+    pub sigma11_top_vs_discrete: f64,
 }
 
 /// The content of result.json.
@@ -87,6 +95,18 @@ impl ResultFile {
             reactions_vs_load: relative_error(
                 measures.reaction_left_n + measures.reaction_right_n,
                 model.total_load_n,
+            ),
+            deflection_vs_discrete: relative_error(
+                measures.deflection_m,
+                theory.discrete.deflection_m,
+            ),
+            sigma11_bottom_vs_discrete: relative_error(
+                measures.sigma11_bottom_pa,
+                theory.discrete.sigma11_bottom_pa,
+            ),
+            sigma11_top_vs_discrete: relative_error(
+                measures.sigma11_top_pa,
+                theory.discrete.sigma11_top_pa,
             ),
         };
         let mut timings = serde_json::Map::new();
@@ -163,6 +183,22 @@ impl ResultFile {
             self.sigma11_top_pa,
             pct(e.sigma11_top_vs_eq8_discrete)
         );
+        let db = &t.discrete;
+        s += &format!(
+            "  discrete beam (EI_d {:.4e} N m^2, GA_d {:.4e} N): deflection {:.6e} m: {}   sigma11 bottom {:.6e} Pa (Eq. 8 x {:.5}): {}   top {:.6e} Pa: {}\n",
+            db.bending_stiffness_nm2,
+            db.shear_stiffness_n,
+            db.deflection_m,
+            pct(e.deflection_vs_discrete),
+            db.sigma11_bottom_pa,
+            db.eq8_factor,
+            pct(e.sigma11_bottom_vs_discrete),
+            db.sigma11_top_pa,
+            pct(e.sigma11_top_vs_discrete)
+        );
+        if let Some(note) = db.range_note() {
+            s += &format!("    {note}\n");
+        }
         s += &format!(
             "  S (Eq. 14)           {:.6e} Pa  vs homogenised E_x {:.6e} Pa: {}   (G = {:.6e} Pa)\n",
             self.stiffness_eq14_pa,

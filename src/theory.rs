@@ -86,6 +86,9 @@ pub struct Theory {
     /// With I (1 - 1/n^2).
     pub euler_bernoulli_discrete_m: f64,
     pub timoshenko_discrete_m: f64,
+    /// The discrete beam theory of the section (`theory_discrete`, docs/BEAM_THEORY.md).
+    #[serde(default)]
+    pub discrete: crate::theory_discrete::DiscreteBeam,
 }
 
 impl Theory {
@@ -126,6 +129,7 @@ impl Theory {
             timoshenko_m: eb + shear,
             euler_bernoulli_discrete_m: eb_d,
             timoshenko_discrete_m: eb_d + shear,
+            discrete: crate::theory_discrete::DiscreteBeam::of(model),
         }
     }
 

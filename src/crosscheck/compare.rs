@@ -157,6 +157,11 @@ pub fn theory_rows(case: &Case, r: &RunRecord, theory: &Theory) -> Vec<Row> {
                 Some(_) => Verdict::Fail,
                 None => Verdict::Info,
             };
+            // Outside the range of beam theory the row says so, whatever its verdict.
+            let note = match theory.discrete.range_note() {
+                Some(why) => format!("{}; {why}", theory_note(name, theory)),
+                None => theory_note(name, theory),
+            };
             Some(Row {
                 case: case.id.clone(),
                 kind: "theory".into(),
@@ -168,7 +173,7 @@ pub fn theory_rows(case: &Case, r: &RunRecord, theory: &Theory) -> Vec<Row> {
                 relative_difference: Some(rel),
                 tolerance: tol,
                 verdict,
-                note: theory_note(name, theory),
+                note,
             })
         })
         .collect()
@@ -184,6 +189,19 @@ fn theory_note(name: &str, t: &Theory) -> String {
         "euler_bernoulli" => "P l^3 / (48 E_x I)".into(),
         "timoshenko" => "Euler-Bernoulli + P l / (4 kappa G A), kappa = 5/6".into(),
         "timoshenko_discrete" => "Timoshenko with I (1 - 1/n^2) + bond bending rigidity".into(),
+        "discrete_deflection" => format!(
+            "discrete beam: EI_d {:.4e} N m^2, GA_d {:.4e} N of the section's bonds, loads where \
+             the model puts them (docs/BEAM_THEORY.md)",
+            t.discrete.bending_stiffness_nm2, t.discrete.shear_stiffness_n
+        ),
+        "discrete_sigma11_bottom" => format!(
+            "Eq. 8 x {:.5}: the section's bottom-layer force at M = P (l - d)/4, with the load's \
+             local -0.133 P/(b h)",
+            t.discrete.eq8_factor
+        ),
+        "discrete_sigma11_top" => "the section's top-layer force at M = P (l - d)/4; the local \
+             compression under the load is not in beam theory"
+            .into(),
         _ => String::new(),
     }
 }

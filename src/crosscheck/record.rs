@@ -142,6 +142,9 @@ pub fn theory_value(t: &Theory, name: &str) -> Option<(&'static str, f64)> {
         "euler_bernoulli" => ("deflection", t.euler_bernoulli_m),
         "timoshenko" => ("deflection", t.timoshenko_m),
         "timoshenko_discrete" => ("deflection", t.timoshenko_discrete_m),
+        "discrete_deflection" => ("deflection", t.discrete.deflection_m),
+        "discrete_sigma11_bottom" => ("sigma11_bottom", t.discrete.sigma11_bottom_pa),
+        "discrete_sigma11_top" => ("sigma11_top", t.discrete.sigma11_top_pa),
         _ => return None,
     })
 }

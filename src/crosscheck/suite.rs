@@ -41,6 +41,9 @@ pub const THEORY: &[&str] = &[
     "euler_bernoulli",
     "timoshenko",
     "timoshenko_discrete",
+    "discrete_deflection",
+    "discrete_sigma11_bottom",
+    "discrete_sigma11_top",
 ];
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
