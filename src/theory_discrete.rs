@@ -14,7 +14,6 @@
 //! The theory is for the regular lattice the scene describes; it reads the bonds' stiffness,
 //! direction and layer from the Model (ball positions come from the lattice indices).
 
-use crate::lattice::BondKind;
 use crate::model::{BondModel, Model};
 use crate::theory::{bond_bending_rigidity_nm2, eq8_sigma11_pa, timoshenko_shear_m};
 use serde::{Deserialize, Serialize};
@@ -260,10 +259,11 @@ pub fn parallel_section(model: &Model) -> Section {
     let mut ei = bond_bending_rigidity_nm2(model);
     for s in &model.groups.section {
         let bond = &model.bonds[s.bond];
-        if bond.kind != BondKind::Axis {
-            continue;
+        let (gi, gj) = (model.particles[bond.i].grid, model.particles[bond.j].grid);
+        if gi[1] != gj[1] || gi[2] != gj[2] {
+            continue; // only bonds along x (a parallel-bond lattice has no others)
         }
-        let z = layer_height(model, model.particles[s.left].grid[2]);
+        let z = layer_height(model, gi[2]);
         let k = bond.stiffness.kn_n_per_m * bond.rest_length_m;
         for (layer, w) in s.shares {
             force[layer] -= w * k * z;
@@ -494,15 +494,15 @@ pub fn eq8_factor_closed_form(model: &Model) -> f64 {
     };
     let sz = nz * (nz * nz - 1.0) / 12.0;
     let sm = (nz - 1.0) * nz * (nz - 2.0) / 12.0;
-    let (f0, ei) = match model.spec {
-        crate::scene::BondSpec::ParallelBond { .. } => {
+    let (f0, ei) = match model.bond_model {
+        BondModel::ParallelBond => {
             let sec = parallel_section(model);
             let ei_f = sec.ei_nm2 - bond_bending_rigidity_nm2(model);
             let share = ei_f / sec.ei_nm2;
             return lever * nz / (nz + 1.0) * share + local;
         }
-        crate::scene::BondSpec::Central { diagonal_ratio, .. } => {
-            let (k1, k2) = (1.0, diagonal_ratio);
+        BondModel::Central => {
+            let (k1, k2) = axis_and_diagonal_stiffness(model);
             let (a, b) = central_relaxation(ny, sz, sm, k1, k2);
             let al = ny * k1 + (ny - 1.0) * k2 * (1.0 - a);
             let am = ny * k2 * (1.0 - b);
@@ -517,6 +517,22 @@ pub fn eq8_factor_closed_form(model: &Model) -> f64 {
     } else {
         0.0
     }
+}
+
+/// k1 and k2 of the central lattice (N/m): the normal stiffness of a bond along x and of a
+/// face diagonal crossing the midspan plane (k2 = 0 without diagonals).
+pub fn axis_and_diagonal_stiffness(model: &Model) -> (f64, f64) {
+    let (mut k1, mut k2) = (0.0, 0.0);
+    for s in &model.groups.section {
+        let b = &model.bonds[s.bond];
+        let (gi, gj) = (model.particles[b.i].grid, model.particles[b.j].grid);
+        if gi[1] == gj[1] && gi[2] == gj[2] {
+            k1 = b.stiffness.kn_n_per_m;
+        } else {
+            k2 = b.stiffness.kn_n_per_m;
+        }
+    }
+    (k1, k2)
 }
 
 /// The central section's uniform contraction under bending: in-layer diagonals relax by a,

@@ -10,7 +10,7 @@ use bbr_dem::measure::Measures;
 use bbr_dem::model::Model;
 use bbr_dem::scene::Scene;
 use bbr_dem::solver::implicit;
-use bbr_dem::theory_discrete::{central_section, DiscreteBeam};
+use bbr_dem::theory_discrete::{axis_and_diagonal_stiffness, central_section, DiscreteBeam};
 
 /// Deflection and bottom-layer sigma11 bounds the theory is held to inside its range.
 const DEFLECTION_BOUND: f64 = 1e-2;
@@ -190,20 +190,8 @@ fn section_stiffness_lies_between_the_unrelaxed_count_and_the_relaxed_layers() {
     for (ny, nz, r) in [(3, 4, 1.0), (6, 5, 0.25), (4, 9, 2.0)] {
         let m = beam(&central(r), 41, ny, nz);
         let s = central_section(&m);
-        let (k1, k2) = (
-            m.bonds
-                .iter()
-                .find(|b| b.kind == bbr_dem::lattice::BondKind::Axis)
-                .unwrap()
-                .stiffness
-                .kn_n_per_m,
-            m.bonds
-                .iter()
-                .find(|b| b.kind == bbr_dem::lattice::BondKind::FaceDiagonal)
-                .unwrap()
-                .stiffness
-                .kn_n_per_m,
-        );
+        let (k1, k2) = axis_and_diagonal_stiffness(&m);
+        assert!((k2 / k1 / r - 1.0).abs() < 1e-12);
         let d = m.lattice.spacing_m;
         let zs = |k: f64| k - (nz as f64 - 1.0) / 2.0;
         let (ny_f, relaxed) = (ny as f64, k1 * k2 / (k1 + k2));
