@@ -478,8 +478,9 @@ fn band_cholesky_solve(a: &mut [f64], r: &mut [f64], n: usize, w: usize) {
 /// [`central_relaxation`]); a layer carries A_l = ny k1 + (ny - 1) k2 (1 - a), an interface
 /// A_m = ny k2 (1 - b), EI/d^3 = A_l S_z + A_m S_m with S_z = nz (nz^2 - 1)/12 over the layers and
 /// S_m = (nz - 1) nz (nz - 2)/12 over the mid-heights, and F_0/d^2 = A_l (nz - 1)/2
-/// + A_m (nz - 2)/4 (half the lowest interface). Within 0.5 % of the section solve for ny >= 3 and
-/// a few % for two rows (docs/BEAM_THEORY.md).
+/// + A_m (nz - 2)/4 (half the lowest interface). Exact for up to three layers (the bottom layer's
+/// force is then fixed by the moment alone); above that it comes out high, within 1.5 % of the
+/// section solve where ny >= nz and up to 6 % for narrow deep sections (docs/BEAM_THEORY.md).
 pub fn eq8_factor_closed_form(model: &Model) -> f64 {
     let (nx, ny, nz) = (
         model.lattice.nx as f64,

@@ -151,28 +151,33 @@ fn the_range_excludes_the_beams_where_the_theory_fails() {
 
 #[test]
 fn closed_form_eq8_factor_follows_the_section_solve() {
-    // The closed form (uniform contraction of the section) against the section solve: exact for
-    // two layers and for the parallel bond, within 0.5 % for three or more rows, a few % for two.
+    // The closed form (uniform contraction of the section) against the section solve. Exact for
+    // up to three layers, where the bottom layer's force is fixed by the moment alone (zero net
+    // force, the middle layer of three carries none), and for the parallel bond. Above that the
+    // surface layers of a narrow, deep section contract more than a uniform field allows and
+    // the closed form comes out high: within 1.5 % where the section is at least as wide as
+    // deep, within 6 % down to two rows.
     for (ny, nz) in [
         (2, 2),
-        (3, 3),
+        (2, 3),
+        (25, 3),
         (3, 13),
         (5, 4),
         (10, 6),
+        (13, 13),
         (25, 13),
         (2, 13),
-        (2, 5),
     ] {
         for r in [0.25, 1.0, 2.0] {
             let m = beam(&central(r), 10 * nz + 1, ny, nz);
             let t = DiscreteBeam::of(&m);
             let rel = t.eq8_factor_closed_form / t.eq8_factor - 1.0;
-            let bound = if nz == 2 {
-                1e-12
-            } else if ny >= 3 {
-                5e-3
+            let bound = if nz <= 3 {
+                1e-8
+            } else if ny >= nz {
+                1.5e-2
             } else {
-                3e-2
+                6e-2
             };
             assert!(rel.abs() <= bound, "{ny} x {nz} r={r}: {rel:+.3e}");
         }
