@@ -582,7 +582,7 @@ mod tests {
         // = 1.25 k d^3, half the continuum's 2.5 k d^3.
         let m = model("model = \"central\"", 41, 2, 2);
         let k = m.bonds[0].stiffness.kn_n_per_m;
-        let d = 0.001;
+        let d: f64 = 0.001;
         let s = central_section(&m);
         assert!(
             (s.ei_nm2 / (1.25 * k * d.powi(3)) - 1.0).abs() < 1e-9,
