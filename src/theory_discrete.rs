@@ -477,8 +477,8 @@ fn band_cholesky_solve(a: &mut [f64], r: &mut [f64], n: usize, w: usize) {
 /// x-z diagonals by b (the uniform-contraction solution of the section,
 /// [`central_relaxation`]); a layer carries A_l = ny k1 + (ny - 1) k2 (1 - a), an interface
 /// A_m = ny k2 (1 - b), EI/d^3 = A_l S_z + A_m S_m with S_z = nz (nz^2 - 1)/12 over the layers and
-/// S_m = (nz - 1) nz (nz - 2)/12 over the mid-heights, and F_0/d^2 = A_l (nz - 1)/2
-/// + A_m (nz - 2)/4 (half the lowest interface). Exact for up to three layers (the bottom layer's
+/// S_m = (nz - 1) nz (nz - 2)/12 over the mid-heights, and
+/// F_0/d^2 = A_l (nz - 1)/2 + A_m (nz - 2)/4 (half the lowest interface). Exact for up to three layers (the bottom layer's
 /// force is then fixed by the moment alone); above that it comes out high, within 1.5 % of the
 /// section solve where ny >= nz and up to 6 % for narrow deep sections (docs/BEAM_THEORY.md).
 pub fn eq8_factor_closed_form(model: &Model) -> f64 {
@@ -538,10 +538,14 @@ pub fn axis_and_diagonal_stiffness(model: &Model) -> (f64, f64) {
 
 /// The central section's uniform contraction under bending: in-layer diagonals relax by a,
 /// interface diagonals by b (lateral strain a kappa z and b kappa z), anticlastic curvature free.
-/// Minimises W = (ny-1) S_z [k2 (1-a)^2 + k1 a^2] + ny S_m [k2 (1-b)^2 + k1 b^2]
-/// + k2 (ny-1) S_m (a+b)^2 (y springs, z springs and y-z diagonals included): the 2 x 2 system
-/// (ny-1) S_z [(k1+k2) a - k2] + k2 (ny-1) S_m (a+b) = 0,
-/// ny [(k1+k2) b - k2] + k2 (ny-1) (a+b) = 0 (for S_m > 0).
+/// Minimises (y springs, z springs and y-z diagonals included)
+///
+///   W = (ny-1) S_z [k2 (1-a)^2 + k1 a^2] + ny S_m [k2 (1-b)^2 + k1 b^2] + k2 (ny-1) S_m (a+b)^2,
+///
+/// the 2 x 2 system (for S_m > 0)
+///
+///   (ny-1) S_z [(k1+k2) a - k2] + k2 (ny-1) S_m (a+b) = 0,
+///   ny [(k1+k2) b - k2] + k2 (ny-1) (a+b) = 0.
 pub fn central_relaxation(ny: f64, sz: f64, sm: f64, k1: f64, k2: f64) -> (f64, f64) {
     let s = k1 + k2;
     if sm <= 0.0 {
