@@ -3,6 +3,8 @@
 //!
 //! All use the modelled dimensions: span l between the support columns, b = ny d, h = nz d.
 
+pub mod discrete;
+
 use crate::model::Model;
 use serde::{Deserialize, Serialize};
 
@@ -86,6 +88,9 @@ pub struct Theory {
     /// With I (1 - 1/n^2).
     pub euler_bernoulli_discrete_m: f64,
     pub timoshenko_discrete_m: f64,
+    /// The discrete beam theory of the section (`theory::discrete`, docs/BEAM_THEORY.md).
+    #[serde(default)]
+    pub discrete: crate::theory::discrete::DiscreteBeam,
 }
 
 impl Theory {
@@ -126,6 +131,7 @@ impl Theory {
             timoshenko_m: eb + shear,
             euler_bernoulli_discrete_m: eb_d,
             timoshenko_discrete_m: eb_d + shear,
+            discrete: crate::theory::discrete::DiscreteBeam::of(model),
         }
     }
 
