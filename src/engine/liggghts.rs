@@ -23,6 +23,7 @@
 //! the free DOFs| / |load|, with each bond force along its current direction (LIGGGHTS is
 //! geometrically exact).
 
+use super::external::{self, Ended, Network, Process, RunDir, Tail};
 use super::{Engine, RunOptions};
 use crate::bond_law::{self, BondForce};
 use crate::error::{Error, Result};
@@ -31,10 +32,9 @@ use crate::result::{Convergence, Kinematics, RunResult, Timer};
 use crate::theory::{self, Theory};
 use std::collections::HashMap;
 use std::fmt::Write as _;
-use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::time::{Duration, Instant};
+use std::process::{Command, ExitStatus};
+use std::time::Duration;
 
 pub const ENGINE_NAME: &str = "liggghts";
 /// Path of the `liggghts` executable, overriding the search on PATH.
@@ -1046,114 +1046,13 @@ pub struct Liggghts {
     pub mpirun: Option<PathBuf>,
 }
 
-fn is_executable(path: &Path) -> bool {
-    use std::os::unix::fs::PermissionsExt;
-    std::fs::metadata(path)
-        .map(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
-        .unwrap_or(false)
-}
-
-fn on_path(name: &str) -> Option<PathBuf> {
-    std::env::var_os("PATH").and_then(|paths| {
-        std::env::split_paths(&paths)
-            .map(|dir| dir.join(name))
-            .find(|p| is_executable(p))
-    })
-}
-
-/// The executable: explicit path, else the environment variable, else PATH.
-fn locate(
-    explicit: Option<&Path>,
-    env: &str,
-    name: &str,
-    install: &str,
-) -> std::result::Result<PathBuf, String> {
-    let given = explicit
-        .map(|p| (p.to_path_buf(), "the engine's path".to_string()))
-        .or_else(|| std::env::var_os(env).map(|v| (PathBuf::from(v), env.to_string())));
-    match given {
-        Some((path, _)) if is_executable(&path) => Ok(path),
-        Some((path, from)) => Err(format!(
-            "{name} not found: {} (from {from}) is not an executable file; install it with \
-             `{install}` or point {env} at the executable",
-            path.display()
-        )),
-        None => on_path(name).ok_or_else(|| {
-            format!(
-                "{name} is not installed (no `{name}` on PATH): install it with `{install}` \
-                 (Debian/Ubuntu) or point {env} at the executable"
-            )
-        }),
-    }
-}
-
 fn engine_error(message: impl Into<String>) -> Error {
-    Error::Engine {
-        engine: ENGINE_NAME.into(),
-        message: message.into(),
-        run_dir: None,
-    }
-}
-
-fn running_as_root() -> bool {
-    // SAFETY: geteuid has no preconditions and cannot fail.
-    unsafe { libc::geteuid() == 0 }
-}
-
-/// Stops LIGGGHTS: SIGTERM first (mpirun forwards it to its ranks; LIGGGHTS itself quits at its
-/// next occasion), SIGKILL after a grace period.
-fn stop(child: &mut Child) {
-    let pid = child.id() as libc::pid_t;
-    // SAFETY: kill has no memory-safety preconditions; the pid is our own unreaped child.
-    unsafe {
-        libc::kill(pid, libc::SIGTERM);
-    }
-    let until = Instant::now() + Duration::from_secs(2);
-    while Instant::now() < until {
-        if let Ok(Some(_)) = child.try_wait() {
-            return;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let _ = child.kill();
-    let _ = child.wait();
-}
-
-/// New complete lines of a growing file.
-struct Tail {
-    path: PathBuf,
-    offset: u64,
-    partial: String,
-}
-
-impl Tail {
-    fn new_lines(&mut self) -> Vec<String> {
-        let Ok(mut f) = std::fs::File::open(&self.path) else {
-            return Vec::new();
-        };
-        if f.seek(SeekFrom::Start(self.offset)).is_err() {
-            return Vec::new();
-        }
-        let mut buf = Vec::new();
-        let Ok(n) = f.read_to_end(&mut buf) else {
-            return Vec::new();
-        };
-        self.offset += n as u64;
-        self.partial += &String::from_utf8_lossy(&buf);
-        let mut lines: Vec<String> = self.partial.split('\n').map(str::to_string).collect();
-        self.partial = lines.pop().unwrap_or_default();
-        lines
-    }
+    external::engine_error(ENGINE_NAME, message)
 }
 
 /// The last `n` lines of a file, for error messages.
 fn last_lines(path: &Path, n: usize) -> String {
-    let text = std::fs::read_to_string(path).unwrap_or_default();
-    let lines: Vec<&str> = text
-        .lines()
-        .filter(|l| !l.trim().is_empty() && !l.starts_with("Histogram"))
-        .collect();
-    lines[lines.len().saturating_sub(n)..].join(" | ")
+    external::tail(path, n, " | ", Some("Histogram"))
 }
 
 struct Finished {
@@ -1164,7 +1063,7 @@ struct Finished {
 impl Liggghts {
     /// The command line: [mpirun -np N] [stdbuf -oL -eL] liggghts -in DECK -log none.
     fn command(&self, ranks: usize) -> Result<Command> {
-        let liggghts = locate(
+        let liggghts = external::locate(
             self.executable.as_deref(),
             EXECUTABLE_ENV,
             "liggghts",
@@ -1173,24 +1072,17 @@ impl Liggghts {
         .map_err(engine_error)?;
         let mut argv: Vec<std::ffi::OsString> = Vec::new();
         if ranks > 1 {
-            let mpirun = locate(
+            let mpirun = external::locate(
                 self.mpirun.as_deref(),
                 MPIRUN_ENV,
                 "mpirun",
                 "apt-get install openmpi-bin",
             )
             .map_err(|m| engine_error(format!("--mpi {ranks} needs mpirun: {m}")))?;
-            argv.push(mpirun.into());
-            if running_as_root() {
-                argv.push("--allow-run-as-root".into());
-            }
-            // More ranks than cores is allowed (slow, but what --mpi asked for).
-            argv.push("--oversubscribe".into());
-            argv.push("-np".into());
-            argv.push(ranks.to_string().into());
+            argv = external::mpirun_argv(&mpirun, ranks);
         }
         // Line-buffered: an MPI abort then cannot swallow the ERROR line.
-        if let Some(stdbuf) = on_path("stdbuf") {
+        if let Some(stdbuf) = external::on_path("stdbuf") {
             argv.push(stdbuf.into());
             argv.push("-oL".into());
             argv.push("-eL".into());
@@ -1200,57 +1092,31 @@ impl Liggghts {
         for a in ["-in", DECK_FILE, "-log", "none"] {
             argv.push(a.into());
         }
-        let mut cmd = Command::new(&argv[0]);
-        cmd.args(&argv[1..]);
-        if ranks > 1 && running_as_root() {
-            cmd.env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-                .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1");
-        }
-        Ok(cmd)
+        Ok(external::command(&argv))
     }
 
     /// Runs the deck in `dir`, showing progress and enforcing the time limit.
     fn execute(
         &self,
-        mut cmd: Command,
+        cmd: Command,
         dir: &Path,
         plan: &Plan,
         opts: &RunOptions,
     ) -> Result<Finished> {
-        use std::os::unix::process::CommandExt;
-        let screen_path = dir.join(SCREEN_FILE);
-        let screen = std::fs::File::create(&screen_path).map_err(|e| Error::io(&screen_path, e))?;
-        let err_path = dir.join(STDERR_FILE);
-        let stderr = std::fs::File::create(&err_path).map_err(|e| Error::io(&err_path, e))?;
-        std::fs::write(
-            dir.join("command.txt"),
-            format!(
-                "{:?} {:?}\n",
-                cmd.get_program(),
-                cmd.get_args().collect::<Vec<_>>()
-            ),
-        )
-        .map_err(|e| Error::io(dir.join("command.txt"), e))?;
-        cmd.current_dir(dir)
-            .stdin(Stdio::null())
-            .stdout(screen)
-            .stderr(stderr);
-        // LIGGGHTS stays in our process group, so that Ctrl-C reaches it too, and is killed if
-        // bbr-dem dies first (no orphan keeps running a long relaxation).
-        // SAFETY: prctl is async-signal-safe and touches no memory of the parent.
-        unsafe {
-            cmd.pre_exec(|| {
-                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
-                Ok(())
-            });
-        }
-        let start = Instant::now();
-        let mut child = cmd.spawn().map_err(|e| {
-            engine_error(format!(
-                "cannot start {:?}: {e} (install LIGGGHTS with `apt-get install liggghts`)",
-                cmd.get_program()
-            ))
-        })?;
+        let mut process = Process::start(
+            ENGINE_NAME,
+            cmd,
+            // Every mpirun in a network of its own that holds only loopback.
+            if opts.mpi_ranks > 1 {
+                Network::LoopbackOnly
+            } else {
+                Network::Host
+            },
+            dir,
+            SCREEN_FILE,
+            STDERR_FILE,
+            "install LIGGGHTS with `apt-get install liggghts`",
+        )?;
         let bar = if opts.progress {
             let bar = indicatif::ProgressBar::new_spinner();
             bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
@@ -1265,26 +1131,13 @@ impl Liggghts {
             opts.mpi_ranks,
             if opts.mpi_ranks == 1 { "" } else { "s" }
         ));
-        let mut tail = Tail {
-            path: screen_path,
-            offset: 0,
-            partial: String::new(),
-        };
-        let limit = Duration::from_secs_f64(opts.time_limit_s);
+        let mut tail = Tail::new(dir.join(SCREEN_FILE));
         let unit = match plan.settings.method {
             Method::Relax => "step",
             Method::Minimize => "iteration",
         };
         let mut last: Option<Chunk> = None;
-        let status = loop {
-            match child.try_wait() {
-                Ok(Some(status)) => break status,
-                Ok(None) => {}
-                Err(e) => {
-                    stop(&mut child);
-                    return Err(engine_error(format!("lost the LIGGGHTS process: {e}")));
-                }
-            }
+        let ended = process.wait(opts.time_limit_s, || {
             for line in tail.new_lines() {
                 if let Some(c) = parse_chunk(&line) {
                     bar.set_message(format!(
@@ -1298,9 +1151,14 @@ impl Liggghts {
                     last = Some(c);
                 }
             }
-            if start.elapsed() > limit {
-                stop(&mut child);
-                bar.finish_and_clear();
+        })?;
+        bar.finish_and_clear();
+        match ended {
+            Ended::Exited(status) => Ok(Finished {
+                status,
+                wall_s: process.elapsed_s(),
+            }),
+            Ended::TimeLimit => {
                 let at = last
                     .map(|c| {
                         format!(
@@ -1309,18 +1167,12 @@ impl Liggghts {
                         )
                     })
                     .unwrap_or_else(|| " before the first chunk finished".into());
-                return Err(engine_error(format!(
+                Err(engine_error(format!(
                     "time limit of {} s reached{at}; LIGGGHTS was stopped (raise --time-limit)",
                     opts.time_limit_s
-                )));
+                )))
             }
-            std::thread::sleep(Duration::from_millis(50));
-        };
-        bar.finish_and_clear();
-        Ok(Finished {
-            status,
-            wall_s: start.elapsed().as_secs_f64(),
-        })
+        }
     }
 
     /// Everything after the run directory exists; errors leave it for the caller to keep.
@@ -1334,6 +1186,8 @@ impl Liggghts {
     ) -> Result<RunResult> {
         let mut timer = Timer::start();
         let types = Types::of(model);
+        // A reused run directory may hold an earlier run's dumps: never read those back.
+        external::clear_outputs(dir, &[POSITIONS_FILE, BONDS_FILE])?;
         write_inputs(dir, model, plan, &types)?;
         timer.lap("write LIGGGHTS input");
         let finished = self.execute(cmd, dir, plan, opts)?;
@@ -1362,12 +1216,14 @@ impl Liggghts {
     ) -> Result<RunResult> {
         let read = |name: &str| {
             let path = dir.join(name);
-            std::fs::read_to_string(&path).map_err(|e| {
+            let text = std::fs::read_to_string(&path).map_err(|e| {
                 engine_error(format!(
                     "LIGGGHTS wrote no {name} ({e}); last screen lines: {}",
                     last_lines(&dir.join(SCREEN_FILE), 4)
                 ))
-            })
+            })?;
+            external::check_written(dir, name).map_err(engine_error)?;
+            Ok::<_, Error>(text)
         };
         let positions = parse_positions(&read(POSITIONS_FILE)?, model).map_err(engine_error)?;
         let forces = parse_bond_forces(&read(BONDS_FILE)?, model, types, &positions)
@@ -1602,62 +1458,16 @@ impl Engine for Liggghts {
         let mut timer = Timer::start();
         let plan = Plan::of(model, &settings)?;
         timer.lap("plan LIGGGHTS run");
-        enum Dir {
-            Temp(tempfile::TempDir),
-            Given(PathBuf),
-        }
-        let dir = match &opts.run_dir {
-            Some(p) => {
-                std::fs::create_dir_all(p).map_err(|e| Error::io(p, e))?;
-                Dir::Given(p.clone())
-            }
-            None => Dir::Temp(
-                tempfile::Builder::new()
-                    .prefix("bbr-liggghts-")
-                    .tempdir()
-                    .map_err(|e| Error::io(std::env::temp_dir(), e))?,
-            ),
-        };
-        let path = match &dir {
-            Dir::Temp(t) => t.path().to_path_buf(),
-            Dir::Given(p) => p.clone(),
-        };
-        let outcome = self.run_in(cmd, &path, model, &plan, opts);
-        let keep = |dir: Dir| match dir {
-            Dir::Temp(t) => t.keep(),
-            Dir::Given(p) => p,
-        };
-        match outcome {
-            Ok(mut result) => {
-                if opts.keep || matches!(dir, Dir::Given(_)) {
-                    let kept = keep(dir);
-                    result
-                        .info
-                        .insert("run_dir".into(), kept.display().to_string().into());
-                }
+        let dir = RunDir::create(ENGINE_NAME, opts, "bbr-liggghts-")?;
+        let outcome = self
+            .run_in(cmd, dir.path(), model, &plan, opts)
+            .map(|mut result| {
                 let mut phases = timer.into_phases();
                 phases.append(&mut result.timings_s);
                 result.timings_s = phases;
-                Ok(result)
-            }
-            Err(e) => {
-                let kept = keep(dir);
-                Err(match e {
-                    Error::Engine {
-                        engine, message, ..
-                    } => Error::Engine {
-                        engine,
-                        message,
-                        run_dir: Some(kept),
-                    },
-                    other => Error::Engine {
-                        engine: ENGINE_NAME.into(),
-                        message: other.to_string(),
-                        run_dir: Some(kept),
-                    },
-                })
-            }
-        }
+                result
+            });
+        dir.finish(outcome, opts.keep)
     }
 }
 

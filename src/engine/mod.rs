@@ -1,6 +1,7 @@
 //! Engines: one trait, one file per engine. Each receives the same Model and returns a RunResult
 //! that the shared `measure` code reads.
 
+pub mod external;
 pub mod liggghts;
 pub mod native;
 pub mod plane;

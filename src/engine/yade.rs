@@ -18,16 +18,15 @@
 //! threads (see [`Settings`]). The python and the library path can be overridden with the
 //! environment variables [`PYTHON_ENV`] and [`LIB_ENV`].
 
+use super::external::{self, Ended, Network, Process, RunDir, Tail};
 use super::{Engine, RunOptions};
 use crate::bond_law::{bond_stiffness_matrix, BondForce};
 use crate::error::{Error, Result};
 use crate::model::{BondModel, Model};
 use crate::result::{Convergence, Kinematics, RunResult, Timer};
 use serde::{Deserialize, Serialize};
-use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::process::Command;
 
 /// Environment variable naming the python interpreter that runs the driver.
 pub const PYTHON_ENV: &str = "BBR_DEM_YADE_PYTHON";
@@ -42,6 +41,9 @@ pub const DRIVER_FILE: &str = "bbr_yade_driver.py";
 /// Exit status of the driver when `import yade` fails.
 const EXIT_NO_YADE: i32 = 4;
 const INSTALL_HINT: &str = "install it with `apt-get install yade`";
+
+/// What the driver writes and [`read_output`] reads (status.json last).
+pub const OUTPUT_FILES: &[&str] = &["status.json", "displacements.csv", "bond_forces.csv"];
 
 /// Names accepted by `--set` for this engine.
 pub const SETTING_KEYS: &[&str] = &[
@@ -255,12 +257,7 @@ pub struct DriverSettings {
 /// Numbers are written in Rust's shortest round-trip form, so python reads the same doubles.
 pub fn export(model: &Model, settings: &Settings, dt_s: f64, dir: &Path) -> Result<()> {
     // A named run directory may hold the output of an earlier run: never read that back.
-    for stale in ["status.json", "displacements.csv", "bond_forces.csv"] {
-        let p = dir.join(stale);
-        if p.exists() {
-            std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
-        }
-    }
+    external::clear_outputs(dir, OUTPUT_FILES)?;
     let central = model.bond_model == BondModel::Central;
     let driver = DriverSettings {
         format: 1,
@@ -388,10 +385,10 @@ impl YadeBond {
 }
 
 fn engine_error(message: impl Into<String>, run_dir: Option<&Path>) -> Error {
-    Error::Engine {
-        engine: ENGINE.into(),
-        message: message.into(),
-        run_dir: run_dir.map(Path::to_path_buf),
+    let e = external::engine_error(ENGINE, message);
+    match run_dir {
+        Some(d) => external::with_run_dir(ENGINE, e, d),
+        None => e,
     }
 }
 
@@ -547,7 +544,7 @@ fn read_rows(path: &Path, columns: usize, expected: usize) -> Result<Vec<Vec<f64
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(true)
         .flexible(true)
-        .from_reader(BufReader::new(file));
+        .from_reader(std::io::BufReader::new(file));
     let mut out = Vec::with_capacity(expected);
     for (k, rec) in reader.records().enumerate() {
         let rec = rec.map_err(|e| {
@@ -627,43 +624,7 @@ pub fn parse_progress(line: &str) -> Option<Progress> {
 
 /// The last `lines` lines of a text file (empty when unreadable).
 fn tail(path: &Path, lines: usize) -> String {
-    let text = std::fs::read_to_string(path).unwrap_or_default();
-    let all: Vec<&str> = text.lines().collect();
-    all[all.len().saturating_sub(lines)..].join("\n")
-}
-
-/// The run directory: a temp dir deleted on success unless kept, or the one the caller named.
-enum RunDir {
-    Temp(tempfile::TempDir),
-    Named(PathBuf),
-}
-
-impl RunDir {
-    fn new(opts: &RunOptions) -> Result<RunDir> {
-        match &opts.run_dir {
-            Some(d) => {
-                std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
-                Ok(RunDir::Named(d.clone()))
-            }
-            None => tempfile::Builder::new()
-                .prefix("bbr-dem-yade-")
-                .tempdir()
-                .map(RunDir::Temp)
-                .map_err(|e| Error::io(std::env::temp_dir(), e)),
-        }
-    }
-    fn path(&self) -> &Path {
-        match self {
-            RunDir::Temp(t) => t.path(),
-            RunDir::Named(p) => p,
-        }
-    }
-    fn keep(self) -> PathBuf {
-        match self {
-            RunDir::Temp(t) => t.keep(),
-            RunDir::Named(p) => p,
-        }
-    }
+    external::tail(path, lines, "\n", None)
 }
 
 /// How the driver process ended.
@@ -676,45 +637,21 @@ impl Yade {
     /// Runs the driver in `dir`, enforcing the time limit and drawing progress.
     fn run_driver(&self, dir: &Path, settings: &Settings, opts: &RunOptions) -> Result<Finished> {
         let stderr_path = dir.join("stderr.log");
-        let stderr = std::fs::File::create(&stderr_path).map_err(|e| Error::io(&stderr_path, e))?;
-        let start = Instant::now();
-        let mut child = Command::new(&self.python)
-            .arg(DRIVER_FILE)
+        let mut cmd = Command::new(&self.python);
+        cmd.arg(DRIVER_FILE)
             .arg(".")
-            .current_dir(dir)
             .env("BBR_YADE_LIB", &self.lib_dir)
-            .env("OMP_NUM_THREADS", settings.threads.to_string())
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::from(stderr))
-            .spawn()
-            .map_err(|e| {
-                engine_error(
-                    format!(
-                        "YADE is not installed: cannot start {} ({e}); {INSTALL_HINT}",
-                        self.python.display()
-                    ),
-                    None,
-                )
-            })?;
-
-        // Progress lines arrive on stdout; a thread copies them to stdout.log and forwards them.
-        let stdout = child.stdout.take().expect("stdout is piped");
-        let log_path = dir.join("stdout.log");
-        let (tx, rx) = std::sync::mpsc::channel::<Progress>();
-        let reader = std::thread::spawn(move || {
-            let mut log = std::fs::File::create(log_path).ok();
-            for line in BufReader::new(stdout).lines() {
-                let Ok(line) = line else { break };
-                if let Some(f) = log.as_mut() {
-                    let _ = writeln!(f, "{line}");
-                }
-                if let Some(p) = parse_progress(&line) {
-                    let _ = tx.send(p);
-                }
-            }
-        });
-
+            .env("OMP_NUM_THREADS", settings.threads.to_string());
+        // Progress lines go to stdout.log, read back between polls.
+        let mut process = Process::start(
+            ENGINE,
+            cmd,
+            Network::Host,
+            dir,
+            "stdout.log",
+            "stderr.log",
+            &format!("YADE is not installed: {INSTALL_HINT}"),
+        )?;
         let bar = if opts.progress {
             indicatif::ProgressBar::with_draw_target(
                 Some(settings.max_steps),
@@ -732,10 +669,10 @@ impl Yade {
         );
         bar.set_message("building the beam in YADE");
 
-        let limit = Duration::from_secs_f64(opts.time_limit_s.max(0.0));
+        let mut log = Tail::new(dir.join("stdout.log"));
         let mut last: Option<Progress> = None;
-        let status = loop {
-            while let Ok(p) = rx.try_recv() {
+        let ended = process.wait(opts.time_limit_s, || {
+            for p in log.new_lines().iter().filter_map(|l| parse_progress(l)) {
                 bar.set_position(p.step);
                 bar.set_message(format!(
                     "residual {:.2e} (tolerance {:.0e}), deflection {:.6e} m",
@@ -743,21 +680,10 @@ impl Yade {
                 ));
                 last = Some(p);
             }
-            match child.try_wait() {
-                Ok(Some(s)) => break s,
-                Ok(None) => {}
-                Err(e) => {
-                    let _ = child.kill();
-                    return Err(engine_error(format!("lost the driver process: {e}"), None));
-                }
-            }
-            if start.elapsed() > limit {
-                let _ = child.kill();
-                let _ = child.wait();
-                let _ = reader.join();
-                while let Ok(p) = rx.try_recv() {
-                    last = Some(p);
-                }
+        })?;
+        let status = match ended {
+            Ended::Exited(status) => status,
+            Ended::TimeLimit => {
                 bar.abandon();
                 return Err(engine_error(
                     format!(
@@ -774,14 +700,9 @@ impl Yade {
                     None,
                 ));
             }
-            std::thread::sleep(Duration::from_millis(50));
         };
-        let _ = reader.join();
-        while let Ok(p) = rx.try_recv() {
-            last = Some(p);
-        }
         bar.finish_and_clear();
-        let wall_s = start.elapsed().as_secs_f64();
+        let wall_s = process.elapsed_s();
         match status.code() {
             Some(0) => Ok(Finished { wall_s, last }),
             Some(EXIT_NO_YADE) => Err(engine_error(
@@ -799,12 +720,10 @@ impl Yade {
                 ),
                 None,
             )),
-            other => Err(engine_error(
+            _ => Err(engine_error(
                 format!(
                     "the YADE driver ended with {}; end of stderr.log:\n{}",
-                    other
-                        .map(|c| format!("exit status {c}"))
-                        .unwrap_or_else(|| "a signal".into()),
+                    external::describe_status(status),
                     tail(&stderr_path, 15)
                 ),
                 None,
@@ -825,6 +744,11 @@ impl Yade {
         export(model, settings, dt, dir)?;
         timer.lap("export");
         let finished = self.run_driver(dir, settings, opts)?;
+        for name in OUTPUT_FILES {
+            if dir.join(name).exists() {
+                external::check_written(dir, name).map_err(|m| engine_error(m, None))?;
+            }
+        }
         let mut after = Timer::start();
         let out = read_output(model, dir)?;
         after.lap("read output");
@@ -907,27 +831,6 @@ impl Yade {
     }
 }
 
-/// Attaches the kept run directory to an error raised inside it.
-fn with_run_dir(e: Error, dir: &Path) -> Error {
-    match e {
-        Error::Engine {
-            engine,
-            message,
-            run_dir: None,
-        } => Error::Engine {
-            engine,
-            message,
-            run_dir: Some(dir.to_path_buf()),
-        },
-        Error::Engine { .. } => e,
-        other => Error::Engine {
-            engine: ENGINE.into(),
-            message: other.to_string(),
-            run_dir: Some(dir.to_path_buf()),
-        },
-    }
-}
-
 impl Engine for Yade {
     fn name(&self) -> &'static str {
         ENGINE
@@ -938,21 +841,9 @@ impl Engine for Yade {
     fn run(&self, model: &Model, opts: &RunOptions) -> Result<RunResult> {
         let settings = Settings::from_options(opts)?;
         self.check_installed()?;
-        let dir = RunDir::new(opts)?;
-        match self.run_in(dir.path(), model, opts, &settings) {
-            Ok(mut r) => {
-                if opts.keep || matches!(dir, RunDir::Named(_)) {
-                    let p = dir.keep();
-                    r.info
-                        .insert("run_dir".into(), p.display().to_string().into());
-                }
-                Ok(r)
-            }
-            Err(e) => {
-                let p = dir.keep();
-                Err(with_run_dir(e, &p))
-            }
-        }
+        let dir = RunDir::create(ENGINE, opts, "bbr-dem-yade-")?;
+        let outcome = self.run_in(dir.path(), model, opts, &settings);
+        dir.finish(outcome, opts.keep)
     }
 }
 

@@ -10,6 +10,7 @@
 //! the cross-check scene sets contact bond strengths only. Up to the first break both runs are the
 //! same model (law, local damping, masses, dt, drive), so the first break should agree to the step.
 
+use super::external::{self, Ended, Network, Process};
 use super::yade::{self, Yade};
 use crate::error::{Error, Result};
 use crate::model::{BondModel, Model};
@@ -20,6 +21,9 @@ use std::process::Command;
 
 const SCRIPT: &str = include_str!("../../yade_scripts/bbr_yade_failure.py");
 const SCRIPT_FILE: &str = "bbr_yade_failure.py";
+const RESULT_FILE: &str = "first_break.json";
+/// Wall-clock limit of one failure run (s).
+const TIME_LIMIT_S: f64 = 3600.0;
 
 #[derive(Serialize)]
 struct Config {
@@ -123,32 +127,44 @@ pub fn first_break(
     let json = serde_json::to_string_pretty(&cfg).map_err(|e| Error::Other(e.to_string()))?;
     std::fs::write(dir.join("failure.json"), json).map_err(|e| Error::io(dir, e))?;
     std::fs::write(dir.join(SCRIPT_FILE), SCRIPT).map_err(|e| Error::io(dir, e))?;
-    let out = Command::new(&y.python)
-        .arg(SCRIPT_FILE)
+    let mut cmd = Command::new(&y.python);
+    cmd.arg(SCRIPT_FILE)
         .arg(".")
-        .current_dir(dir)
         .env("BBR_YADE_LIB", &y.lib_dir)
-        .env("OMP_NUM_THREADS", "1")
-        .output()
-        .map_err(|e| Error::io(&y.python, e))?;
-    std::fs::write(dir.join("stdout.log"), &out.stdout).ok();
-    std::fs::write(dir.join("stderr.log"), &out.stderr).ok();
+        .env("OMP_NUM_THREADS", "1");
     let fail = |m: String| Error::Engine {
         engine: "yade".into(),
         message: m,
         run_dir: Some(dir.to_path_buf()),
     };
-    if !out.status.success() {
+    external::clear_outputs(dir, &[RESULT_FILE])?;
+    let mut process = Process::start(
+        "yade",
+        cmd,
+        Network::Host,
+        dir,
+        "stdout.log",
+        "stderr.log",
+        "install YADE with `apt-get install yade`",
+    )
+    .map_err(|e| external::with_run_dir("yade", e, dir))?;
+    let status = match process.wait(TIME_LIMIT_S, || {})? {
+        Ended::Exited(status) => status,
+        Ended::TimeLimit => {
+            return Err(fail(format!(
+                "the failure driver ran past its time limit of {TIME_LIMIT_S} s and was stopped"
+            )))
+        }
+    };
+    if !status.success() {
         return Err(fail(format!(
             "the failure driver exited with {}: {}",
-            out.status,
-            String::from_utf8_lossy(&out.stderr)
-                .lines()
-                .last()
-                .unwrap_or("")
+            status,
+            external::tail(&dir.join("stderr.log"), 1, "", None)
         )));
     }
-    let path = dir.join("first_break.json");
+    external::check_written(dir, RESULT_FILE).map_err(fail)?;
+    let path = dir.join(RESULT_FILE);
     let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
     let r: YadeFailure =
         serde_json::from_str(&text).map_err(|e| fail(format!("first_break.json: {e}")))?;
