@@ -3,7 +3,8 @@
 //! `cargo test --release --features crosscheck --test failure_crosscheck` (about a minute each).
 #![cfg(feature = "crosscheck")]
 
-use bbr_dem::engine::{yade_failure, RunOptions};
+use bbr_dem::engine::yade::failure as yade_failure;
+use bbr_dem::engine::RunOptions;
 use bbr_dem::model::Model;
 use bbr_dem::scene::Scene;
 use bbr_dem::solver::explicit;

@@ -225,20 +225,16 @@ fn liggghts_reference(a: &ExplicitArgs) -> Result<()> {
             .map_err(|e| Error::io(std::env::temp_dir(), e))?;
         opts.run_dir = Some(dir.path().to_path_buf());
         let outcome = engine.run(&m, &opts);
-        let screen_path = dir.path().join(crate::engine::liggghts::SCREEN_FILE);
-        let screen = std::fs::read_to_string(&screen_path)
-            .map(|t| crate::engine::liggghts::Screen::parse(&t))
-            .ok()
-            .filter(|sc| sc.loop_steps > 0);
-        let Some(screen) = screen else {
+        let ns = crate::engine::liggghts::Screen::read(dir.path())
+            .and_then(|sc| sc.ns_per_bond_step(m.bonds.len()));
+        ns.ok_or_else(|| {
             let kept = dir.keep();
-            return Err(Error::Other(format!(
+            Error::Other(format!(
                 "LIGGGHTS printed no loop time (run directory kept: {}){}",
                 kept.display(),
                 outcome.err().map(|e| format!(": {e}")).unwrap_or_default()
-            )));
-        };
-        Ok(screen.loop_time_s * 1e9 / (screen.loop_steps as f64 * m.bonds.len() as f64))
+            ))
+        })
     })?;
     println!(
         "

@@ -6,7 +6,6 @@ pub mod liggghts;
 pub mod native;
 pub mod plane;
 pub mod yade;
-pub mod yade_failure;
 
 use crate::error::{Error, Result};
 use crate::model::Model;

@@ -10,8 +10,8 @@
 //! the cross-check scene sets contact bond strengths only. Up to the first break both runs are the
 //! same model (law, local damping, masses, dt, drive), so the first break should agree to the step.
 
-use super::external::{self, Ended, Network, Process};
-use super::yade::{self, Yade};
+use super::Yade;
+use crate::engine::external::{self, Ended, Network, Process};
 use crate::error::{Error, Result};
 use crate::model::{BondModel, Model};
 use crate::scene::{BondSpec, LoadControl};
@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::process::Command;
 
-const SCRIPT: &str = include_str!("../../yade_scripts/bbr_yade_failure.py");
+const SCRIPT: &str = include_str!("../../../yade_scripts/bbr_yade_failure.py");
 const SCRIPT_FILE: &str = "bbr_yade_failure.py";
 const RESULT_FILE: &str = "first_break.json";
 /// Wall-clock limit of one failure run (s).
@@ -93,11 +93,11 @@ pub fn first_break(
     for &p in &model.groups.load {
         driven.fixed[p][2] = true;
     }
-    let settings = yade::Settings {
+    let settings = super::Settings {
         damping,
         ..Default::default()
     };
-    yade::export(&driven, &settings, dt_s, dir)?;
+    super::export(&driven, &settings, dt_s, dir)?;
     let mut s = String::from("bond,normal_adhesion_n,shear_adhesion_n\n");
     let huge = 1e100;
     for (k, b) in model.bonds.iter().enumerate() {

@@ -1,0 +1,146 @@
+//! Process groups and interrupts: who is running, SIGINT / SIGTERM while they run, and the
+//! group's members read from /proc.
+
+use super::*;
+
+// ---- interrupts -------------------------------------------------------------------------------
+
+/// The signal that interrupted the run (0: none).
+pub(super) static INTERRUPT: AtomicI32 = AtomicI32::new(0);
+/// External processes running now; outside them SIGINT and SIGTERM keep their default action.
+pub(super) static RUNNING: AtomicUsize = AtomicUsize::new(0);
+/// Set by the one thread that stops everything and exits after an interrupt.
+pub(super) static STOPPING: AtomicBool = AtomicBool::new(false);
+
+/// The process groups running now: (leader pid = group id, engine, run directory).
+pub(super) static GROUPS: Mutex<Vec<(libc::pid_t, &'static str, PathBuf)>> = Mutex::new(Vec::new());
+
+pub(super) extern "C" fn on_signal(sig: libc::c_int) {
+    if RUNNING.load(Ordering::SeqCst) == 0 {
+        // No external run to stop: the default action, as if no handler were installed.
+        // SAFETY: signal and raise are async-signal-safe.
+        unsafe {
+            libc::signal(sig, libc::SIG_DFL);
+            libc::raise(sig);
+        }
+        return;
+    }
+    INTERRUPT.store(sig, Ordering::SeqCst);
+}
+
+/// Installs the handler for SIGINT and SIGTERM, except where the signal is ignored (a job
+/// started with it ignored stays so).
+pub(super) fn install_handler() {
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: the sigaction structs are zeroed plain data, filled before use; the handler
+        // only touches atomics and calls async-signal-safe functions.
+        unsafe {
+            let mut old: libc::sigaction = std::mem::zeroed();
+            if libc::sigaction(sig, std::ptr::null(), &mut old) != 0
+                || old.sa_sigaction == libc::SIG_IGN
+            {
+                continue;
+            }
+            let mut new: libc::sigaction = std::mem::zeroed();
+            new.sa_sigaction = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
+            new.sa_flags = libc::SA_RESTART;
+            libc::sigemptyset(&mut new.sa_mask);
+            libc::sigaction(sig, &new, std::ptr::null_mut());
+        }
+    }
+}
+
+pub(super) fn signal_name(sig: i32) -> &'static str {
+    match sig {
+        libc::SIGINT => "SIGINT",
+        libc::SIGTERM => "SIGTERM",
+        _ => "a signal",
+    }
+}
+
+/// After an interrupt: stops every running engine's process group, names each kept run
+/// directory and exits with 128 + the signal. Inside a cross-check the suite would otherwise go
+/// on to its next case, so the interrupt ends the whole bbr-dem process here.
+pub(super) fn stop_everything_and_exit(sig: i32) -> ! {
+    if STOPPING.swap(true, Ordering::SeqCst) {
+        // Another thread is doing it and will exit the process.
+        loop {
+            std::thread::sleep(Duration::from_secs(1));
+        }
+    }
+    let groups = match GROUPS.lock() {
+        Ok(g) => g.clone(),
+        Err(p) => p.into_inner().clone(),
+    };
+    for (pgid, _, _) in &groups {
+        signal_group(*pgid, libc::SIGTERM);
+    }
+    let until = Instant::now() + GRACE;
+    while Instant::now() < until && groups.iter().any(|(g, _, _)| group_alive(*g)) {
+        for (pgid, _, _) in &groups {
+            reap(*pgid);
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    for (pgid, engine, dir) in &groups {
+        signal_group(*pgid, libc::SIGKILL);
+        reap(*pgid);
+        eprintln!(
+            "bbr-dem: interrupted by {}: stopped {engine} (process group {pgid}); run \
+             directory kept: {}",
+            signal_name(sig),
+            dir.display()
+        );
+    }
+    std::process::exit(128 + sig);
+}
+
+// ---- the process ------------------------------------------------------------------------------
+
+/// Sends `sig` to every process of the group.
+pub(super) fn signal_group(pgid: libc::pid_t, sig: i32) {
+    // SAFETY: kill has no memory-safety preconditions; pgid is a group we created.
+    unsafe {
+        libc::kill(-pgid, sig);
+    }
+}
+
+/// Reaps the group leader if it has ended (it is our child).
+pub(super) fn reap(pid: libc::pid_t) {
+    let mut status = 0;
+    // SAFETY: waitpid writes only the status int we own.
+    unsafe {
+        libc::waitpid(pid, &mut status, libc::WNOHANG);
+    }
+}
+
+/// Whether any process of group `pgid` is still alive (zombies, which only wait to be reaped,
+/// do not count: in a container nobody may ever reap an orphan).
+pub fn group_alive(pgid: libc::pid_t) -> bool {
+    !group_members(pgid).is_empty()
+}
+
+/// The live (not zombie) processes of group `pgid`, from /proc/<pid>/stat.
+pub fn group_members(pgid: libc::pid_t) -> Vec<libc::pid_t> {
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for e in entries.flatten() {
+        let Some(pid) = e.file_name().to_str().and_then(|s| s.parse::<i32>().ok()) else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(e.path().join("stat")) else {
+            continue;
+        };
+        // pid (comm) state ppid pgrp ...: comm may hold spaces, so read after the last ')'.
+        let Some(rest) = stat.rfind(')').map(|k| &stat[k + 1..]) else {
+            continue;
+        };
+        let w: Vec<&str> = rest.split_whitespace().collect();
+        if w.len() > 2 && w[0] != "Z" && w[0] != "X" && w[2].parse() == Ok(pgid) {
+            out.push(pid);
+        }
+    }
+    out
+}
