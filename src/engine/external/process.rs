@@ -1,8 +1,7 @@
 //! One engine process in its own process group: start, wait with a time limit, stop.
 
 use super::signals::{
-    group_alive, install_handler, signal_group, stop_everything_and_exit, GROUPS, INTERRUPT,
-    RUNNING,
+    install_handler, signal_group, stop_everything_and_exit, stop_runs, GROUPS, INTERRUPT, RUNNING,
 };
 use super::*;
 
@@ -61,7 +60,17 @@ impl Process {
         for (k, v) in MPI_LOOPBACK_ENV {
             cmd.env(k, v);
         }
-        let isolated = network == Network::LoopbackOnly
+        // An mpirun gets the loopback-only network whatever the engine asked for.
+        let program = Path::new(cmd.get_program());
+        let mpi = program
+            .file_name()
+            .and_then(|n| n.to_str())
+            .is_some_and(|n| {
+                ["mpirun", "mpiexec", "orterun"]
+                    .iter()
+                    .any(|m| n.starts_with(m))
+            });
+        let isolated = (network == Network::LoopbackOnly || mpi)
             && match loopback_namespace() {
                 Ok(()) => true,
                 Err(why) => {
@@ -199,22 +208,11 @@ impl Process {
         if self.done {
             return;
         }
-        signal_group(self.pgid, libc::SIGTERM);
-        let until = Instant::now() + GRACE;
-        while Instant::now() < until {
-            let _ = self.child.try_wait();
-            if !group_alive(self.pgid) {
-                break;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        signal_group(self.pgid, libc::SIGKILL);
+        let child = &mut self.child;
+        stop_runs(&[self.pgid], GRACE, || {
+            let _ = child.try_wait();
+        });
         let _ = self.child.wait();
-        // SIGKILL cannot be ignored; a process in uninterruptible sleep dies when it wakes.
-        let until = Instant::now() + Duration::from_secs(1);
-        while group_alive(self.pgid) && Instant::now() < until {
-            std::thread::sleep(Duration::from_millis(20));
-        }
         self.finish();
     }
 

@@ -72,19 +72,13 @@ pub(super) fn stop_everything_and_exit(sig: i32) -> ! {
         Ok(g) => g.clone(),
         Err(p) => p.into_inner().clone(),
     };
-    for (pgid, _, _) in &groups {
-        signal_group(*pgid, libc::SIGTERM);
-    }
-    let until = Instant::now() + GRACE;
-    while Instant::now() < until && groups.iter().any(|(g, _, _)| group_alive(*g)) {
-        for (pgid, _, _) in &groups {
-            reap(*pgid);
+    let leaders: Vec<libc::pid_t> = groups.iter().map(|(g, _, _)| *g).collect();
+    stop_runs(&leaders, GRACE, || {
+        for &l in &leaders {
+            reap(l);
         }
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    });
     for (pgid, engine, dir) in &groups {
-        signal_group(*pgid, libc::SIGKILL);
-        reap(*pgid);
         eprintln!(
             "bbr-dem: interrupted by {}: stopped {engine} (process group {pgid}); run \
              directory kept: {}",
@@ -114,14 +108,17 @@ pub(super) fn reap(pid: libc::pid_t) {
     }
 }
 
-/// Whether any process of group `pgid` is still alive (zombies, which only wait to be reaped,
-/// do not count: in a container nobody may ever reap an orphan).
-pub fn group_alive(pgid: libc::pid_t) -> bool {
-    !group_members(pgid).is_empty()
+/// A live (not zombie) process: pid, parent, process group.
+#[derive(Debug, Clone, Copy)]
+struct Proc {
+    pid: libc::pid_t,
+    ppid: libc::pid_t,
+    pgrp: libc::pid_t,
 }
 
-/// The live (not zombie) processes of group `pgid`, from /proc/<pid>/stat.
-pub fn group_members(pgid: libc::pid_t) -> Vec<libc::pid_t> {
+/// Every live process, from /proc/<pid>/stat. Zombies, which only wait to be reaped, are left
+/// out: in a container nobody may ever reap an orphan.
+fn live_processes() -> Vec<Proc> {
     let Ok(entries) = std::fs::read_dir("/proc") else {
         return Vec::new();
     };
@@ -138,9 +135,93 @@ pub fn group_members(pgid: libc::pid_t) -> Vec<libc::pid_t> {
             continue;
         };
         let w: Vec<&str> = rest.split_whitespace().collect();
-        if w.len() > 2 && w[0] != "Z" && w[0] != "X" && w[2].parse() == Ok(pgid) {
-            out.push(pid);
+        if w.len() > 2 && w[0] != "Z" && w[0] != "X" {
+            if let (Ok(ppid), Ok(pgrp)) = (w[1].parse(), w[2].parse()) {
+                out.push(Proc { pid, ppid, pgrp });
+            }
         }
     }
     out
+}
+
+/// The live processes of group `pgid`.
+pub fn group_members(pgid: libc::pid_t) -> Vec<libc::pid_t> {
+    live_processes()
+        .into_iter()
+        .filter(|p| p.pgrp == pgid)
+        .map(|p| p.pid)
+        .collect()
+}
+
+/// Whether any process of group `pgid` is still alive.
+pub fn group_alive(pgid: libc::pid_t) -> bool {
+    !group_members(pgid).is_empty()
+}
+
+/// Adds to `known` the live processes of the runs led by `leaders`: their groups' members and
+/// the leaders' descendants (mpirun puts each rank in a group of its own); returns whether any
+/// process in `known` is still alive.
+fn collect_runs(
+    leaders: &[libc::pid_t],
+    known: &mut std::collections::BTreeSet<libc::pid_t>,
+) -> bool {
+    let procs = live_processes();
+    let parent: std::collections::HashMap<libc::pid_t, libc::pid_t> =
+        procs.iter().map(|p| (p.pid, p.ppid)).collect();
+    let descends = |mut pid: libc::pid_t| {
+        for _ in 0..64 {
+            if leaders.contains(&pid) {
+                return true;
+            }
+            match parent.get(&pid) {
+                Some(&pp) if pp > 1 => pid = pp,
+                _ => return false,
+            }
+        }
+        false
+    };
+    for p in &procs {
+        if leaders.contains(&p.pgrp) || descends(p.pid) {
+            known.insert(p.pid);
+        }
+    }
+    procs.iter().any(|p| known.contains(&p.pid))
+}
+
+/// Stops the runs led by `leaders`: SIGTERM to their groups (mpirun passes it on to its
+/// ranks), up to `grace` for them to end, then SIGKILL to the groups and to every process of
+/// theirs seen meanwhile (ranks in groups of their own included). `reap` is called while
+/// waiting, so an ended leader does not linger as a zombie.
+pub(super) fn stop_runs(leaders: &[libc::pid_t], grace: Duration, mut reap: impl FnMut()) {
+    let mut known = std::collections::BTreeSet::new();
+    collect_runs(leaders, &mut known);
+    for &l in leaders {
+        signal_group(l, libc::SIGTERM);
+    }
+    let until = Instant::now() + grace;
+    while Instant::now() < until {
+        reap();
+        if !collect_runs(leaders, &mut known) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    for &l in leaders {
+        signal_group(l, libc::SIGKILL);
+    }
+    let live: Vec<libc::pid_t> = live_processes().iter().map(|p| p.pid).collect();
+    for pid in known.iter().filter(|p| live.contains(p)) {
+        // SAFETY: kill has no memory-safety preconditions; the pid was one of the run's
+        // processes a moment ago and is still alive.
+        unsafe {
+            libc::kill(*pid, libc::SIGKILL);
+        }
+    }
+    reap();
+    // SIGKILL cannot be ignored; a process in uninterruptible sleep dies when it wakes.
+    let until = Instant::now() + Duration::from_secs(1);
+    while collect_runs(leaders, &mut known) && Instant::now() < until {
+        reap();
+        std::thread::sleep(Duration::from_millis(20));
+    }
 }
