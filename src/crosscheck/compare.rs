@@ -38,11 +38,13 @@ pub struct Row {
 /// geometrically exact engines against each other in the full regime.
 pub fn pairs(case: &Case) -> Vec<(String, String)> {
     let mut out = Vec::new();
+    let kinematics = |e: &str| crate::engine::capabilities(e).map(|c| c.kinematics);
     match case.regime {
         Regime::Linear => {
+            let reference = crate::engine::small_strain_reference().name;
             for e in &case.engines {
-                if e != "native-implicit" {
-                    out.push((e.clone(), "native-implicit".to_string()));
+                if e != reference {
+                    out.push((e.clone(), reference.to_string()));
                 }
             }
         }
@@ -50,7 +52,7 @@ pub fn pairs(case: &Case) -> Vec<(String, String)> {
             let exact: Vec<&String> = case
                 .engines
                 .iter()
-                .filter(|e| *e != "native-implicit")
+                .filter(|e| kinematics(e) == Some(Kinematics::GeometricallyExact))
                 .collect();
             for (k, a) in exact.iter().enumerate() {
                 for b in &exact[k + 1..] {

@@ -2,11 +2,12 @@
 //! rows.csv and runs.csv, and per case three SVG plots.
 
 use super::compare::Verdict;
-use super::record::RunStatus;
+use super::record::{RunRecord, RunStatus};
 use super::suite::Regime;
 use super::{CaseReport, Report};
 use crate::error::{Error, Result};
 use crate::plot::{Chart, Mark};
+use crate::result::Kinematics;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -341,12 +342,18 @@ fn write_plots(dir: &Path, c: &CaseReport) -> Result<()> {
     sig.write_svg(&dir.join(format!("{id}_sigma11.svg")))?;
 
     // Error of the deflection against the case's reference, over the run's wall time.
+    // Linear: the small-strain solve; full: a native geometrically exact run, else any.
+    let exact = |r: &RunRecord| r.kinematics == Some(Kinematics::GeometricallyExact);
+    let native =
+        |r: &RunRecord| crate::engine::capabilities(&r.engine).is_some_and(|c| !c.external);
     let reference = match c.case.regime {
-        Regime::Linear => ran.iter().find(|r| r.engine == "native-implicit"),
+        Regime::Linear => ran
+            .iter()
+            .find(|r| r.kinematics == Some(Kinematics::Linear)),
         Regime::Full => ran
             .iter()
-            .find(|r| r.engine == "native-explicit")
-            .or_else(|| ran.iter().find(|r| r.engine != "native-implicit")),
+            .find(|r| exact(r) && native(r))
+            .or_else(|| ran.iter().find(|r| exact(r))),
     }
     .and_then(|r| r.deflection_m);
     let mut te = Chart::new(

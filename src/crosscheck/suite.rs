@@ -23,8 +23,8 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// Engines a suite may name.
-pub const SUITE_ENGINES: &[&str] = &["native-implicit", "native-explicit", "yade", "liggghts"];
+/// Engines a suite may name: the engine registry's.
+pub const SUITE_ENGINES: &[&str] = &crate::engine::ENGINE_NAMES;
 
 /// Measures a tolerance may name.
 pub const MEASURES: &[&str] = &[

@@ -1,4 +1,5 @@
-//! Engines: one trait, one file per engine. Each receives the same Model and returns a RunResult
+//! Engines: one trait, one registry of what each can do ([`ENGINES`]), one file or folder per
+//! engine. Each receives the same Model and returns a RunResult
 //! that the shared `measure` code reads.
 
 pub mod external;
@@ -8,8 +9,8 @@ pub mod plane;
 pub mod yade;
 
 use crate::error::{Error, Result};
-use crate::model::Model;
-use crate::result::RunResult;
+use crate::model::{BondModel, Model};
+use crate::result::{Kinematics, RunResult};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -47,31 +48,80 @@ impl Default for RunOptions {
 }
 
 pub trait Engine: Sync {
-    fn name(&self) -> &'static str;
+    /// The engine's row of the registry ([`ENGINES`]): its name and what it can do.
+    fn capabilities(&self) -> &'static Capabilities;
+    fn name(&self) -> &'static str {
+        self.capabilities().name
+    }
     /// Ok when this engine can run the model; otherwise the reason it cannot.
     fn supports(&self, model: &Model) -> std::result::Result<(), String>;
     fn run(&self, model: &Model, opts: &RunOptions) -> Result<RunResult>;
-    /// Whether the engine reduces the model itself (the exact solver: mirrors and the plane
-    /// problem); the others are given the plane problem's one row by [`run`].
-    fn reduces_itself(&self) -> bool {
-        false
-    }
 }
 
-/// Names accepted by `--engine`.
-pub const ENGINE_NAMES: &[&str] = &["native-implicit", "native-explicit", "yade", "liggghts"];
+/// What an engine is and can do: one row of the registry. Behaviour is chosen from these,
+/// never from an engine's name.
+#[derive(Debug, Clone, Copy)]
+pub struct Capabilities {
+    /// The name `--engine` and the suites accept.
+    pub name: &'static str,
+    /// Builds the engine (reading its environment overrides).
+    pub make: fn() -> Box<dyn Engine>,
+    /// What its answer is: small strain (linear in the load) or geometrically exact.
+    pub kinematics: Kinematics,
+    /// The bond models it can run (its `supports` says why not, per model).
+    pub bond_models: &'static [BondModel],
+    /// It reduces the model itself (mirrors and the plane problem); the others are given the
+    /// plane problem's one row by [`run`].
+    pub reduces_itself: bool,
+    /// It follows bond strengths and a loading history (failure scenes).
+    pub runs_failure_scenes: bool,
+    /// It can run under mpirun (`--mpi N`).
+    pub uses_mpi: bool,
+    /// It runs an outside code (through [`external`]); the native solvers do not.
+    pub external: bool,
+}
+
+/// Every engine, in the order `--engine` lists them. Adding an engine is one line here.
+pub const ENGINES: &[&Capabilities] = &[
+    &native::IMPLICIT,
+    &native::EXPLICIT,
+    &yade::CAPABILITIES,
+    &liggghts::CAPABILITIES,
+];
+
+/// Names accepted by `--engine` (and by the suites), from [`ENGINES`].
+pub const ENGINE_NAMES: [&str; ENGINES.len()] = {
+    let mut names = [""; ENGINES.len()];
+    let mut k = 0;
+    while k < ENGINES.len() {
+        names[k] = ENGINES[k].name;
+        k += 1;
+    }
+    names
+};
+
+/// The registry row of engine `name`.
+pub fn capabilities(name: &str) -> Option<&'static Capabilities> {
+    ENGINES.iter().copied().find(|c| c.name == name)
+}
+
+/// The engine whose answer is the exact small-strain solve: the reference of the linear regime.
+pub fn small_strain_reference() -> &'static Capabilities {
+    ENGINES
+        .iter()
+        .copied()
+        .find(|c| c.kinematics == Kinematics::Linear && !c.external)
+        .expect("the registry holds a native small-strain engine")
+}
 
 pub fn by_name(name: &str) -> Result<Box<dyn Engine>> {
-    match name {
-        "native-implicit" => Ok(Box::new(native::Implicit)),
-        "native-explicit" => Ok(Box::new(native::Explicit)),
-        "yade" => Ok(Box::new(yade::Yade::from_env())),
-        "liggghts" => Ok(Box::new(liggghts::Liggghts::default())),
-        other => Err(Error::input(
+    match capabilities(name) {
+        Some(c) => Ok((c.make)()),
+        None => Err(Error::input(
             "--engine",
             "engine",
             format!(
-                "unknown engine \"{other}\" (accepted: {})",
+                "unknown engine \"{name}\" (accepted: {})",
                 ENGINE_NAMES.join(", ")
             ),
         )),
@@ -81,12 +131,20 @@ pub fn by_name(name: &str) -> Result<Box<dyn Engine>> {
 /// Runs an engine after checking that it supports the model. Unless `opts.full_model`, a plane
 /// problem is run as its one row (exact; see [`plane`]) and the answer spread over the beam.
 pub fn run(engine: &dyn Engine, model: &Model, opts: &RunOptions) -> Result<RunResult> {
-    if model.is_failure_scene() && engine.name() != crate::solver::explicit::NAME {
+    let caps = engine.capabilities();
+    if model.is_failure_scene() && !caps.runs_failure_scenes {
+        let able: Vec<&str> = ENGINES
+            .iter()
+            .filter(|c| c.runs_failure_scenes)
+            .map(|c| c.name)
+            .collect();
         return Err(Error::Engine {
             engine: engine.name().into(),
-            message: "cannot run this scene: it has bond strengths or a loading history, which \
-                      only native-explicit's failure path follows (run it with `bbr-dem fail`)"
-                .into(),
+            message: format!(
+                "cannot run this scene: it has bond strengths or a loading history, which \
+                 only {}'s failure path follows (run it with `bbr-dem fail`)",
+                able.join(", ")
+            ),
             run_dir: None,
         });
     }
@@ -95,7 +153,7 @@ pub fn run(engine: &dyn Engine, model: &Model, opts: &RunOptions) -> Result<RunR
         message: format!("cannot run this scene: {why}"),
         run_dir: None,
     })?;
-    if opts.full_model || engine.reduces_itself() {
+    if opts.full_model || caps.reduces_itself {
         return engine.run(model, opts);
     }
     match plane::RowModel::of(model) {
@@ -191,4 +249,64 @@ pub fn parse_settings(pairs: &[String]) -> Result<BTreeMap<String, String>> {
         out.insert(k.trim().to_string(), v.trim().to_string());
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Scene;
+
+    fn beam(bond: &str) -> Model {
+        let s = Scene::from_toml(
+            &format!(
+                "[lattice]\nnx = 6\nny = 2\nnz = 2\nspacing_m = 0.001\n[material]\n\
+                 youngs_modulus_pa = 1e8\n[bond]\n{bond}\n[load]\ntotal_force_n = 1.0\n"
+            ),
+            "test",
+        )
+        .unwrap();
+        Model::from_scene(&s).unwrap()
+    }
+
+    #[test]
+    fn every_registered_engine_is_built_by_its_row_and_names_are_unique() {
+        for (k, c) in ENGINES.iter().enumerate() {
+            let e = by_name(c.name).unwrap();
+            // `make` builds the engine whose own row this is.
+            assert_eq!(e.name(), c.name);
+            assert_eq!(e.capabilities().kinematics, c.kinematics);
+            assert_eq!(e.capabilities().external, c.external);
+            assert_eq!(ENGINE_NAMES[k], c.name);
+            assert!(ENGINES[k + 1..].iter().all(|d| d.name != c.name));
+        }
+        assert!(by_name("abaqus").is_err());
+        // One native small-strain engine: the linear regime's reference.
+        let linear: Vec<_> = ENGINES
+            .iter()
+            .filter(|c| c.kinematics == Kinematics::Linear && !c.external)
+            .collect();
+        assert_eq!(linear.len(), 1);
+    }
+
+    #[test]
+    fn the_bond_models_a_row_lists_are_those_its_engine_supports() {
+        let models = [
+            (BondModel::Central, beam("model = \"central\"")),
+            (
+                BondModel::ParallelBond,
+                beam("model = \"parallel-bond\"\nalpha = 1.0"),
+            ),
+        ];
+        for c in ENGINES {
+            let e = (c.make)();
+            for (kind, m) in &models {
+                assert_eq!(
+                    e.supports(m).is_ok(),
+                    c.bond_models.contains(kind),
+                    "{} on {kind:?}",
+                    c.name
+                );
+            }
+        }
+    }
 }

@@ -1,16 +1,40 @@
 //! The native engines: the exact small-strain solve and the explicit DEM solver.
 
-use super::{Engine, RunOptions};
+use super::{Capabilities, Engine, RunOptions};
 use crate::error::Result;
-use crate::model::Model;
-use crate::result::RunResult;
+use crate::model::{BondModel, Model};
+use crate::result::{Kinematics, RunResult};
+
+/// The exact solve's registry row.
+pub const IMPLICIT: Capabilities = Capabilities {
+    name: "native-implicit",
+    make: || Box::new(Implicit),
+    kinematics: Kinematics::Linear,
+    bond_models: &[BondModel::ParallelBond, BondModel::Central],
+    reduces_itself: true,
+    runs_failure_scenes: false,
+    uses_mpi: false,
+    external: false,
+};
+
+/// The explicit solver's registry row.
+pub const EXPLICIT: Capabilities = Capabilities {
+    name: crate::solver::explicit::NAME,
+    make: || Box::new(Explicit),
+    kinematics: Kinematics::GeometricallyExact,
+    bond_models: &[BondModel::ParallelBond, BondModel::Central],
+    reduces_itself: false,
+    runs_failure_scenes: true,
+    uses_mpi: false,
+    external: false,
+};
 
 /// Exact static solve with a sparse Cholesky factorization (small strain).
 pub struct Implicit;
 
 impl Engine for Implicit {
-    fn name(&self) -> &'static str {
-        "native-implicit"
+    fn capabilities(&self) -> &'static Capabilities {
+        &IMPLICIT
     }
     fn supports(&self, _model: &Model) -> std::result::Result<(), String> {
         Ok(())
@@ -19,9 +43,6 @@ impl Engine for Implicit {
         opts.check_setting_keys(self.name(), &[])?;
         crate::solver::implicit::solve_with(model, !opts.full_model)
     }
-    fn reduces_itself(&self) -> bool {
-        true
-    }
 }
 
 /// Explicit DEM time stepping to static equilibrium, geometrically exact (see
@@ -29,8 +50,8 @@ impl Engine for Implicit {
 pub struct Explicit;
 
 impl Engine for Explicit {
-    fn name(&self) -> &'static str {
-        crate::solver::explicit::NAME
+    fn capabilities(&self) -> &'static Capabilities {
+        &EXPLICIT
     }
     fn supports(&self, _model: &Model) -> std::result::Result<(), String> {
         Ok(())

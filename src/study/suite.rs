@@ -73,7 +73,9 @@ pub struct CaseSpec {
 impl CaseSpec {
     /// The case that gives a family its reference answer.
     pub fn is_reference_solver(&self) -> bool {
-        self.engine == "native-implicit" && !self.full_model && self.settings.is_empty()
+        self.engine == crate::engine::small_strain_reference().name
+            && !self.full_model
+            && self.settings.is_empty()
     }
 }
 

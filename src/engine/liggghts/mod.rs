@@ -16,7 +16,7 @@
 //! - `minimize`: conjugate gradients (`min_style cg`, `min_modify line quadratic`, the load's
 //!   energy counted through `fix_modify energy yes`).
 //!
-//! LIGGGHTS has no usable convergence criterion here (see ENGINES.md), so the deck runs the
+//! LIGGGHTS has no usable convergence criterion here (see docs/ENGINES.md), so the deck runs the
 //! solve in chunks and stops when the relative change of the midspan deflection over one chunk
 //! has been below its tolerance for two chunks in a row and fnorm/|load| is below its own. The
 //! reported residual is recomputed in Rust from the dumped state: |sum of bond forces + loads on
@@ -24,7 +24,7 @@
 //! geometrically exact).
 
 use super::external::{self, Ended, Network, Process, RunDir, Tail};
-use super::{Engine, RunOptions};
+use super::{Capabilities, Engine, RunOptions};
 use crate::bond_law::{self, BondForce};
 use crate::error::{Error, Result};
 use crate::model::{BondModel, Model};

@@ -1,4 +1,5 @@
-//! Reading LIGGGHTS's output: the screen (chunks, errors, counts, loop times) and the position and bond-force dumps.
+//! Reading LIGGGHTS's output: the screen (chunks, errors, counts, loop times) and the position and
+//! bond-force dumps.
 
 use super::*;
 

@@ -1,4 +1,5 @@
-//! Physics estimates behind the plan: the residual floor of absolute coordinates, the first bending mode, the stability of velocity Verlet with viscous drag, the highest lattice mode.
+//! Physics estimates behind the plan: the residual floor of absolute coordinates, the first bending
+//! mode, the stability of velocity Verlet with viscous drag, the highest lattice mode.
 
 use super::*;
 

@@ -1,4 +1,5 @@
-//! Running LIGGGHTS through `engine::external`: the command line, the run, the checks of its screen and the result.
+//! Running LIGGGHTS through `engine::external`: the command line, the run, the checks of its screen
+//! and the result.
 
 use super::*;
 
@@ -375,9 +376,21 @@ pub(super) fn check_screen(
     }
 }
 
+/// LIGGGHTS's registry row.
+pub const CAPABILITIES: Capabilities = Capabilities {
+    name: ENGINE_NAME,
+    make: || Box::new(Liggghts::default()),
+    kinematics: Kinematics::GeometricallyExact,
+    bond_models: &[BondModel::Central],
+    reduces_itself: false,
+    runs_failure_scenes: false,
+    uses_mpi: true,
+    external: true,
+};
+
 impl Engine for Liggghts {
-    fn name(&self) -> &'static str {
-        ENGINE_NAME
+    fn capabilities(&self) -> &'static Capabilities {
+        &CAPABILITIES
     }
 
     fn supports(&self, model: &Model) -> std::result::Result<(), String> {

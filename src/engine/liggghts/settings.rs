@@ -1,4 +1,5 @@
-//! The `--set` settings of a LIGGGHTS run and the plan (method, time step, damping, chunks) derived from them and the model.
+//! The `--set` settings of a LIGGGHTS run and the plan (method, time step, damping, chunks) derived
+//! from them and the model.
 
 use super::*;
 

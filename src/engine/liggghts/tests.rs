@@ -2,6 +2,7 @@ use super::*;
 use crate::scene::Scene;
 use std::collections::{BTreeSet, HashSet};
 use std::os::unix::process::ExitStatusExt;
+use std::time::Instant;
 
 fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/liggghts")

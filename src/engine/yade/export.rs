@@ -1,4 +1,5 @@
-//! Writing the run directory the driver reads: settings.json, balls.csv, bonds.csv, loads.csv and the driver.
+//! Writing the run directory the driver reads: settings.json, balls.csv, bonds.csv, loads.csv and
+//! the driver.
 
 use super::*;
 

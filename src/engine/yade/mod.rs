@@ -19,7 +19,7 @@
 //! environment variables [`PYTHON_ENV`] and [`LIB_ENV`].
 
 use super::external::{self, Ended, Network, Process, RunDir, Tail};
-use super::{Engine, RunOptions};
+use super::{Capabilities, Engine, RunOptions};
 use crate::bond_law::{bond_stiffness_matrix, BondForce};
 use crate::error::{Error, Result};
 use crate::model::{BondModel, Model};
@@ -328,9 +328,22 @@ impl Yade {
     }
 }
 
+/// YADE's registry row.
+pub const CAPABILITIES: Capabilities = Capabilities {
+    name: ENGINE,
+    make: || Box::new(Yade::from_env()),
+    kinematics: Kinematics::GeometricallyExact,
+    bond_models: &[BondModel::ParallelBond, BondModel::Central],
+    reduces_itself: false,
+    // Its failure cross-check (failure.rs) is a separate path, not `engine::run`.
+    runs_failure_scenes: false,
+    uses_mpi: false,
+    external: true,
+};
+
 impl Engine for Yade {
-    fn name(&self) -> &'static str {
-        ENGINE
+    fn capabilities(&self) -> &'static Capabilities {
+        &CAPABILITIES
     }
     fn supports(&self, _model: &Model) -> std::result::Result<(), String> {
         Ok(())

@@ -1,4 +1,5 @@
-//! Reading what the driver wrote (status.json, displacements.csv, bond_forces.csv) in bbr-dem's conventions, and its progress lines.
+//! Reading what the driver wrote (status.json, displacements.csv, bond_forces.csv) in bbr-dem's
+//! conventions, and its progress lines.
 
 use super::*;
 

@@ -1,4 +1,5 @@
-//! The time step of a YADE run (a Gershgorin bound of the highest frequency, shrunk for local damping) and the blocked DOFs of a ball.
+//! The time step of a YADE run (a Gershgorin bound of the highest frequency, shrunk for local
+//! damping) and the blocked DOFs of a ball.
 
 use super::*;
 
@@ -45,8 +46,8 @@ pub fn max_frequency_bound_rad_s(model: &Model) -> f64 {
 }
 
 /// A stable time step (s) for YADE's leapfrog with local damping D: the undamped bound 2/omega_max
-/// shrunk by sqrt(1 + D), because local damping can amplify a force by up to (1 + D) (ENGINES.md),
-/// times the safety factor.
+/// shrunk by sqrt(1 + D), because local damping can amplify a force by up to (1 + D)
+/// (docs/ENGINES.md), times the safety factor.
 pub fn stable_time_step_s(model: &Model, damping: f64, safety: f64) -> f64 {
     let omega = max_frequency_bound_rad_s(model);
     safety * 2.0 / omega / (1.0 + damping).sqrt()
