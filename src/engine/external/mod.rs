@@ -11,12 +11,16 @@
 //!   engine's first process ends, whatever it left behind in its group is killed; on the time
 //!   limit, an error, a drop or an interrupt the whole group gets SIGTERM, then SIGKILL after a
 //!   grace period.
-//! - Every process is started with Open MPI's transports bound to loopback and shared memory
-//!   ([`MPI_LOOPBACK_ENV`]), so an `mpirun` started here opens nothing beyond loopback.
+//! - Every process is started with Open MPI's byte transports on shared memory and its
+//!   out-of-band channel on `lo` ([`MPI_LOOPBACK_ENV`]), and every `mpirun` in a network
+//!   namespace of its own that holds only loopback ([`Network::LoopbackOnly`], netns.rs): Open
+//!   MPI 4.1.4's out-of-band listener binds to 0.0.0.0 and [::] whatever it is told.
 //! - SIGINT / SIGTERM while an external process runs: the wait loop sees the flag the handler
 //!   sets, stops every running engine's process group, prints each run directory (kept) and
 //!   exits with 128 + the signal number. Outside an external run the signals keep their default
-//!   action.
+//!   action (signals.rs).
+//!
+//! docs/ENGINES.md ("Running outside codes") has the measurements behind each of these.
 
 use super::RunOptions;
 use crate::error::{Error, Result};
