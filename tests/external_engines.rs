@@ -16,6 +16,9 @@ const SCENE: &str = "[lattice]\nnx = 6\nny = 2\nnz = 2\nspacing_m = 0.001\n[mate
                      youngs_modulus_pa = 1e8\n[bond]\nmodel = \"central\"\n[load]\n\
                      total_force_n = 1.0\n";
 
+/// A YADE package that imports (the fake python never runs it).
+const FAKE_YADE_LIB: &str = "tests/fixtures/yade/fake_lib/sleeps";
+
 fn model() -> Model {
     Model::from_scene(&Scene::from_toml(SCENE, "test").unwrap()).unwrap()
 }
@@ -122,19 +125,24 @@ fn liggghts_at(exe: &Path) -> Liggghts {
     }
 }
 
+/// Runs `engine` on the fake set up in `tmp` with a time limit, in the run directory
+/// `tmp/run`; returns the error message and the seconds it took to come back.
+fn failed_run(engine: &dyn Engine, tmp: &Path, time_limit_s: f64) -> (String, f64) {
+    let opts = RunOptions {
+        time_limit_s,
+        run_dir: Some(tmp.join("run")),
+        ..Default::default()
+    };
+    let start = Instant::now();
+    let e = engine.run(&model(), &opts).unwrap_err();
+    (e.to_string(), start.elapsed().as_secs_f64())
+}
+
 #[test]
 fn a_child_ignoring_sigterm_does_not_hold_the_run_past_its_time_limit() {
     let tmp = tempfile::tempdir().unwrap();
     let exe = hanging_engine(tmp.path(), true);
-    let opts = RunOptions {
-        time_limit_s: 1.0,
-        run_dir: Some(tmp.path().join("run")),
-        ..Default::default()
-    };
-    let start = Instant::now();
-    let e = liggghts_at(&exe).run(&model(), &opts).unwrap_err();
-    let took = start.elapsed().as_secs_f64();
-    let msg = e.to_string();
+    let (msg, took) = failed_run(&liggghts_at(&exe), tmp.path(), 1.0);
     assert!(msg.contains("time limit of 1 s reached"), "{msg}");
     // 1 s limit, 2 s between SIGTERM and SIGKILL: the child's 60 s sleep plays no part.
     assert!(took < 6.0, "returned after {took:.1} s: {msg}");
@@ -146,15 +154,7 @@ fn a_child_ignoring_sigterm_does_not_hold_the_run_past_its_time_limit() {
 fn a_wrapper_that_leaves_a_child_behind_returns_at_once_and_the_child_is_killed() {
     let tmp = tempfile::tempdir().unwrap();
     let exe = hanging_engine(tmp.path(), false);
-    let opts = RunOptions {
-        time_limit_s: 30.0,
-        run_dir: Some(tmp.path().join("run")),
-        ..Default::default()
-    };
-    let start = Instant::now();
-    let e = liggghts_at(&exe).run(&model(), &opts).unwrap_err();
-    let took = start.elapsed().as_secs_f64();
-    let msg = e.to_string();
+    let (msg, took) = failed_run(&liggghts_at(&exe), tmp.path(), 30.0);
     // The wrapper printed no screen of a LIGGGHTS run: refused, not waited for.
     assert!(
         msg.contains("did not finish") || msg.contains("wrote no"),
@@ -167,23 +167,14 @@ fn a_wrapper_that_leaves_a_child_behind_returns_at_once_and_the_child_is_killed(
 #[test]
 fn yade_driver_with_a_child_ignoring_sigterm_is_stopped_at_its_time_limit() {
     let tmp = tempfile::tempdir().unwrap();
-    let python = hanging_engine(tmp.path(), true);
-    let lib = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/yade/fake_lib/sleeps");
     let engine = bbr_dem::engine::yade::Yade {
-        python,
-        lib_dir: lib,
+        python: hanging_engine(tmp.path(), true),
+        lib_dir: Path::new(env!("CARGO_MANIFEST_DIR")).join(FAKE_YADE_LIB),
     };
-    let opts = RunOptions {
-        time_limit_s: 1.0,
-        run_dir: Some(tmp.path().join("run")),
-        ..Default::default()
-    };
-    let start = Instant::now();
-    let e = engine.run(&model(), &opts).unwrap_err();
-    let took = start.elapsed().as_secs_f64();
-    let msg = e.to_string();
+    let (msg, took) = failed_run(&engine, tmp.path(), 1.0);
     assert!(msg.contains("time limit of 1 s"), "{msg}");
     assert!(took < 6.0, "returned after {took:.1} s: {msg}");
+    assert_eq!(kept_dir(&msg), tmp.path().join("run"), "{msg}");
     assert_all_stopped(&tmp.path().join("run"));
 }
 
@@ -314,7 +305,7 @@ fn interrupted_run(engine: &str, signal: i32) -> (Option<i32>, String, PathBuf) 
     if engine == "liggghts" {
         cmd.env(liggghts::EXECUTABLE_ENV, &exe);
     } else {
-        let lib = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/yade/fake_lib/sleeps");
+        let lib = Path::new(env!("CARGO_MANIFEST_DIR")).join(FAKE_YADE_LIB);
         cmd.env(bbr_dem::engine::yade::PYTHON_ENV, &exe)
             .env(bbr_dem::engine::yade::LIB_ENV, lib);
     }
@@ -362,6 +353,8 @@ fn sigint_during_a_liggghts_run_stops_its_group_and_names_the_kept_run_directory
     assert_eq!(kept_dir(&err), run_dir, "{err}");
     assert!(run_dir.join(liggghts::DECK_FILE).is_file());
     assert_all_stopped(&run_dir);
+    // The run directory sits in <test dir>/tmp/: remove the whole test dir.
+    std::fs::remove_dir_all(run_dir.parent().unwrap().parent().unwrap()).unwrap();
 }
 
 #[test]
@@ -372,4 +365,6 @@ fn sigterm_during_a_yade_run_stops_its_group_and_names_the_kept_run_directory() 
     assert_eq!(kept_dir(&err), run_dir, "{err}");
     assert!(run_dir.join("balls.csv").is_file());
     assert_all_stopped(&run_dir);
+    // The run directory sits in <test dir>/tmp/: remove the whole test dir.
+    std::fs::remove_dir_all(run_dir.parent().unwrap().parent().unwrap()).unwrap();
 }
