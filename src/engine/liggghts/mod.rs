@@ -22,6 +22,10 @@
 //! reported residual is recomputed in Rust from the dumped state: |sum of bond forces + loads on
 //! the free DOFs| / |load|, with each bond force along its current direction (LIGGGHTS is
 //! geometrically exact).
+//!
+//! Files: settings.rs (`--set` and the plan), physics.rs (the estimates the plan uses), deck.rs
+//! (the input files), output.rs (the screen and the dumps), process.rs (the run, through
+//! `engine::external`, and the `Engine` impl); tests.rs.
 
 use super::external::{self, Ended, Network, Process, RunDir, Tail};
 use super::{Capabilities, Engine, RunOptions};

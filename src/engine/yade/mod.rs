@@ -17,6 +17,10 @@
 //! Settings (`--set key=value`): tolerance, max_steps, damping, dt_safety, check_interval,
 //! threads (see [`Settings`]). The python and the library path can be overridden with the
 //! environment variables [`PYTHON_ENV`] and [`LIB_ENV`].
+//!
+//! Files: this one (the engine, the driver's run through `engine::external`), settings.rs
+//! (`--set`), physics.rs (the time step, blocked DOFs), export.rs (the run directory's inputs),
+//! output.rs (reading the driver's output), failure.rs (the failure cross-check's run); tests.rs.
 
 use super::external::{self, Ended, Network, Process, RunDir, Tail};
 use super::{Capabilities, Engine, RunOptions};
