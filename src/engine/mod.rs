@@ -148,6 +148,22 @@ pub fn run(engine: &dyn Engine, model: &Model, opts: &RunOptions) -> Result<RunR
             run_dir: None,
         });
     }
+    if opts.mpi_ranks > 1 && !caps.uses_mpi {
+        let able: Vec<&str> = ENGINES
+            .iter()
+            .filter(|c| c.uses_mpi)
+            .map(|c| c.name)
+            .collect();
+        return Err(Error::input(
+            "--mpi",
+            "mpi",
+            format!(
+                "{} does not run under MPI (accepted for it: 1; engines that do: {})",
+                engine.name(),
+                able.join(", ")
+            ),
+        ));
+    }
     engine.supports(model).map_err(|why| Error::Engine {
         engine: engine.name().into(),
         message: format!("cannot run this scene: {why}"),
@@ -286,6 +302,20 @@ mod tests {
             .filter(|c| c.kinematics == Kinematics::Linear && !c.external)
             .collect();
         assert_eq!(linear.len(), 1);
+    }
+
+    #[test]
+    fn mpi_ranks_are_refused_by_an_engine_that_does_not_use_mpi() {
+        let m = beam("model = \"central\"");
+        let opts = RunOptions {
+            mpi_ranks: 2,
+            ..Default::default()
+        };
+        for c in ENGINES.iter().filter(|c| !c.uses_mpi) {
+            let e = run((c.make)().as_ref(), &m, &opts).unwrap_err();
+            assert_eq!(e.field(), Some("mpi"), "{}: {e}", c.name);
+            assert!(e.to_string().contains("liggghts"), "{e}");
+        }
     }
 
     #[test]
