@@ -212,3 +212,45 @@ pub fn scaled_masses(
         .collect();
     pairs.into_iter().unzip()
 }
+
+/// Upper bound of the highest angular frequency (rad/s) of the free DOFs, rotations included:
+/// Gershgorin's circle theorem on M^-1/2 K M^-1/2, summing |K_ab| bond by bond (which can only
+/// overestimate), with the ball mass for translations and its moment of inertia for rotations:
+/// the physical masses' bound, which YADE's time step is set from (`bound` is the explicit
+/// solver's, on M^-1 K with the masses in use).
+pub fn max_frequency_bound_rad_s(model: &Model) -> f64 {
+    let ndof = model.dofs_per_particle();
+    let mut row_sum = vec![0.0f64; model.particles.len() * ndof];
+    let inertia = |p: usize, a: usize| {
+        if a < 3 {
+            model.particles[p].mass_kg
+        } else {
+            model.particles[p].inertia_kg_m2
+        }
+    };
+    for b in &model.bonds {
+        let k = bond_stiffness_matrix(model, b, ndof);
+        let dof = |local: usize| -> (usize, usize) {
+            if local < ndof {
+                (b.i, local)
+            } else {
+                (b.j, local - ndof)
+            }
+        };
+        for r in 0..2 * ndof {
+            let (pr, ar) = dof(r);
+            if model.fixed[pr][ar] {
+                continue;
+            }
+            let mr = inertia(pr, ar);
+            for c in 0..2 * ndof {
+                let (pc, ac) = dof(c);
+                if model.fixed[pc][ac] {
+                    continue;
+                }
+                row_sum[pr * ndof + ar] += k[r][c].abs() / (mr * inertia(pc, ac)).sqrt();
+            }
+        }
+    }
+    row_sum.iter().cloned().fold(0.0, f64::max).sqrt()
+}
