@@ -63,8 +63,11 @@ pub struct DiscreteBeam {
     pub span_over_depth: f64,
     /// (b / l)^2 (EI_plate / EI_d - 1), see [`plate_indicator`].
     pub plate_indicator: f64,
-    /// span/depth >= 10 and plate indicator <= 4e-3.
+    /// span/depth >= 10, plate indicator <= 4e-3 and two or more layers.
     pub in_range: bool,
+    /// Number of layers (nz).
+    #[serde(default)]
+    pub layers: usize,
 }
 
 /// What one unit of curvature does to the section: EI, the x-force of each layer (the measure's
@@ -107,6 +110,7 @@ impl DiscreteBeam {
             // A mechanism (one central layer, no diagonals): no beam to speak of.
             return DiscreteBeam {
                 span_over_depth,
+                layers: model.lattice.nz,
                 ..Default::default()
             };
         }
@@ -137,7 +141,10 @@ impl DiscreteBeam {
             eq8_factor_closed_form: eq8_factor_closed_form(model),
             span_over_depth,
             plate_indicator: pi,
-            in_range: span_over_depth >= MIN_SPAN_OVER_DEPTH && pi <= MAX_PLATE_INDICATOR,
+            in_range: span_over_depth >= MIN_SPAN_OVER_DEPTH
+                && pi <= MAX_PLATE_INDICATOR
+                && nz >= 2,
+            layers: nz,
         }
     }
 
@@ -161,7 +168,9 @@ impl DiscreteBeam {
                 self.plate_indicator
             ));
         }
-        if why.is_empty() {
+        if self.layers == 1 {
+            why.push("one layer of balls: no section to bend, only the bonds' own springs".into());
+        } else if why.is_empty() {
             why.push("the section has no bending or no shear stiffness (a mechanism)".into());
         }
         Some(format!(
