@@ -273,7 +273,7 @@ pub fn write_breaks_vtk(path: &Path, model: &Model, run: &FailureRun) -> Result<
     out += "# vtk DataFile Version 3.0\n";
     out += &format!(
         "bbr-dem {} broken bonds\nASCII\nDATASET POLYDATA\n",
-        model.name
+        crate::names::one_line(&model.name)
     );
     out += &format!("POINTS {n} double\n");
     for b in &run.breaks {

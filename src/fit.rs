@@ -87,6 +87,14 @@ impl FitModel {
         }
     }
 
+    /// Relaxation or retardation times the model has (the start grid must offer more).
+    pub fn time_count(&self) -> usize {
+        match *self {
+            FitModel::Maxwell { arms } => arms,
+            FitModel::Kelvin { elements } => elements,
+        }
+    }
+
     pub fn parameter_count(&self) -> usize {
         match *self {
             FitModel::Maxwell { arms } => 1 + 2 * arms,
@@ -209,7 +217,11 @@ pub struct FitResult {
     pub r_squared: f64,
     pub rmse_pa: f64,
     pub max_abs_residual_pa: f64,
+    /// Data points R^2, RMSE and the largest residual are measured on (all of them).
     pub points: usize,
+    /// Points the least-squares search ran on: all of them up to [`MAX_FIT_POINTS`], else the
+    /// means of that many runs of consecutive points (see [`thin`]).
+    pub fitted_points: usize,
     pub weighting: Weighting,
     pub starts_tried: usize,
     pub starts_successful: usize,
@@ -416,8 +428,34 @@ fn starts(model: FitModel, t: &[f64], s: &[f64], w: &[f64], grid: usize) -> Vec<
     out
 }
 
+/// Most points the least-squares search runs on. Its cost is rows x starts x evaluations (a
+/// 1e4-row BBR record with 21 starts of up to 2,400 evaluations ran for minutes); BBR data are
+/// smooth, so the means of runs of consecutive points fit the same model.
+pub const MAX_FIT_POINTS: usize = 1000;
+
+/// The data thinned to at most `max` points: runs of `ceil(m / max)` consecutive points become
+/// their mean time and mean stiffness, each weighted by sqrt(run length) so that the weighted
+/// sum of squares stands for the sum over every point. Returns (t, S, weights); the weights are
+/// all 1 when the data are short enough.
+pub fn thin(t: &[f64], s: &[f64], max: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let m = t.len();
+    if m <= max.max(1) {
+        return (t.to_vec(), s.to_vec(), vec![1.0; m]);
+    }
+    let k = m.div_ceil(max.max(1));
+    let (mut tt, mut ss, mut ww) = (Vec::new(), Vec::new(), Vec::new());
+    for (ct, cs) in t.chunks(k).zip(s.chunks(k)) {
+        let n = ct.len() as f64;
+        tt.push(ct.iter().sum::<f64>() / n);
+        ss.push(cs.iter().sum::<f64>() / n);
+        ww.push(n.sqrt());
+    }
+    (tt, ss, ww)
+}
+
 /// Fits `model` to S(t) (t in s, S in Pa).
-pub fn fit(t: &[f64], s: &[f64], model: FitModel, opts: &FitOptions) -> Result<FitResult> {
+pub fn fit(t_all: &[f64], s_all: &[f64], model: FitModel, opts: &FitOptions) -> Result<FitResult> {
+    let (t, s) = (t_all, s_all);
     let p = model.parameter_count();
     if t.len() != s.len() {
         return Err(Error::Other(
@@ -437,14 +475,39 @@ pub fn fit(t: &[f64], s: &[f64], model: FitModel, opts: &FitOptions) -> Result<F
         ));
     }
     let m = t.len();
+    let (s_lo, s_hi) = s
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+    let spread = s_hi - s_lo;
+    if spread.is_nan() || spread <= 1e-9 * s_hi.abs() {
+        return Err(Error::input(
+            "data",
+            "stiffness",
+            format!(
+                "the stiffness is {s_lo:e} Pa at every one of the {m} points: with no change in time \
+                 there is nothing to fit and R^2 is not defined (accepted: data whose stiffness \
+                 changes over the test)"
+            ),
+        ));
+    }
     let s_rms = (s.iter().map(|v| v * v).sum::<f64>() / m as f64).sqrt();
-    let w: Vec<f64> = match opts.weighting {
+    let w_all: Vec<f64> = match opts.weighting {
         Weighting::Absolute => vec![s_rms; m],
         Weighting::Relative => s.to_vec(),
     };
+    // The search runs on the thinned data; the measures below on every point.
+    let (t_fit, s_fit, counts) = thin(t_all, s_all, MAX_FIT_POINTS);
+    let (t, s) = (t_fit.as_slice(), s_fit.as_slice());
+    let w: Vec<f64> = match opts.weighting {
+        Weighting::Absolute => counts.iter().map(|c| s_rms / c).collect(),
+        Weighting::Relative => s.iter().zip(&counts).map(|(v, c)| v / c).collect(),
+    };
     let lm = LevenbergMarquardt::new().with_patience(400);
     let bounds = bounds(model, t, s);
-    let candidates: Vec<Vec<f64>> = starts(model, t, s, &w, opts.start_grid.max(2))
+    // A grid of at least one more time than the model has, so that every model the parser
+    // accepts has starts (a 7-point grid has no 8-subset: gm17 had none).
+    let grid = opts.start_grid.max(2).max(model.time_count() + 1);
+    let candidates: Vec<Vec<f64>> = starts(model, t, s, &w, grid)
         .into_iter()
         .map(|th| {
             th.iter()
@@ -490,6 +553,7 @@ pub fn fit(t: &[f64], s: &[f64], model: FitModel, opts: &FitOptions) -> Result<F
             candidates.len()
         )));
     };
+    let fitted_points = t.len();
     let problem = Problem {
         model,
         t,
@@ -500,15 +564,19 @@ pub fn fit(t: &[f64], s: &[f64], model: FitModel, opts: &FitOptions) -> Result<F
     };
     let (theta_in_box, at_bound) = problem.clamped(theta.as_slice());
     let material = model.material(&theta_in_box);
-    // Measures on S itself.
+    // Measures on S itself, at every point.
+    let (t, s) = (t_all, s_all);
     let mean = s.iter().sum::<f64>() / m as f64;
-    let (mut ss_res, mut ss_tot, mut max_abs) = (0.0, 0.0, 0.0f64);
+    let (mut ss_res, mut ss_tot, mut max_abs, mut cost_all) = (0.0, 0.0, 0.0f64, 0.0);
     for i in 0..m {
         let e = material.bbr_stiffness_pa(t[i]) - s[i];
         ss_res += e * e;
         ss_tot += (s[i] - mean).powi(2);
         max_abs = max_abs.max(e.abs());
+        cost_all += (e / w_all[i]).powi(2);
     }
+    // Thinned, the search's cost leaves out the scatter within each run of points.
+    let cost = if fitted_points < m { cost_all } else { cost };
     let parameters = parameter_errors(&problem, &material, &at_bound, cost, m, p);
     Ok(FitResult {
         model: model.name(),
@@ -519,6 +587,7 @@ pub fn fit(t: &[f64], s: &[f64], model: FitModel, opts: &FitOptions) -> Result<F
         rmse_pa: (ss_res / m as f64).sqrt(),
         max_abs_residual_pa: max_abs,
         points: m,
+        fitted_points,
         weighting: opts.weighting,
         starts_tried: candidates.len(),
         starts_successful: successful,

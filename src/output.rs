@@ -10,20 +10,60 @@ use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::Path;
 
+/// A relative error, or, where it has no value, why: result.json then holds
+/// `{"not_defined": "because ..."}` in place of the number (never a NaN or a null).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum RelativeError {
+    Value(f64),
+    NotDefined { not_defined: String },
+}
+
+impl RelativeError {
+    /// (measured - expected) / expected, or why it is not defined.
+    pub fn of(measured: f64, expected: f64, zero_because: &str) -> RelativeError {
+        let why = if expected == 0.0 {
+            format!("because the expected value is 0: {zero_because}")
+        } else if !expected.is_finite() {
+            format!("because the expected value is {expected}")
+        } else if !measured.is_finite() {
+            format!("because the measured value is {measured}")
+        } else {
+            return RelativeError::Value(relative_error(measured, expected));
+        };
+        RelativeError::NotDefined { not_defined: why }
+    }
+
+    pub fn value(&self) -> Option<f64> {
+        match self {
+            RelativeError::Value(v) => Some(*v),
+            RelativeError::NotDefined { .. } => None,
+        }
+    }
+
+    /// As a percentage for the terminal, or "not defined (why)".
+    pub fn percent(&self) -> String {
+        match self {
+            RelativeError::Value(v) => format!("{:+.3} %", 100.0 * v),
+            RelativeError::NotDefined { not_defined } => format!("not defined ({not_defined})"),
+        }
+    }
+}
+
 /// Relative errors, (measured - expected) / expected.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Errors {
-    pub deflection_vs_euler_bernoulli: f64,
-    pub deflection_vs_timoshenko: f64,
-    pub deflection_vs_timoshenko_discrete: f64,
-    pub sigma11_bottom_vs_eq8: f64,
-    pub sigma11_bottom_vs_eq8_discrete: f64,
+    pub deflection_vs_euler_bernoulli: RelativeError,
+    pub deflection_vs_timoshenko: RelativeError,
+    pub deflection_vs_timoshenko_discrete: RelativeError,
+    pub sigma11_bottom_vs_eq8: RelativeError,
+    pub sigma11_bottom_vs_eq8_discrete: RelativeError,
     /// Top layer against -Eq. 8 * n/(n+1).
-    pub sigma11_top_vs_eq8_discrete: f64,
+    pub sigma11_top_vs_eq8_discrete: RelativeError,
     /// Eq. 14 stiffness against the homogenised E_x.
-    pub stiffness_eq14_vs_e_x: f64,
+    pub stiffness_eq14_vs_e_x: RelativeError,
     /// (R_left + R_right - P) / P.
-    pub reactions_vs_load: f64,
+    pub reactions_vs_load: RelativeError,
 }
 
 /// The content of result.json.
@@ -50,6 +90,8 @@ pub struct ResultFile {
     pub theory: Theory,
     pub errors: Errors,
     pub convergence: Convergence,
+    /// "converged", or "NOT converged: why" (the answer is then no static one; `run` exits 3).
+    pub verdict: String,
     pub timings_s: serde_json::Map<String, serde_json::Value>,
     pub wall_time_s: f64,
     pub info: serde_json::Map<String, serde_json::Value>,
@@ -64,29 +106,53 @@ impl ResultFile {
         extra_timings: &[(String, f64)],
     ) -> Self {
         let theory = Theory::of(model);
+        let one_layer = if theory.layers <= 1 {
+            "the beam has one layer (lattice.nz = 1): no top and bottom layers, and the lattice \
+             carries no layer forces for Eq. 8 x n/(n+1) to compare with"
+        } else {
+            "the closed form gives 0 for this beam"
+        };
+        let no_load = "the beam carries no static load";
         let errors = Errors {
-            deflection_vs_euler_bernoulli: relative_error(
+            deflection_vs_euler_bernoulli: RelativeError::of(
                 measures.deflection_m,
                 theory.euler_bernoulli_m,
+                no_load,
             ),
-            deflection_vs_timoshenko: relative_error(measures.deflection_m, theory.timoshenko_m),
-            deflection_vs_timoshenko_discrete: relative_error(
+            deflection_vs_timoshenko: RelativeError::of(
+                measures.deflection_m,
+                theory.timoshenko_m,
+                no_load,
+            ),
+            deflection_vs_timoshenko_discrete: RelativeError::of(
                 measures.deflection_m,
                 theory.timoshenko_discrete_m,
+                no_load,
             ),
-            sigma11_bottom_vs_eq8: relative_error(measures.sigma11_bottom_pa, theory.eq8_pa),
-            sigma11_bottom_vs_eq8_discrete: relative_error(
+            sigma11_bottom_vs_eq8: RelativeError::of(
+                measures.sigma11_bottom_pa,
+                theory.eq8_pa,
+                no_load,
+            ),
+            sigma11_bottom_vs_eq8_discrete: RelativeError::of(
                 measures.sigma11_bottom_pa,
                 theory.eq8_discrete_pa,
+                one_layer,
             ),
-            sigma11_top_vs_eq8_discrete: relative_error(
+            sigma11_top_vs_eq8_discrete: RelativeError::of(
                 measures.sigma11_top_pa,
                 -theory.eq8_discrete_pa,
+                one_layer,
             ),
-            stiffness_eq14_vs_e_x: relative_error(measures.stiffness_eq14_pa, theory.e_x_pa),
-            reactions_vs_load: relative_error(
+            stiffness_eq14_vs_e_x: RelativeError::of(
+                measures.stiffness_eq14_pa,
+                theory.e_x_pa,
+                "the homogenised modulus is 0",
+            ),
+            reactions_vs_load: RelativeError::of(
                 measures.reaction_left_n + measures.reaction_right_n,
                 model.total_load_n,
+                no_load,
             ),
         };
         let mut timings = serde_json::Map::new();
@@ -118,6 +184,10 @@ impl ResultFile {
             theory,
             errors,
             convergence: result.convergence.clone(),
+            verdict: match result.convergence.not_converged_reason() {
+                None => "converged".into(),
+                Some(why) => format!("NOT converged: {why}"),
+            },
             timings_s: timings,
             wall_time_s: wall,
             info: result.info.clone(),
@@ -129,7 +199,7 @@ impl ResultFile {
     pub fn summary(&self) -> String {
         let t = &self.theory;
         let e = &self.errors;
-        let pct = |x: f64| format!("{:+.3} %", 100.0 * x);
+        let pct = |x: &RelativeError| x.percent();
         let mut s = String::new();
         s += &format!(
             "{} | engine {} | model {} ({:?})\n",
@@ -143,38 +213,38 @@ impl ResultFile {
             "  midspan deflection   {:.6e} m   vs Timoshenko (discrete I + bond bending) {:.6e} m: {}   (EB {:.6e}: {}, Timoshenko {:.6e}: {})\n",
             self.deflection_m,
             t.timoshenko_discrete_m,
-            pct(e.deflection_vs_timoshenko_discrete),
+            pct(&e.deflection_vs_timoshenko_discrete),
             t.euler_bernoulli_m,
-            pct(e.deflection_vs_euler_bernoulli),
+            pct(&e.deflection_vs_euler_bernoulli),
             t.timoshenko_m,
-            pct(e.deflection_vs_timoshenko)
+            pct(&e.deflection_vs_timoshenko)
         );
         s += &format!(
             "  sigma11 bottom layer {:.6e} Pa  vs Eq. 8 {:.6e} Pa: {}   vs Eq. 8 x n/(n+1) x {:.5} (bond-force share) = {:.6e} Pa: {}\n",
             self.sigma11_bottom_pa,
             t.eq8_pa,
-            pct(e.sigma11_bottom_vs_eq8),
+            pct(&e.sigma11_bottom_vs_eq8),
             t.force_share,
             t.eq8_discrete_pa,
-            pct(e.sigma11_bottom_vs_eq8_discrete)
+            pct(&e.sigma11_bottom_vs_eq8_discrete)
         );
         s += &format!(
             "  sigma11 top layer    {:.6e} Pa  vs the same, negative: {}\n",
             self.sigma11_top_pa,
-            pct(e.sigma11_top_vs_eq8_discrete)
+            pct(&e.sigma11_top_vs_eq8_discrete)
         );
         s += &format!(
             "  S (Eq. 14)           {:.6e} Pa  vs homogenised E_x {:.6e} Pa: {}   (G = {:.6e} Pa)\n",
             self.stiffness_eq14_pa,
             t.e_x_pa,
-            pct(e.stiffness_eq14_vs_e_x),
+            pct(&e.stiffness_eq14_vs_e_x),
             t.g_pa
         );
         s += &format!(
             "  reactions {:.6e} + {:.6e} N = load {}\n",
             self.reaction_left_n,
             self.reaction_right_n,
-            pct(e.reactions_vs_load)
+            pct(&e.reactions_vs_load)
         );
         if let Some(red) = self.info.get("reduction") {
             let planes: Vec<&str> = red["planes"]
@@ -334,7 +404,8 @@ pub fn write_vtk(path: &Path, model: &Model, result: &RunResult) -> Result<()> {
     out += "# vtk DataFile Version 3.0\n";
     out += &format!(
         "bbr-dem {} {}\nASCII\nDATASET POLYDATA\n",
-        model.name, result.engine
+        crate::names::one_line(&model.name),
+        crate::names::one_line(&result.engine)
     );
     out += &format!("POINTS {n} double\n");
     for p in &model.particles {

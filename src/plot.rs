@@ -62,7 +62,7 @@ const COLOURS: [RGBColor; 8] = [
 impl Chart {
     pub fn new(title: &str, x_label: &str, y_label: &str) -> Chart {
         Chart {
-            title: title.into(),
+            title: crate::names::one_line(title),
             x_label: x_label.into(),
             y_label: y_label.into(),
             x_log: false,

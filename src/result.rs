@@ -28,6 +28,34 @@ pub struct Convergence {
     pub criterion: String,
 }
 
+/// Exit status of a command whose answer was written but did not meet its engine's convergence
+/// criterion (and the user did not accept that with `--accept-unconverged`).
+pub const EXIT_NOT_CONVERGED: i32 = 3;
+
+impl Convergence {
+    /// None when the engine's criterion was met; otherwise why the answer is not a static one
+    /// (the criterion, the residual and the steps), for the one rule of `cli::convergence_exit`.
+    pub fn not_converged_reason(&self) -> Option<String> {
+        if self.converged {
+            return None;
+        }
+        Some(format!(
+            "the engine's criterion ({}) was not met{}{}",
+            if self.criterion.is_empty() {
+                "not recorded"
+            } else {
+                self.criterion.as_str()
+            },
+            self.residual
+                .map(|r| format!(": residual {r:.3e}"))
+                .unwrap_or_default(),
+            self.steps
+                .map(|n| format!(" after {n} steps"))
+                .unwrap_or_default()
+        ))
+    }
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RunResult {
     pub engine: String,

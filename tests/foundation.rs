@@ -312,7 +312,7 @@ fn the_cli_names_the_bad_field_and_exits_2() {
             "run",
             bad.to_str().unwrap(),
             "--out",
-            dir.path().to_str().unwrap(),
+            dir.path().join("out").to_str().unwrap(),
         ])
         .output()
         .unwrap();

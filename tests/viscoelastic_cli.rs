@@ -103,7 +103,7 @@ fn bad_data_is_refused_with_its_row() {
         .arg("fit")
         .arg(&csv)
         .arg("--out")
-        .arg(dir.path())
+        .arg(dir.path().join("out"))
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));

@@ -112,6 +112,8 @@ struct BbrFile<'a> {
 }
 
 pub fn main(a: BbrArgs) -> Result<i32> {
+    // Checked and made before any work (see `out_dir`).
+    let out = crate::out_dir::OutDir::prepare(&a.out)?;
     let key_modulus = match a.key_modulus.as_str() {
         "relaxation" => KeyModulus::Relaxation,
         "inverse-creep" => KeyModulus::InverseCreep,
@@ -221,7 +223,6 @@ pub fn main(a: BbrArgs) -> Result<i32> {
     for (k, v) in timer.into_phases() {
         timings.insert(k, v.into());
     }
-    std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
     let file = BbrFile {
         scene: &scene.name,
         particles: model.particles.len(),
@@ -235,15 +236,19 @@ pub fn main(a: BbrArgs) -> Result<i32> {
         timings_s: timings,
         materials: &runs,
     };
-    output::write_json(&a.out.join("bbr.json"), &file)?;
-    write_csv(&a.out.join("bbr.csv"), &runs)?;
-    charts(&runs).0.write_svg(&a.out.join("bbr.svg"))?;
-    charts(&runs).1.write_svg(&a.out.join("deflection.svg"))?;
+    output::write_json(&out.path().join("bbr.json"), &file)?;
+    write_csv(&out.path().join("bbr.csv"), &runs)?;
+    charts(&runs).0.write_svg(&out.path().join("bbr.svg"))?;
+    charts(&runs).1.write_svg(&out.path().join("deflection.svg"))?;
+    let replaced = out.commit()?;
     print!("{}", summary(&file));
     println!(
         "  files in {} (bbr.json, bbr.csv, bbr.svg, deflection.svg)",
         a.out.display()
     );
+    if let Some(note) = replaced {
+        eprintln!("{note}");
+    }
     Ok(0)
 }
 

@@ -45,6 +45,8 @@ pub struct CalibrateArgs {
 }
 
 pub fn main(a: CalibrateArgs) -> Result<i32> {
+    // Checked and made before any work (see `out_dir`).
+    let out = crate::out_dir::OutDir::prepare(&a.out)?;
     let readings: Vec<ParallelRadius> = a
         .readings
         .iter()
@@ -102,16 +104,19 @@ pub fn main(a: CalibrateArgs) -> Result<i32> {
     let t0 = std::time::Instant::now();
     let cal = calibrate::run(&scene, &spec, !a.quiet)?;
     let wall = t0.elapsed().as_secs_f64();
-    std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
-    output::write_json(&a.out.join("calibrate.json"), &cal)?;
-    write_csv(&a.out.join("calibrate.csv"), &cal)?;
-    chart(&cal).write_svg(&a.out.join("calibrate.svg"))?;
+    output::write_json(&out.path().join("calibrate.json"), &cal)?;
+    write_csv(&out.path().join("calibrate.csv"), &cal)?;
+    chart(&cal).write_svg(&out.path().join("calibrate.svg"))?;
+    let replaced = out.commit()?;
     print!("{}", summary(&cal));
     println!(
         "  {} factorizations in {wall:.1} s; files in {} (calibrate.json, calibrate.csv, calibrate.svg)",
         cal.factorizations,
         a.out.display()
     );
+    if let Some(note) = replaced {
+        eprintln!("{note}");
+    }
     Ok(0)
 }
 

@@ -4,6 +4,7 @@
 
 use crate::crosscheck::{self, report, suite, CrosscheckOptions, Report};
 use crate::error::{Error, Result};
+use crate::out_dir::OutDir;
 use clap::Args;
 use std::path::PathBuf;
 
@@ -17,10 +18,10 @@ pub struct CrosscheckArgs {
     #[arg(long, default_value = "reports/crosscheck")]
     pub out: PathBuf,
     /// Engine runs at once (default: 2 on this kind of machine, one per core).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::at_least_one)]
     pub jobs: Option<usize>,
     /// Run only shard I of N (cases taken round robin), e.g. --shard 1/3.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub shard: Option<String>,
     /// Keep every external engine's run directory (failed runs always keep theirs).
     #[arg(long)]
@@ -42,7 +43,11 @@ pub fn main(a: CrosscheckArgs) -> Result<i32> {
             .map(|p| crosscheck::read_report(p))
             .collect::<Result<Vec<Report>>>()?;
         let merged = Report::merge(parts)?;
-        report::write_all(&a.out, &merged)?;
+        let out = OutDir::prepare(&a.out)?;
+        report::write_all(out.path(), &merged)?;
+        if let Some(note) = out.commit()? {
+            eprintln!("{note}");
+        }
         merged
     } else {
         if !a.reports.is_empty() {
@@ -52,43 +57,53 @@ pub fn main(a: CrosscheckArgs) -> Result<i32> {
                 "extra arguments are only accepted after `merge`",
             ));
         }
-        let suite = suite::Suite::load(&a.suite)?;
         let shard = a.shard.as_deref().map(suite::parse_shard).transpose()?;
-        let jobs = match a.jobs {
-            Some(0) => {
-                return Err(Error::input(
-                    "--jobs",
-                    "jobs",
-                    "0 is out of range (accepted: >= 1)",
-                ))
-            }
-            Some(n) => n,
-            None => std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1),
-        };
-        crosscheck::run_suite(
+        let suite = suite::Suite::load(&a.suite)?;
+        let jobs = a.jobs.unwrap_or_else(crate::limits::cores);
+        let mut out = OutDir::prepare(&a.out)?;
+        // An interrupted suite keeps what it has (report.json after every engine run) there.
+        out.keep_partial();
+        eprintln!(
+            "writing into {} until the suite is done, then moving it to {}",
+            out.path().display(),
+            a.out.display()
+        );
+        let rep = crosscheck::run_suite(
             &suite,
             &CrosscheckOptions {
-                out: a.out.clone(),
+                out: out.path().to_path_buf(),
+                final_out: a.out.clone(),
                 jobs,
                 shard,
                 keep: a.keep,
                 progress: true,
             },
-        )?
+        )?;
+        if let Some(note) = out.commit()? {
+            eprintln!("{note}");
+        }
+        rep
     };
     let rows: Vec<_> = report.rows().collect();
     let fails = rows
         .iter()
         .filter(|r| r.verdict == crosscheck::compare::Verdict::Fail)
         .count();
+    let checked = rows
+        .iter()
+        .filter(|r| r.verdict == crosscheck::compare::Verdict::Pass)
+        .count();
     println!(
-        "{}: {} rows, {} FAIL, {} cases; report in {}",
+        "{}: {} rows, {checked} PASS, {} FAIL, {} cases{}; report in {}",
         if report.passed { "PASS" } else { "FAIL" },
         rows.len(),
         fails,
         report.cases.len(),
+        match (report.shard, report.merged_shards.len()) {
+            (Some((i, n)), _) => format!(" (shard {i}/{n} only)"),
+            (None, k) if k > 0 => format!(" (merged from {k} shards)"),
+            _ => String::new(),
+        },
         a.out.join("report.md").display()
     );
     Ok(if report.passed { 0 } else { 1 })

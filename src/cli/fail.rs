@@ -49,6 +49,8 @@ pub struct FailArgs {
 }
 
 pub fn main(a: FailArgs) -> Result<i32> {
+    // Checked and made before any work (see `out_dir`).
+    let out = crate::out_dir::OutDir::prepare(&a.out)?;
     if !a.time_limit.is_finite() || a.time_limit <= 0.0 {
         return Err(Error::input(
             "--time-limit",
@@ -77,8 +79,12 @@ pub fn main(a: FailArgs) -> Result<i32> {
     let fs = FailureSettings::from_options(&opts)?;
     let run = failure::run(&model, &fs, &opts)?;
     let file = FailureFile::new(&model, &run, start.elapsed().as_secs_f64());
-    failure_output::write_all(&a.out, &model, &run, &file)?;
+    failure_output::write_all(out.path(), &model, &run, &file)?;
+    let replaced = out.commit()?;
     print!("{}", file.summary());
     println!("  files in {}", a.out.display());
+    if let Some(note) = replaced {
+        eprintln!("{note}");
+    }
     Ok(0)
 }

@@ -5,6 +5,7 @@
 use crate::bbr_data::{self, BbrData, BeamDimensions, StiffnessSource};
 use crate::error::{Error, Result};
 use crate::fit::{self, FitModel, FitOptions, FitResult, Weighting};
+use crate::out_dir::OutDir;
 use crate::output;
 use crate::plot::{Chart, Mark};
 use crate::viscoelastic::NamedMaterial;
@@ -30,7 +31,7 @@ pub struct FitArgs {
     #[arg(long, default_value_t = 6.25)]
     pub height_mm: f64,
     /// Leave out the rows before this time (s), e.g. a t = 0 row or the seating transient.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub from_time: Option<f64>,
     /// Residual weighting: absolute (minimises Table 3's RMSE) or relative.
     #[arg(long, default_value = "absolute")]
@@ -66,6 +67,16 @@ pub fn main(a: FitArgs) -> Result<i32> {
         .iter()
         .map(|m| FitModel::parse(m.trim()))
         .collect::<Result<_>>()?;
+    if let Some(t) = a.from_time {
+        if !t.is_finite() || t < 0.0 {
+            return Err(Error::input(
+                "--from-time",
+                "from_time",
+                format!("{t} is out of range (accepted: a finite time >= 0 s)"),
+            ));
+        }
+    }
+    let out = OutDir::prepare(&a.out)?;
     let dims = BeamDimensions {
         span_m: a.span_mm * 1e-3,
         width_m: a.width_mm * 1e-3,
@@ -78,12 +89,28 @@ pub fn main(a: FitArgs) -> Result<i32> {
     };
     let fits: Vec<FitResult> = models
         .iter()
-        .map(|&m| fit::fit(&data.times_s, &data.stiffness_pa, m, &opts))
+        .enumerate()
+        .map(|(k, &m)| {
+            let n = data.times_s.len();
+            let thinned = if n > fit::MAX_FIT_POINTS {
+                format!(
+                    " (searched on {} means of runs of {} consecutive points; R^2 and RMSE on all)",
+                    n.div_ceil(n.div_ceil(fit::MAX_FIT_POINTS)),
+                    n.div_ceil(fit::MAX_FIT_POINTS)
+                )
+            } else {
+                String::new()
+            };
+            eprint!("[{}/{}] fitting {} to {n} points{thinned} ... ", k + 1, models.len(), m.name());
+            let start = std::time::Instant::now();
+            let f = fit::fit(&data.times_s, &data.stiffness_pa, m, &opts);
+            eprintln!("{:.2} s", start.elapsed().as_secs_f64());
+            f
+        })
         .collect::<Result<_>>()?;
 
-    std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
     output::write_json(
-        &a.out.join("fit.json"),
+        &out.path().join("fit.json"),
         &FitFile {
             data: &data,
             fits: &fits,
@@ -101,15 +128,19 @@ pub fn main(a: FitArgs) -> Result<i32> {
             )),
             model: f.material.clone(),
         };
-        output::write_json(&a.out.join(format!("{}.json", f.model)), &named)?;
+        output::write_json(&out.path().join(crate::names::path_component(&format!("{}.json", f.model))), &named)?;
     }
-    write_csv(&a.out.join("fit.csv"), &data, &fits)?;
-    chart(&data, &fits, a.log_axes).write_svg(&a.out.join("fit.svg"))?;
+    write_csv(&out.path().join("fit.csv"), &data, &fits)?;
+    chart(&data, &fits, a.log_axes).write_svg(&out.path().join("fit.svg"))?;
+    let replaced = out.commit()?;
     print!("{}", summary(&data, &fits));
     println!(
         "  files in {} (fit.json, fit.csv, fit.svg, <model>.json for `bbr-dem bbr --model`)",
         a.out.display()
     );
+    if let Some(note) = replaced {
+        eprintln!("{note}");
+    }
     Ok(0)
 }
 

@@ -21,8 +21,8 @@ use clap::{Parser, Subcommand};
                   against beam theory."
 )]
 pub struct Cli {
-    /// Worker threads (default: all cores).
-    #[arg(long, global = true)]
+    /// Worker threads (default: all cores; at most 8 per core, at least 64).
+    #[arg(long, global = true, allow_negative_numbers = true, value_parser = threads)]
     pub threads: Option<usize>,
     #[command(subcommand)]
     pub command: Command,
@@ -52,6 +52,44 @@ pub enum Command {
     /// Studies across engines: `speed-error SUITE` (time, memory and error of every engine and
     /// setting) and `stability` (hard cases, each with its defined outcome checked).
     Study(study::StudyArgs),
+}
+
+pub use crate::result::EXIT_NOT_CONVERGED;
+
+fn threads(text: &str) -> Result<usize, String> {
+    crate::limits::worker_count(text, "--threads", crate::limits::max_threads())
+}
+
+/// A count of 1 or more given on the command line (`--mpi`, `--jobs`): a negative number is
+/// read as a number, so that the message gives the range.
+pub(crate) fn at_least_one(text: &str) -> Result<usize, String> {
+    crate::limits::worker_count(text, "the value", 1 << 20)
+}
+
+/// The exit status for an answer with this convergence, the one rule for every engine: a run
+/// that did not meet its engine's criterion is written and marked (`convergence.converged =
+/// false` and `verdict` in result.json) and exits with [`EXIT_NOT_CONVERGED`], unless the user
+/// asked for it with `accept_unconverged` (a fixed number of steps, a dynamics run).
+pub fn convergence_exit(c: &crate::result::Convergence, accept_unconverged: bool) -> i32 {
+    match c.not_converged_reason() {
+        None => 0,
+        Some(why) => {
+            eprintln!(
+                "NOT CONVERGED: {why}. The result is written and marked not converged; exit status {}{}.",
+                if accept_unconverged { 0 } else { EXIT_NOT_CONVERGED },
+                if accept_unconverged {
+                    " (--accept-unconverged)"
+                } else {
+                    " (--accept-unconverged exits 0, e.g. for a fixed number of steps)"
+                }
+            );
+            if accept_unconverged {
+                0
+            } else {
+                EXIT_NOT_CONVERGED
+            }
+        }
+    }
 }
 
 /// Runs a command; the returned code is the process exit status.

@@ -4,6 +4,7 @@ use crate::engine::{self, RunOptions};
 use crate::error::{Error, Result};
 use crate::measure::Measures;
 use crate::model::Model;
+use crate::out_dir::OutDir;
 use crate::output::{self, ResultFile};
 use crate::result::Timer;
 use crate::scene::Scene;
@@ -21,16 +22,16 @@ pub struct RunArgs {
     #[arg(long, default_value = "out/run")]
     pub out: PathBuf,
     /// Multiply the scene's load by this factor (e.g. 1e-3 for the linear regime).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub load_scale: f64,
     /// Keep an external engine's run directory (it is always kept on failure).
     #[arg(long)]
     pub keep: bool,
     /// Wall-clock limit for the engine (s).
-    #[arg(long, default_value_t = 3600.0)]
+    #[arg(long, default_value_t = 3600.0, allow_negative_numbers = true)]
     pub time_limit: f64,
     /// MPI ranks for LIGGGHTS (runs under mpirun when > 1).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = super::at_least_one)]
     pub mpi: usize,
     /// Engine setting, repeatable: --set key=value (each engine lists the keys it accepts).
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -45,6 +46,11 @@ pub struct RunArgs {
     /// Print result.json to stdout instead of the summary.
     #[arg(long)]
     pub json: bool,
+    /// Exit 0 even when the engine's convergence criterion is not met (a fixed number of steps,
+    /// a dynamics run); the result is marked not converged either way. Without it such a run
+    /// exits with status 3.
+    #[arg(long)]
+    pub accept_unconverged: bool,
 }
 
 pub fn main(a: RunArgs) -> Result<i32> {
@@ -62,17 +68,13 @@ pub fn main(a: RunArgs) -> Result<i32> {
             format!("{} is out of range (accepted: > 0 s)", a.time_limit),
         ));
     }
-    if a.mpi == 0 {
-        return Err(Error::input(
-            "--mpi",
-            "mpi",
-            "0 is out of range (accepted: >= 1)",
-        ));
-    }
+    // Checked and made before any work: an unusable --out is reported now, not after the solve.
+    let out = OutDir::prepare(&a.out)?;
     let mut timer = Timer::start();
     let scene = Scene::load(&a.scene)?;
     timer.lap("read scene");
     let mut model = Model::from_scene(&scene)?;
+    crate::limits::effective_load_n(&model, a.load_scale, "--load-scale")?;
     if a.load_scale != 1.0 {
         model = model.with_load_scale(a.load_scale);
     }
@@ -95,18 +97,18 @@ pub fn main(a: RunArgs) -> Result<i32> {
     phases.extend(after.into_phases());
     let mut file = ResultFile::new(&model, &result, &measures, &phases);
     let mut write = Timer::start();
-    std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
     if a.no_fields {
-        output::write_json(&a.out.join("result.json"), &file)?;
+        output::write_json(&out.path().join("result.json"), &file)?;
     } else {
-        output::write_run(&a.out, &model, &result, &file)?;
+        output::write_run(out.path(), &model, &result, &file)?;
     }
     write.lap("write output");
     for (k, v) in write.into_phases() {
         file.timings_s.insert(k, v.into());
         file.wall_time_s += v;
     }
-    output::write_json(&a.out.join("result.json"), &file)?;
+    output::write_json(&out.path().join("result.json"), &file)?;
+    let replaced = out.commit()?;
     if a.json {
         println!(
             "{}",
@@ -116,5 +118,8 @@ pub fn main(a: RunArgs) -> Result<i32> {
         print!("{}", file.summary());
         println!("  files in {}", a.out.display());
     }
-    Ok(0)
+    if let Some(note) = replaced {
+        eprintln!("{note}");
+    }
+    Ok(super::convergence_exit(&result.convergence, a.accept_unconverged))
 }

@@ -1,6 +1,7 @@
 //! `bbr-dem study speed-error SUITE --out DIR` and `bbr-dem study stability --out DIR`.
 
 use crate::error::{Error, Result};
+use crate::out_dir::OutDir;
 use crate::study::{speed_error, stability, suite::Suite};
 use clap::{Args, Subcommand};
 use std::path::PathBuf;
@@ -59,16 +60,26 @@ pub fn main(a: StudyArgs, threads: Option<usize>) -> Result<i32> {
             let suite = Suite::load(&s.suite)?;
             let exe = std::env::current_exe().map_err(|e| Error::io("bbr-dem executable", e))?;
             let command = std::env::args().collect::<Vec<_>>().join(" ");
-            let rep = speed_error::run_suite(
+            let mut out = OutDir::prepare(&s.out)?;
+            out.keep_partial();
+            let mut rep = speed_error::run_suite(
                 &suite,
                 &speed_error::StudyOptions {
-                    out: s.out.clone(),
+                    out: out.path().to_path_buf(),
                     exe,
                     threads,
                     command,
                     only: s.only,
                 },
             )?;
+            // Log paths in the report name where the files will be.
+            for r in &mut rep.rows {
+                r.reason = out.final_text(&r.reason);
+            }
+            speed_error::write_all(out.path(), &rep)?;
+            if let Some(note) = out.commit()? {
+                eprintln!("{note}");
+            }
             print!("{}", speed_error::markdown(&rep));
             println!("\nfiles in {}", s.out.display());
             Ok(0)
@@ -79,6 +90,7 @@ pub fn main(a: StudyArgs, threads: Option<usize>) -> Result<i32> {
             } else {
                 s.cases
             };
+            let out = OutDir::prepare(&s.out)?;
             let mut outcomes = Vec::new();
             for id in &ids {
                 eprint!("{id} ... ");
@@ -94,10 +106,13 @@ pub fn main(a: StudyArgs, threads: Option<usize>) -> Result<i32> {
                 eprintln!("{}", if o.passed { "PASS" } else { "FAIL" });
                 outcomes.push(o);
             }
-            std::fs::create_dir_all(&s.out).map_err(|e| Error::io(&s.out, e))?;
-            crate::output::write_json(&s.out.join("stability.json"), &outcomes)?;
+            crate::output::write_json(&out.path().join("stability.json"), &outcomes)?;
             let md = stability::markdown(&outcomes);
-            std::fs::write(s.out.join("stability.md"), &md).map_err(|e| Error::io(&s.out, e))?;
+            let md_path = out.path().join("stability.md");
+            std::fs::write(&md_path, &md).map_err(|e| Error::io(&md_path, e))?;
+            if let Some(note) = out.commit()? {
+                eprintln!("{note}");
+            }
             print!("{md}");
             println!("\nfiles in {}", s.out.display());
             Ok(if outcomes.iter().all(|o| o.passed) {

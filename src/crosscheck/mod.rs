@@ -40,6 +40,15 @@ pub struct Report {
     pub description: String,
     /// (I, N) when this report covers one shard.
     pub shard: Option<(usize, usize)>,
+    /// The suite file's fingerprint (`suite::fingerprint`): shards of one suite share it.
+    #[serde(default)]
+    pub suite_hash: String,
+    /// Every case id of the whole suite, in its order (a shard holds some of them).
+    #[serde(default)]
+    pub suite_cases: Vec<String>,
+    /// The shards merged into this report (empty unless it is a merge).
+    #[serde(default)]
+    pub merged_shards: Vec<(usize, usize)>,
     pub cases: Vec<CaseReport>,
     /// Every row passed, and every case is complete.
     pub passed: bool,
@@ -51,49 +60,120 @@ impl Report {
         self.cases.iter().flat_map(|c| c.rows.iter())
     }
 
+    /// PASS needs every case complete, no FAIL row, and in every case at least one row held to
+    /// a tolerance and passed: a case whose rows are all informational checked nothing.
     pub fn refresh_verdict(&mut self) {
-        self.passed = self.cases.iter().all(|c| c.complete)
-            && self.rows().all(|r| r.verdict != Verdict::Fail);
+        self.passed = !self.cases.is_empty()
+            && self.cases.iter().all(|c| {
+                c.complete
+                    && c.rows.iter().all(|r| r.verdict != Verdict::Fail)
+                    && c.rows.iter().any(|r| r.verdict == Verdict::Pass)
+            });
     }
 
-    /// Joins shard reports into one (cases in the order of the first report that holds them).
+    /// Joins the shard reports of one suite run into the whole suite's report. Refused unless
+    /// they add up to the suite: one suite file (same fingerprint), shards 1..N of one N each
+    /// given once, and every case of the suite present exactly once.
     pub fn merge(parts: Vec<Report>) -> Result<Report> {
+        let refuse = |why: String| Error::input("crosscheck merge", "reports", why);
         let first = parts
             .first()
-            .ok_or_else(|| Error::Other("crosscheck merge: no reports given".into()))?;
+            .ok_or_else(|| refuse("no reports given".into()))?;
+        if first.suite_hash.is_empty() || first.suite_cases.is_empty() {
+            return Err(refuse(format!(
+                "report of suite \"{}\" carries no suite fingerprint or case list (written by an \
+                 older bbr-dem): re-run its shards",
+                first.suite
+            )));
+        }
         let mut out = Report {
             suite: first.suite.clone(),
             description: first.description.clone(),
             shard: None,
+            suite_hash: first.suite_hash.clone(),
+            suite_cases: first.suite_cases.clone(),
+            merged_shards: Vec::new(),
             cases: Vec::new(),
             passed: false,
             wall_time_s: 0.0,
         };
+        let mut shard_count = None;
         for p in parts {
-            if p.suite != out.suite {
-                return Err(Error::Other(format!(
-                    "crosscheck merge: reports of different suites (\"{}\" and \"{}\")",
-                    out.suite, p.suite
+            if p.suite_hash != out.suite_hash || p.suite_cases != out.suite_cases {
+                return Err(refuse(format!(
+                    "reports of different suite files (\"{}\" {} and \"{}\" {})",
+                    out.suite, out.suite_hash, p.suite, p.suite_hash
                 )));
             }
+            let Some((i, n)) = p.shard else {
+                return Err(refuse(format!(
+                    "a report of the whole suite \"{}\" (no --shard) is not a shard to merge",
+                    p.suite
+                )));
+            };
+            if *shard_count.get_or_insert(n) != n {
+                return Err(refuse(format!(
+                    "shards of different splits ({i}/{n} and one of /{})",
+                    shard_count.unwrap_or(n)
+                )));
+            }
+            if out.merged_shards.contains(&(i, n)) {
+                return Err(refuse(format!("shard {i}/{n} is given twice")));
+            }
+            out.merged_shards.push((i, n));
             out.wall_time_s = out.wall_time_s.max(p.wall_time_s);
             for c in p.cases {
                 if out.cases.iter().any(|o| o.case.id == c.case.id) {
-                    return Err(Error::Other(format!(
-                        "crosscheck merge: case \"{}\" appears in two reports",
+                    return Err(refuse(format!(
+                        "case \"{}\" appears in two reports",
                         c.case.id
                     )));
                 }
                 out.cases.push(c);
             }
         }
+        let n = shard_count.unwrap_or(0);
+        let missing_shards: Vec<String> = (1..=n)
+            .filter(|i| !out.merged_shards.contains(&(*i, n)))
+            .map(|i| format!("{i}/{n}"))
+            .collect();
+        let missing_cases: Vec<&str> = out
+            .suite_cases
+            .iter()
+            .filter(|id| !out.cases.iter().any(|c| &c.case.id == *id))
+            .map(String::as_str)
+            .collect();
+        if !missing_shards.is_empty() || !missing_cases.is_empty() {
+            return Err(refuse(format!(
+                "the reports do not add up to suite \"{}\": shard(s) {} missing; case(s) {} missing",
+                out.suite,
+                if missing_shards.is_empty() { "none".into() } else { missing_shards.join(", ") },
+                if missing_cases.is_empty() { "none".into() } else { missing_cases.join(", ") },
+            )));
+        }
+        if let Some(extra) = out.cases.iter().find(|c| !out.suite_cases.contains(&c.case.id)) {
+            return Err(refuse(format!(
+                "case \"{}\" is not in the suite's case list",
+                extra.case.id
+            )));
+        }
+        // The suite's order, whatever order the shards came in.
+        let mut cases = std::mem::take(&mut out.cases);
+        let ids = &out.suite_cases;
+        cases.sort_by_key(|c| ids.iter().position(|x| *x == c.case.id));
+        out.cases = cases;
+        out.merged_shards.sort_unstable();
         out.refresh_verdict();
         Ok(out)
     }
 }
 
 pub struct CrosscheckOptions {
+    /// Where the report is written while the suite runs.
     pub out: PathBuf,
+    /// Where `out` will be once the suite is done (it is renamed there): paths in the final
+    /// report name this directory.
+    pub final_out: PathBuf,
     /// Engine runs at once.
     pub jobs: usize,
     pub shard: Option<(usize, usize)>,
@@ -116,6 +196,11 @@ pub fn shard_cases(suite: &Suite, shard: Option<(usize, usize)>) -> Vec<&Case> {
 pub fn case_model(case: &Case) -> Result<Model> {
     let scene = Scene::load(&case.scene)?;
     let model = Model::from_scene(&scene)?;
+    crate::limits::effective_load_n(
+        &model,
+        case.load_scale,
+        &format!("case {} load_scale", case.id),
+    )?;
     Ok(if case.load_scale != 1.0 {
         model.with_load_scale(case.load_scale)
     } else {
@@ -289,6 +374,9 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
         suite: suite.name.clone(),
         description: suite.description.clone(),
         shard: opts.shard,
+        suite_hash: suite.hash.clone(),
+        suite_cases: suite.cases.iter().map(|c| c.id.clone()).collect(),
+        merged_shards: Vec::new(),
         cases: case_reports,
         passed: false,
         wall_time_s: 0.0,
@@ -318,7 +406,11 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
                     continue;
                 };
                 bar.set_message(format!("{} / {}", case.id, engine_name));
-                let run_dir = opts.out.join("runs").join(&case.id).join(engine_name);
+                let run_dir = opts
+                    .out
+                    .join("runs")
+                    .join(crate::names::path_component(&case.id))
+                    .join(crate::names::path_component(engine_name));
                 let record = run_engine(case, model, engine_name, Some(run_dir), opts.keep);
                 let mut rep = state.lock().unwrap_or_else(|p| p.into_inner());
                 let cr = &mut rep.cases[*ci];
@@ -347,6 +439,15 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
     let mut rep = state.into_inner().unwrap_or_else(|p| p.into_inner());
     rep.wall_time_s = start.elapsed().as_secs_f64();
     rep.refresh_verdict();
+    let (from, to) = (opts.out.display().to_string(), opts.final_out.display().to_string());
+    for r in rep.cases.iter_mut().flat_map(|c| c.records.iter_mut()) {
+        for text in r.run_dir.iter_mut().chain(r.reason.iter_mut()) {
+            *text = text.replace(&from, &to);
+        }
+    }
+    for c in &mut rep.cases {
+        c.rows = case_rows(c);
+    }
     report::write_all(&opts.out, &rep)?;
     Ok(rep)
 }

@@ -310,7 +310,7 @@ fn write_plots(dir: &Path, c: &CaseReport) -> Result<()> {
             if k == 0 { Mark::Line } else { Mark::Points },
         );
     }
-    defl.write_svg(&dir.join(format!("{id}_deflection.svg")))?;
+    defl.write_svg(&dir.join(crate::names::path_component(&format!("{id}_deflection.svg"))))?;
 
     let mut sig = Chart::new(
         &format!("{id}: sigma11 through the depth at midspan"),
@@ -338,7 +338,7 @@ fn write_plots(dir: &Path, c: &CaseReport) -> Result<()> {
             .collect();
         sig = sig.series(&r.engine, pts, Mark::LineAndPoints);
     }
-    sig.write_svg(&dir.join(format!("{id}_sigma11.svg")))?;
+    sig.write_svg(&dir.join(crate::names::path_component(&format!("{id}_sigma11.svg"))))?;
 
     // Error of the deflection against the case's reference, over the run's wall time.
     let reference = match c.case.regime {
@@ -388,7 +388,7 @@ fn write_plots(dir: &Path, c: &CaseReport) -> Result<()> {
         }
     }
     if any {
-        te.write_svg(&dir.join(format!("{id}_time_error.svg")))?;
+        te.write_svg(&dir.join(crate::names::path_component(&format!("{id}_time_error.svg"))))?;
     }
     Ok(())
 }

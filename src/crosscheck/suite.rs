@@ -79,6 +79,39 @@ pub struct Suite {
     pub name: String,
     pub description: String,
     pub cases: Vec<Case>,
+    /// FNV-1a hash of the suite file's text: shard reports of one suite carry the same one.
+    #[serde(default)]
+    pub hash: String,
+}
+
+/// FNV-1a (64 bit) of `text`, as 16 hex digits: a fingerprint that shard reports compare.
+pub fn fingerprint(text: &str) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+/// Why a case with these engines and tolerances would compare nothing (None: it compares
+/// something). Engine pairs are those of `compare::pairs`: every engine against native-implicit
+/// in the linear regime, the geometrically exact engines pairwise at full load.
+fn compares_nothing(engines: &[String], regime: Regime, tolerance: bool, theory: bool) -> Option<String> {
+    let exact = engines.iter().any(|e| e == "native-implicit");
+    let others = engines.iter().filter(|e| *e != "native-implicit").count();
+    let pairs = match regime {
+        Regime::Linear => exact && others > 0,
+        Regime::Full => others > 1,
+    };
+    match (tolerance, pairs, theory) {
+        (true, false, _) => Some(match regime {
+            Regime::Linear => "a tolerance compares two engines, and this case has no pair (accepted in the linear regime: native-implicit and at least one other engine)".into(),
+            Regime::Full => "a tolerance compares two engines, and this case has no pair (accepted at full load: at least two of native-explicit, yade, liggghts)".into(),
+        }),
+        (false, _, false) => Some("the case holds nothing to a tolerance, so it could never fail (accepted: a `tolerance` with two engines, or a `theory` tolerance)".into()),
+        _ => None,
+    }
 }
 
 #[derive(Deserialize)]
@@ -163,7 +196,20 @@ impl Suite {
                     format!("empty (accepted: {})", SUITE_ENGINES.join(", ")),
                 ));
             }
+            let mut seen = std::collections::BTreeSet::new();
+            if let Some(dup) = engines.iter().find(|e| !seen.insert(e.as_str())) {
+                return Err(c.err(
+                    &at("engines"),
+                    format!("\"{dup}\" is named twice: an engine compared with itself checks nothing (accepted: each engine once)"),
+                ));
+            }
             let not_applicable = rc.not_applicable.unwrap_or_default();
+            if let Some(both) = engines.iter().find(|e| not_applicable.contains_key(*e)) {
+                return Err(c.err(
+                    &at("not_applicable"),
+                    format!("\"{both}\" is also in engines (accepted: an engine either runs or is not applicable)"),
+                ));
+            }
             for e in engines.iter().chain(not_applicable.keys()) {
                 if !SUITE_ENGINES.contains(&e.as_str()) {
                     return Err(c.err(
@@ -223,6 +269,12 @@ impl Suite {
                 }
                 c.positive(t, &at(&format!("theory.{m}")), 10.0, "(relative)")?;
             }
+            if let Some(why) =
+                compares_nothing(&engines, regime, !tolerance.is_empty(), !theory.is_empty())
+            {
+                let field = if tolerance.is_empty() { "theory" } else { "tolerance" };
+                return Err(c.err(&at(field), why));
+            }
             let mut settings = BTreeMap::new();
             for (engine, table) in rc.settings.unwrap_or_default() {
                 if !SUITE_ENGINES.contains(&engine.as_str()) {
@@ -265,6 +317,7 @@ impl Suite {
             name,
             description: raw.description.unwrap_or_default(),
             cases,
+            hash: fingerprint(text),
         })
     }
 }
@@ -302,7 +355,7 @@ mod tests {
         [[case]]
         id = "a"
         scene = "scenes/small_central.toml"
-        engines = ["native-implicit"]
+        engines = ["native-implicit", "native-explicit"]
         regime = "linear"
         load_scale = 1e-3
         tolerance = { deflection = 1e-5 }

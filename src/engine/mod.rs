@@ -128,7 +128,7 @@ impl RunOptions {
                     key.clone(),
                     format!(
                         "unknown setting for {engine} (accepted: {})",
-                        known.join(", ")
+                        crate::names::accepted_list(known)
                     ),
                 ));
             }

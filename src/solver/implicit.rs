@@ -667,18 +667,26 @@ pub fn relative_residual(
     for &(p, load) in &model.loads {
         f[p] = bond_law::add(f[p], load);
     }
+    // Scale-free: every force is divided by the largest load component before it is squared,
+    // so that neither a tiny nor a huge load under- or overflows the sums.
+    let scale = model
+        .loads
+        .iter()
+        .flat_map(|(_, l)| l.iter().map(|c| c.abs()))
+        .fold(0.0, f64::max);
+    let scale = if scale > 0.0 && scale.is_finite() { scale } else { 1.0 };
     let mut sum = 0.0;
     for (p, fp) in f.iter().enumerate() {
         for a in 0..3 {
             if !model.fixed[p][a] {
-                sum += fp[a] * fp[a];
+                sum += (fp[a] / scale).powi(2);
             }
         }
         if rot.is_some() {
             let r = model.particles[p].radius_m;
             for a in 0..3 {
                 if !model.fixed[p][3 + a] {
-                    sum += (m[p][a] / r).powi(2);
+                    sum += (m[p][a] / r / scale).powi(2);
                 }
             }
         }
@@ -686,9 +694,16 @@ pub fn relative_residual(
     let load: f64 = model
         .loads
         .iter()
-        .map(|(_, l)| bond_law::dot(*l, *l))
+        .map(|(_, l)| {
+            let l = [l[0] / scale, l[1] / scale, l[2] / scale];
+            bond_law::dot(l, l)
+        })
         .sum::<f64>();
-    (sum / load.max(f64::MIN_POSITIVE)).sqrt()
+    if load == 0.0 {
+        // No load: the residual is the unbalanced force itself (N).
+        return sum.sqrt() * scale;
+    }
+    (sum / load).sqrt()
 }
 
 #[cfg(test)]

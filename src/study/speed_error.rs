@@ -98,15 +98,7 @@ fn case_id(cs: &CaseSpec, radius_mm: f64) -> String {
     if cs.full_model {
         id.push_str("_full");
     }
-    id.chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '.' || c == '-' || c == '_' {
-                c
-            } else {
-                '-'
-            }
-        })
-        .collect()
+    crate::names::path_component(&id)
 }
 
 /// Runs every case of `suite`; writes the report files after each run.
@@ -216,9 +208,8 @@ fn run_one(
         exact_default: cs.is_reference_solver(),
     };
     engine::by_name(&cs.engine)?;
+    // The child's --out must be new or empty: it is its own run (the log sits beside it).
     let dir = opts.out.join("cases").join(id);
-    std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
-    let _ = std::fs::remove_file(dir.join("result.json"));
     let mut cmd = Command::new(&opts.exe);
     if let Some(t) = opts.threads {
         cmd.arg("--threads").arg(t.to_string());
@@ -242,7 +233,7 @@ fn run_one(
     for (k, v) in &cs.settings {
         cmd.arg("--set").arg(format!("{k}={v}"));
     }
-    let log = dir.join("log.txt");
+    let log = opts.out.join("cases").join(format!("{id}.log.txt"));
     let ran = child::run(cmd, &log, cs.time_limit_s + KILL_GRACE_S)
         .map_err(|e| Error::io(&opts.exe, e))?;
     row.wall_s = Some(ran.wall_s);
@@ -257,7 +248,8 @@ fn run_one(
         );
         return Ok(row);
     }
-    if ran.exit_code != Some(0) {
+    // A run that did not converge still writes its result (marked); it is read below.
+    if ran.exit_code != Some(0) && ran.exit_code != Some(crate::result::EXIT_NOT_CONVERGED) {
         let last = log_text
             .lines()
             .rev()
@@ -390,7 +382,10 @@ pub fn write_all(dir: &Path, rep: &Report) -> Result<()> {
     let md = dir.join("speed_error.md");
     std::fs::write(&md, markdown(rep)).map_err(|e| Error::io(&md, e))?;
     for fam in &rep.families {
-        let svg = dir.join(format!("speed_error_{}.svg", fam.id));
+        let svg = dir.join(crate::names::path_component(&format!(
+            "speed_error_{}.svg",
+            fam.id
+        )));
         let c = chart(rep, fam);
         // Until the reference and one other run are in, there is nothing to draw.
         if c.series.iter().any(|s| !s.points.is_empty()) {

@@ -145,6 +145,16 @@ impl Suite {
         for (k, rf) in raw_families.into_iter().enumerate() {
             let at = |f: &str| format!("family[{k}].{f}");
             let id = c.required(rf.id, &at("id"), "a name")?;
+            // The id names files (speed_error_<id>.svg, the case directories).
+            if crate::names::path_component(&id) != id {
+                return Err(c.err(
+                    &at("id"),
+                    format!(
+                        "{id:?} cannot name a file (accepted: ASCII letters, digits, -, _ and ., \
+                         not starting with a dot)"
+                    ),
+                ));
+            }
             if families.iter().any(|f| f.id == id) {
                 return Err(c.err(
                     &at("id"),

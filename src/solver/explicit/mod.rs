@@ -243,6 +243,16 @@ fn solve_in_pool(
         )
     });
     let load_norm = statics.load_norm2.sqrt();
+    // The residual is |unbalanced force| / |load|: a load whose square under- or overflows f64
+    // would make it 0 ("converged after 0 steps") or NaN, so such a load is refused here.
+    let loaded = model.loads.iter().any(|(_, f)| f.iter().any(|&c| c != 0.0));
+    if loaded && !statics.load_norm2.is_normal() {
+        return Err(Error::Numerical(format!(
+            "the load's norm squared ({:e} N^2) is outside f64's normal range: the residual \
+             |unbalanced force| / |load| cannot be formed (scale the load into 1e-9..1e6 N)",
+            statics.load_norm2
+        )));
+    }
     let deflection_of = |st: &State| -> f64 {
         let g = &model.groups.deflection;
         if g.is_empty() {

@@ -1,0 +1,483 @@
+//! Hostile input, one case per class of issue 20: what a verification tool must refuse, mark or
+//! report instead of answering PASS or exiting 0. Every case is small (a beam of a few dozen
+//! balls); the whole file runs in seconds.
+//!
+//! Expected values are derived, not read back: an unconverged run is one stopped long before the
+//! step count its damping needs; a one-layer beam has no two layers; a constant curve has no
+//! variance; a suite of one engine has no engine pair; one shard of three lacks two thirds of the
+//! cases; a relative residual is the same at any load scale (the problem is linear in the load).
+
+use bbr_dem::crosscheck::{self, suite::Suite, CrosscheckOptions, Report};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_bbr-dem"))
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("bbr-dem runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A beam of nx x ny x nz balls of 1 mm, central bonds, `load` N.
+fn scene_text(name: &str, n: [usize; 3], load: &str) -> String {
+    format!(
+        "name = {name:?}\n[lattice]\nnx = {}\nny = {}\nnz = {}\nspacing_m = 0.001\n\
+         [material]\nyoungs_modulus_pa = 192.8e6\n[bond]\nmodel = \"central\"\n\
+         [load]\ntotal_force_n = {load}\n",
+        n[0], n[1], n[2]
+    )
+}
+
+fn write_scene(dir: &Path, file: &str, name: &str, n: [usize; 3], load: &str) -> PathBuf {
+    let p = dir.join(file);
+    std::fs::write(&p, scene_text(name, n, load)).unwrap();
+    p
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn json(p: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+/// Every null in a JSON document, by its path (a NaN is written as null).
+fn nulls(v: &Value, at: &str, out: &mut Vec<String>) {
+    match v {
+        Value::Null => out.push(at.to_string()),
+        Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .for_each(|(k, x)| nulls(x, &format!("{at}[{k}]"), out)),
+        Value::Object(o) => o
+            .iter()
+            .for_each(|(k, x)| nulls(x, &format!("{at}.{k}"), out)),
+        _ => {}
+    }
+}
+
+// ---- Silent wrong answers -------------------------------------------------------------------
+
+/// A run stopped by max_steps, by the time limit or with no damping has no static answer: it is
+/// written and marked, and exits 3 unless the user accepts it.
+#[test]
+fn an_unconverged_run_is_marked_and_exits_non_zero() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_scene(dir.path(), "b.toml", "b", [12, 2, 3], "0.1");
+    // FIRE 2.0 needs hundreds of steps on this beam (its lowest mode spans ~12 balls), so 7
+    // steps cannot reach the 1e-7 residual; no damping never converges; a 1 ns limit stops at
+    // the first check.
+    for extra in [
+        &["--set", "max_steps=7"][..],
+        &["--set", "damping=none", "--set", "max_steps=300"][..],
+        &["--time-limit", "1e-9"][..],
+    ] {
+        let out = dir.path().join("out");
+        let mut args = vec!["run", s(&scene), "--engine", "native-explicit", "--no-fields"];
+        args.extend_from_slice(extra);
+        args.extend(["--out", s(&out)]);
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(3), "{extra:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains("NOT CONVERGED"), "{}", stderr(&o));
+        let r = json(&out.join("result.json"));
+        assert_eq!(r["convergence"]["converged"], false);
+        assert!(r["verdict"].as_str().unwrap().starts_with("NOT converged"));
+        // Accepted on request, still marked.
+        args.push("--accept-unconverged");
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        assert_eq!(json(&out.join("result.json"))["convergence"]["converged"], false);
+    }
+}
+
+/// The effective load (scene load x --load-scale) is bounded where the scene's own load is, and
+/// both a tiny and a huge one are refused with the field named.
+#[test]
+fn an_effective_load_out_of_range_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = write_scene(dir.path(), "g.toml", "g", [12, 2, 2], "0.1");
+    let tiny = write_scene(dir.path(), "t.toml", "t", [12, 2, 2], "1e-300");
+    let out = dir.path().join("out");
+    for (scene, scale) in [(&good, "1e300"), (&good, "1e-12"), (&tiny, "1")] {
+        let o = run(&["run", s(scene), "--load-scale", scale, "--out", s(&out)]);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(
+            stderr(&o).contains("load.total_force_n x load_scale"),
+            "{}",
+            stderr(&o)
+        );
+        assert!(!out.join("result.json").exists());
+    }
+}
+
+/// The relative residual is scale-free: the exact solve of a linear problem at 1e-200 of the
+/// load has the same relative residual as at the load itself (not 0, not NaN); the explicit
+/// engine refuses a load whose square underflows instead of "converging after 0 steps".
+#[test]
+fn residuals_do_not_underflow() {
+    let s1 = bbr_dem::scene::Scene::from_toml(&scene_text("r", [12, 2, 3], "0.1"), "r").unwrap();
+    let m1 = bbr_dem::model::Model::from_scene(&s1).unwrap();
+    let m2 = m1.with_load_scale(1e-200);
+    let res = |m: &bbr_dem::model::Model| {
+        let r = bbr_dem::solver::implicit::solve(m).unwrap();
+        bbr_dem::solver::implicit::relative_residual(
+            m,
+            &r.displacement_m,
+            r.rotation_rad.as_deref(),
+            &r.bond_forces,
+        )
+    };
+    let (a, b) = (res(&m1), res(&m2));
+    assert!(a.is_finite() && b.is_finite() && a < 1e-8 && b < 1e-8, "{a} {b}");
+    assert!(b > 0.0 || a == 0.0, "underflow: {a} at 1 x, {b} at 1e-200 x");
+    let e = bbr_dem::engine::run(
+        &bbr_dem::engine::native::Explicit,
+        &m1.with_load_scale(1e-300),
+        &bbr_dem::engine::RunOptions::default(),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("residual"), "{e}");
+}
+
+/// A one-layer beam has no top and bottom layer: the stress comparisons say why, and
+/// result.json holds no null (a NaN) anywhere.
+#[test]
+fn a_degenerate_measure_says_why_it_is_not_defined() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_scene(dir.path(), "one.toml", "one", [12, 2, 1], "0.01");
+    let out = dir.path().join("out");
+    let o = run(&["run", s(&scene), "--no-fields", "--out", s(&out)]);
+    assert!(o.status.code().is_some(), "{}", stderr(&o));
+    if o.status.code() == Some(2) {
+        // Refused with the reason is the other accepted outcome.
+        assert!(stderr(&o).contains("nz"), "{}", stderr(&o));
+        return;
+    }
+    let r = json(&out.join("result.json"));
+    let mut found = Vec::new();
+    nulls(&r, "", &mut found);
+    assert!(found.is_empty(), "nulls in result.json: {found:?}");
+    let why = r["errors"]["sigma11_top_vs_eq8_discrete"]["not_defined"]
+        .as_str()
+        .unwrap_or_else(|| panic!("{}", r["errors"]));
+    assert!(why.contains("nz = 1"), "{why}");
+}
+
+/// A constant stiffness curve has nothing to fit (R^2 would be -inf); a NaN start time is no
+/// time. Both are refused naming the field.
+#[test]
+fn a_fit_with_nothing_to_fit_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("flat.csv");
+    let mut text = String::from("Time (s),Stiffness (MPa)\n");
+    for k in 1..=40 {
+        text += &format!("{},250\n", k as f64 * 0.5);
+    }
+    std::fs::write(&csv, text).unwrap();
+    let out = dir.path().join("out");
+    let o = run(&["fit", s(&csv), "--out", s(&out)]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("`stiffness`"), "{}", stderr(&o));
+    let o = run(&[
+        "fit",
+        "compare/data/bbr_synthetic_gm5.csv",
+        "--from-time",
+        "nan",
+        "--out",
+        s(&out),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--from-time"), "{}", stderr(&o));
+    assert!(!out.exists());
+}
+
+const CASE: &str = r#"
+[[case]]
+id = "ID"
+scene = "b.toml"
+engines = ENGINES
+regime = "linear"
+load_scale = 1e-3
+TOL
+"#;
+
+fn suite_text(cases: &[(&str, &str, &str)]) -> String {
+    let mut t = String::from("name = \"hostile\"\n");
+    for (id, engines, tol) in cases {
+        t += &CASE
+            .replace("ID", id)
+            .replace("ENGINES", engines)
+            .replace("TOL", tol);
+    }
+    t
+}
+
+/// A suite must check what it says: one engine with an engine tolerance, an engine twice, and
+/// a case held to nothing are refused with the field named.
+#[test]
+fn a_suite_that_compares_nothing_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    write_scene(dir.path(), "b.toml", "b", [12, 2, 2], "0.1");
+    let tol = "tolerance = { deflection = 1e-5 }";
+    for (engines, t, field) in [
+        (r#"["native-explicit"]"#, tol, "case[0].tolerance"),
+        (r#"["native-implicit"]"#, tol, "case[0].tolerance"),
+        (
+            r#"["native-explicit", "native-explicit"]"#,
+            tol,
+            "case[0].engines",
+        ),
+        (r#"["native-implicit", "native-explicit"]"#, "", "case[0].theory"),
+    ] {
+        let text = suite_text(&[("a", engines, t)]);
+        let e = Suite::from_toml(&text, "s.toml", dir.path()).unwrap_err();
+        assert_eq!(e.field(), Some(field), "{engines} {t}: {e}");
+    }
+}
+
+/// `crosscheck merge` joins shards only when they add up to the suite: one shard of three, a
+/// shard twice, or shards of another suite file are refused; all three merge and pass.
+#[test]
+fn a_merge_must_add_up_to_the_suite() {
+    let dir = tempfile::tempdir().unwrap();
+    write_scene(dir.path(), "b.toml", "b", [12, 2, 2], "0.1");
+    // Native-implicit against Euler-Bernoulli with room (the theory rows are not what is tested
+    // here; the merge is).
+    let th = "theory = { euler_bernoulli = 5.0 }";
+    let ids = ["c1", "c2", "c3"];
+    let cases: Vec<(&str, &str, &str)> = ids
+        .iter()
+        .map(|id| (*id, r#"["native-implicit"]"#, th))
+        .collect();
+    let suite = Suite::from_toml(&suite_text(&cases), "s.toml", dir.path()).unwrap();
+    let shard = |i: usize| -> Report {
+        let out = dir.path().join(format!("shard{i}"));
+        crosscheck::run_suite(
+            &suite,
+            &CrosscheckOptions {
+                out: out.clone(),
+                final_out: out,
+                jobs: 1,
+                shard: Some((i, 3)),
+                keep: false,
+                progress: false,
+            },
+        )
+        .unwrap()
+    };
+    let parts: Vec<Report> = (1..=3).map(shard).collect();
+    assert!(parts.iter().all(|p| p.cases.len() == 1));
+    let e = Report::merge(vec![parts[0].clone()]).unwrap_err().to_string();
+    assert!(e.contains("2/3") && e.contains("3/3") && e.contains("c2"), "{e}");
+    let e = Report::merge(vec![parts[0].clone(), parts[0].clone(), parts[1].clone()])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("twice"), "{e}");
+    let other = Suite::from_toml(
+        &suite_text(&cases).replace("5.0", "4.0"),
+        "s.toml",
+        dir.path(),
+    )
+    .unwrap();
+    assert_ne!(other.hash, suite.hash);
+    let mut foreign = parts[2].clone();
+    foreign.suite_hash = other.hash.clone();
+    let e = Report::merge(vec![parts[0].clone(), parts[1].clone(), foreign])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("different suite"), "{e}");
+    let whole = Report::merge(parts.clone()).unwrap();
+    let got: Vec<&str> = whole.cases.iter().map(|c| c.case.id.as_str()).collect();
+    assert_eq!(got, ids);
+    assert!(whole.passed);
+    // A report whose rows are all informational checked nothing and does not pass.
+    let mut info_only = whole.clone();
+    for r in info_only.cases.iter_mut().flat_map(|c| c.rows.iter_mut()) {
+        r.verdict = crosscheck::compare::Verdict::Info;
+    }
+    info_only.refresh_verdict();
+    assert!(!info_only.passed);
+}
+
+/// A scene name with a line break stays on the VTK title line.
+#[test]
+fn a_name_with_a_newline_keeps_the_vtk_header_whole() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_scene(
+        dir.path(),
+        "n.toml",
+        "beam\nPOINTS 1 double\r",
+        [12, 2, 2],
+        "0.1",
+    );
+    let out = dir.path().join("out");
+    let o = run(&["run", s(&scene), "--out", s(&out)]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let vtk = std::fs::read_to_string(out.join("beam.vtk")).unwrap();
+    let lines: Vec<&str> = vtk.lines().take(4).collect();
+    assert_eq!(lines[0], "# vtk DataFile Version 3.0");
+    assert!(lines[1].starts_with("bbr-dem beam POINTS 1 double"), "{lines:?}");
+    assert_eq!(lines[2], "ASCII");
+    assert_eq!(lines[3], "DATASET POLYDATA");
+}
+
+// ---- Results lost or mixed ------------------------------------------------------------------
+
+/// --out is checked before the scene is even read: an existing file and a directory of foreign
+/// files are refused at once, naming --out.
+#[test]
+fn a_bad_out_is_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("file");
+    std::fs::write(&file, "mine").unwrap();
+    let foreign = dir.path().join("thesis");
+    std::fs::create_dir(&foreign).unwrap();
+    std::fs::write(foreign.join("chapter1.tex"), "mine").unwrap();
+    for out in [&file, &foreign] {
+        // The scene does not exist: an error about --out proves the check came first.
+        let o = run(&["run", "no-such-scene.toml", "--out", s(out)]);
+        assert_eq!(o.status.code(), Some(2));
+        assert!(stderr(&o).contains("--out"), "{}", stderr(&o));
+    }
+    assert!(stderr(&run(&["run", "no-such-scene.toml", "--out", s(&foreign)])).contains("chapter1.tex"));
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "mine");
+    assert_eq!(std::fs::read_dir(&foreign).unwrap().count(), 1);
+}
+
+/// A re-run into the same --out leaves only its own files.
+#[test]
+fn a_rerun_leaves_no_file_of_the_earlier_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = write_scene(dir.path(), "a.toml", "a", [12, 2, 2], "0.1");
+    let out = dir.path().join("out");
+    assert!(run(&["run", s(&a), "--out", s(&out)]).status.success());
+    assert!(out.join("beam.vtk").exists());
+    let o = run(&["run", s(&a), "--no-fields", "--out", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("replaced the earlier run"), "{}", stderr(&o));
+    let mut names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, [".bbr-dem-run", "result.json"]);
+}
+
+/// Every file a command writes lands under --out: a whole cross-check and a speed-error study
+/// (whose cases are child runs) leave nothing else beside their inputs.
+#[test]
+fn nothing_is_written_outside_out() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_scene(d, "b.toml", "b", [12, 2, 2], "0.1");
+    let suite = d.join("s.toml");
+    std::fs::write(
+        &suite,
+        suite_text(&[(
+            "c",
+            r#"["native-implicit", "native-explicit"]"#,
+            "tolerance = { deflection = 1e-3 }",
+        )]),
+    )
+    .unwrap();
+    let study = d.join("study.toml");
+    std::fs::write(
+        &study,
+        "[[family]]\nid = \"beam\"\nload_scale = 1e-3\nresolutions = [ { radius_mm = 0.5, scene = \"b.toml\" } ]\n\
+         [[case]]\nfamily = \"beam\"\nengine = \"native-implicit\"\n",
+    )
+    .unwrap();
+    let before: Vec<_> = std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name()).collect();
+    let o = run(&["crosscheck", s(&suite), "--out", s(&d.join("xc"))]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = run(&["study", "speed-error", s(&study), "--out", s(&d.join("se"))]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let mut after: Vec<String> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| !before.iter().any(|b| b.to_string_lossy() == *n))
+        .collect();
+    after.sort();
+    assert_eq!(after, ["se", "xc"]);
+    // And the family id that once named a file outside --out is refused.
+    let bad = std::fs::read_to_string(&study)
+        .unwrap()
+        .replace("\"beam\"", "\"x/../../NAME\"");
+    let e = bbr_dem::study::suite::Suite::from_toml(&bad, "study.toml", d).unwrap_err();
+    assert_eq!(e.field(), Some("family[0].id"), "{e}");
+}
+
+// ---- Hangs and unclear errors ---------------------------------------------------------------
+
+/// Counts out of range, negative ones included, get the range and the flag, not clap's
+/// "unexpected argument '-1'".
+#[test]
+fn counts_out_of_range_name_the_flag_and_range() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_scene(dir.path(), "b.toml", "b", [12, 2, 2], "0.1");
+    let out = dir.path().join("out");
+    for args in [
+        vec!["--threads", "10000", "run", s(&scene), "--out", s(&out)],
+        vec!["--threads", "-1", "run", s(&scene), "--out", s(&out)],
+        vec!["run", s(&scene), "--mpi", "-1", "--out", s(&out)],
+        vec!["crosscheck", "s.toml", "--jobs", "-1", "--out", s(&out)],
+    ] {
+        let o = run(&args);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        assert!(e.contains("out of range") && e.contains("<="), "{args:?}: {e}");
+        assert!(!e.contains("unexpected argument"), "{e}");
+    }
+    let o = run(&["crosscheck", "s.toml", "--shard", "-1/3", "--out", s(&out)]);
+    assert!(stderr(&o).contains("--shard"), "{}", stderr(&o));
+    assert!(!out.exists());
+}
+
+/// `--set` on an engine without settings says it takes none.
+#[test]
+fn a_setting_for_an_engine_without_settings_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_scene(dir.path(), "b.toml", "b", [12, 2, 2], "0.1");
+    let o = run(&[
+        "run",
+        s(&scene),
+        "--set",
+        "tolerance=1e-9",
+        "--out",
+        s(&dir.path().join("out")),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(e.contains("takes no settings") && !e.contains("(accepted: )"), "{e}");
+}
+
+/// Every model the parser accepts fits (the largest ones had no start), and a long record is
+/// thinned for the search but measured on every row. The data are the Table 2 Generalized
+/// Maxwell set itself (no noise), so the gm5 fit must reproduce it: R^2 = 1 to 1e-6.
+#[test]
+fn every_accepted_fit_model_fits_and_long_records_are_thinned() {
+    use bbr_dem::fit::{fit, FitModel, FitOptions, MAX_FIT_POINTS};
+    let material = bbr_dem::viscoelastic::presets::by_name("gm5").unwrap().model;
+    let long: Vec<f64> = (1..=20_000).map(|k| 0.012 * k as f64).collect();
+    let s: Vec<f64> = long.iter().map(|&t| material.bbr_stiffness_pa(t)).collect();
+    let f = fit(&long, &s, FitModel::parse("gm5").unwrap(), &FitOptions::default()).unwrap();
+    assert_eq!(f.points, 20_000);
+    assert!(f.fitted_points <= MAX_FIT_POINTS, "{}", f.fitted_points);
+    assert!(f.r_squared > 1.0 - 1e-6, "R^2 = {}", f.r_squared);
+    let short: Vec<f64> = (1..=60).map(|k| 4.0 * k as f64).collect();
+    let s: Vec<f64> = short.iter().map(|&t| material.bbr_stiffness_pa(t)).collect();
+    for name in ["gm21", "kelvin22"] {
+        let m = FitModel::parse(name).unwrap();
+        let f = fit(&short, &s, m, &FitOptions::default())
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        // More parameters than the data need: the fit is at least as good as gm5's.
+        assert!(f.r_squared > 0.999, "{name}: R^2 = {}", f.r_squared);
+    }
+}
