@@ -477,7 +477,9 @@ pub fn fit(t_all: &[f64], s_all: &[f64], model: FitModel, opts: &FitOptions) -> 
     let m = t.len();
     let (s_lo, s_hi) = s
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+            (lo.min(v), hi.max(v))
+        });
     let spread = s_hi - s_lo;
     if spread.is_nan() || spread <= 1e-9 * s_hi.abs() {
         return Err(Error::input(

@@ -1,6 +1,7 @@
 //! User-given names (scene names, case and family ids, model names) where they reach a file
 //! system path or a line of a file format. Every such name goes through one of the two functions
-//! here, so that no name can leave the output directory or break a file's layout.
+//! here, so that no name can leave the output directory or break a file's layout. Also the
+//! list of accepted words in a message ([`accepted_list`]), which must never read "(accepted: )".
 
 /// `name` as one path component that stays inside the directory it is joined to: ASCII letters,
 /// digits, `-`, `_` and `.` are kept, every other character (a `/`, a `\`, a NUL, a newline, a

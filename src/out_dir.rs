@@ -66,7 +66,12 @@ impl OutDir {
         let name = out
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
-            .ok_or_else(|| refuse(out, "names no directory (it ends in `..` or is a root)".into()))?;
+            .ok_or_else(|| {
+                refuse(
+                    out,
+                    "names no directory (it ends in `..` or is a root)".into(),
+                )
+            })?;
         let parent = match out.parent() {
             Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
             _ => PathBuf::from("."),
@@ -109,7 +114,10 @@ impl OutDir {
 
     /// `text` with the staging path replaced by the target path (for paths written into files).
     pub fn final_text(&self, text: &str) -> String {
-        let (s, t) = (self.staging.display().to_string(), self.target.display().to_string());
+        let (s, t) = (
+            self.staging.display().to_string(),
+            self.target.display().to_string(),
+        );
         text.replace(&s, &t)
     }
 
@@ -193,7 +201,10 @@ mod tests {
         assert!(out.join("beam.vtk").exists());
         assert!(!out.join("result.json").exists());
         assert!(second.commit().unwrap().is_some());
-        assert!(!out.join("beam.vtk").exists(), "a file of the earlier run is left");
+        assert!(
+            !out.join("beam.vtk").exists(),
+            "a file of the earlier run is left"
+        );
         assert!(out.join("result.json").exists());
         // Nothing but `out` is left in the parent.
         let left: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().collect();
@@ -212,7 +223,10 @@ mod tests {
             std::fs::write(second.path().join("report.json"), "{partial").unwrap();
             // Dropped without commit: the command failed or was stopped.
         }
-        assert_eq!(std::fs::read_to_string(out.join("report.md")).unwrap(), "PASS");
+        assert_eq!(
+            std::fs::read_to_string(out.join("report.md")).unwrap(),
+            "PASS"
+        );
         assert!(!out.join("report.json").exists());
     }
 }

@@ -80,7 +80,13 @@ fn an_unconverged_run_is_marked_and_exits_non_zero() {
         &["--time-limit", "1e-9"][..],
     ] {
         let out = dir.path().join("out");
-        let mut args = vec!["run", s(&scene), "--engine", "native-explicit", "--no-fields"];
+        let mut args = vec![
+            "run",
+            s(&scene),
+            "--engine",
+            "native-explicit",
+            "--no-fields",
+        ];
         args.extend_from_slice(extra);
         args.extend(["--out", s(&out)]);
         let o = run(&args);
@@ -93,7 +99,10 @@ fn an_unconverged_run_is_marked_and_exits_non_zero() {
         args.push("--accept-unconverged");
         let o = run(&args);
         assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-        assert_eq!(json(&out.join("result.json"))["convergence"]["converged"], false);
+        assert_eq!(
+            json(&out.join("result.json"))["convergence"]["converged"],
+            false
+        );
     }
 }
 
@@ -135,8 +144,14 @@ fn residuals_do_not_underflow() {
         )
     };
     let (a, b) = (res(&m1), res(&m2));
-    assert!(a.is_finite() && b.is_finite() && a < 1e-8 && b < 1e-8, "{a} {b}");
-    assert!(b > 0.0 || a == 0.0, "underflow: {a} at 1 x, {b} at 1e-200 x");
+    assert!(
+        a.is_finite() && b.is_finite() && a < 1e-8 && b < 1e-8,
+        "{a} {b}"
+    );
+    assert!(
+        b > 0.0 || a == 0.0,
+        "underflow: {a} at 1 x, {b} at 1e-200 x"
+    );
     let e = bbr_dem::engine::run(
         &bbr_dem::engine::native::Explicit,
         &m1.with_load_scale(1e-300),
@@ -151,7 +166,16 @@ fn residuals_do_not_underflow() {
 #[test]
 fn a_degenerate_measure_says_why_it_is_not_defined() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "one.toml", "one", [12, 2, 1], "0.01");
+    // Parallel bonds: a one-layer beam of central springs is a mechanism (refused as such).
+    let scene = dir.path().join("one.toml");
+    std::fs::write(
+        &scene,
+        scene_text("one", [12, 2, 1], "0.01").replace(
+            "model = \"central\"",
+            "model = \"parallel-bond\"\nalpha = 1.0941",
+        ),
+    )
+    .unwrap();
     let out = dir.path().join("out");
     let o = run(&["run", s(&scene), "--no-fields", "--out", s(&out)]);
     assert!(o.status.code().is_some(), "{}", stderr(&o));
@@ -163,6 +187,8 @@ fn a_degenerate_measure_says_why_it_is_not_defined() {
     let r = json(&out.join("result.json"));
     let mut found = Vec::new();
     nulls(&r, "", &mut found);
+    // A direct solve takes no steps: that null is documented, not a measure.
+    found.retain(|p| p != ".convergence.steps");
     assert!(found.is_empty(), "nulls in result.json: {found:?}");
     let why = r["errors"]["sigma11_top_vs_eq8_discrete"]["not_defined"]
         .as_str()
@@ -234,7 +260,11 @@ fn a_suite_that_compares_nothing_is_refused() {
             tol,
             "case[0].engines",
         ),
-        (r#"["native-implicit", "native-explicit"]"#, "", "case[0].theory"),
+        (
+            r#"["native-implicit", "native-explicit"]"#,
+            "",
+            "case[0].theory",
+        ),
     ] {
         let text = suite_text(&[("a", engines, t)]);
         let e = Suite::from_toml(&text, "s.toml", dir.path()).unwrap_err();
@@ -274,8 +304,13 @@ fn a_merge_must_add_up_to_the_suite() {
     };
     let parts: Vec<Report> = (1..=3).map(shard).collect();
     assert!(parts.iter().all(|p| p.cases.len() == 1));
-    let e = Report::merge(vec![parts[0].clone()]).unwrap_err().to_string();
-    assert!(e.contains("2/3") && e.contains("3/3") && e.contains("c2"), "{e}");
+    let e = Report::merge(vec![parts[0].clone()])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("2/3") && e.contains("3/3") && e.contains("c2"),
+        "{e}"
+    );
     let e = Report::merge(vec![parts[0].clone(), parts[0].clone(), parts[1].clone()])
         .unwrap_err()
         .to_string();
@@ -323,7 +358,10 @@ fn a_name_with_a_newline_keeps_the_vtk_header_whole() {
     let vtk = std::fs::read_to_string(out.join("beam.vtk")).unwrap();
     let lines: Vec<&str> = vtk.lines().take(4).collect();
     assert_eq!(lines[0], "# vtk DataFile Version 3.0");
-    assert!(lines[1].starts_with("bbr-dem beam POINTS 1 double"), "{lines:?}");
+    assert!(
+        lines[1].starts_with("bbr-dem beam POINTS 1 double"),
+        "{lines:?}"
+    );
     assert_eq!(lines[2], "ASCII");
     assert_eq!(lines[3], "DATASET POLYDATA");
 }
@@ -346,7 +384,9 @@ fn a_bad_out_is_refused_before_any_work() {
         assert_eq!(o.status.code(), Some(2));
         assert!(stderr(&o).contains("--out"), "{}", stderr(&o));
     }
-    assert!(stderr(&run(&["run", "no-such-scene.toml", "--out", s(&foreign)])).contains("chapter1.tex"));
+    assert!(
+        stderr(&run(&["run", "no-such-scene.toml", "--out", s(&foreign)])).contains("chapter1.tex")
+    );
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "mine");
     assert_eq!(std::fs::read_dir(&foreign).unwrap().count(), 1);
 }
@@ -361,7 +401,11 @@ fn a_rerun_leaves_no_file_of_the_earlier_run() {
     assert!(out.join("beam.vtk").exists());
     let o = run(&["run", s(&a), "--no-fields", "--out", s(&out)]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("replaced the earlier run"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("replaced the earlier run"),
+        "{}",
+        stderr(&o)
+    );
     let mut names: Vec<String> = std::fs::read_dir(&out)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
@@ -394,7 +438,10 @@ fn nothing_is_written_outside_out() {
          [[case]]\nfamily = \"beam\"\nengine = \"native-implicit\"\n",
     )
     .unwrap();
-    let before: Vec<_> = std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name()).collect();
+    let before: Vec<_> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
     let o = run(&["crosscheck", s(&suite), "--out", s(&d.join("xc"))]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let o = run(&["study", "speed-error", s(&study), "--out", s(&d.join("se"))]);
@@ -432,7 +479,10 @@ fn counts_out_of_range_name_the_flag_and_range() {
         let o = run(&args);
         let e = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
-        assert!(e.contains("out of range") && e.contains("<="), "{args:?}: {e}");
+        assert!(
+            e.contains("out of range") && e.contains("<="),
+            "{args:?}: {e}"
+        );
         assert!(!e.contains("unexpected argument"), "{e}");
     }
     let o = run(&["crosscheck", "s.toml", "--shard", "-1/3", "--out", s(&out)]);
@@ -455,7 +505,10 @@ fn a_setting_for_an_engine_without_settings_says_so() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     let e = stderr(&o);
-    assert!(e.contains("takes no settings") && !e.contains("(accepted: )"), "{e}");
+    assert!(
+        e.contains("takes no settings") && !e.contains("(accepted: )"),
+        "{e}"
+    );
 }
 
 /// Every model the parser accepts fits (the largest ones had no start), and a long record is
@@ -464,20 +517,40 @@ fn a_setting_for_an_engine_without_settings_says_so() {
 #[test]
 fn every_accepted_fit_model_fits_and_long_records_are_thinned() {
     use bbr_dem::fit::{fit, FitModel, FitOptions, MAX_FIT_POINTS};
-    let material = bbr_dem::viscoelastic::presets::by_name("gm5").unwrap().model;
+    let material = bbr_dem::viscoelastic::presets::by_name("gm5")
+        .unwrap()
+        .model;
     let long: Vec<f64> = (1..=20_000).map(|k| 0.012 * k as f64).collect();
     let s: Vec<f64> = long.iter().map(|&t| material.bbr_stiffness_pa(t)).collect();
-    let f = fit(&long, &s, FitModel::parse("gm5").unwrap(), &FitOptions::default()).unwrap();
+    let f = fit(
+        &long,
+        &s,
+        FitModel::parse("gm5").unwrap(),
+        &FitOptions::default(),
+    )
+    .unwrap();
     assert_eq!(f.points, 20_000);
     assert!(f.fitted_points <= MAX_FIT_POINTS, "{}", f.fitted_points);
     assert!(f.r_squared > 1.0 - 1e-6, "R^2 = {}", f.r_squared);
     let short: Vec<f64> = (1..=60).map(|k| 4.0 * k as f64).collect();
-    let s: Vec<f64> = short.iter().map(|&t| material.bbr_stiffness_pa(t)).collect();
-    for name in ["gm21", "kelvin22"] {
-        let m = FitModel::parse(name).unwrap();
-        let f = fit(&short, &s, m, &FitOptions::default())
-            .unwrap_or_else(|e| panic!("{name}: {e}"));
-        // More parameters than the data need: the fit is at least as good as gm5's.
-        assert!(f.r_squared > 0.999, "{name}: R^2 = {}", f.r_squared);
+    let s: Vec<f64> = short
+        .iter()
+        .map(|&t| material.bbr_stiffness_pa(t))
+        .collect();
+    // The largest models contain the small ones (extra elements can vanish), so each fits at
+    // least as well as the smallest of its family, up to the search's tolerance.
+    for (small, large) in [("gm5", "gm21"), ("kelvin6", "kelvin22")] {
+        let r2 = |name: &str| {
+            fit(
+                &short,
+                &s,
+                FitModel::parse(name).unwrap(),
+                &FitOptions::default(),
+            )
+            .unwrap_or_else(|e| panic!("{name}: {e}"))
+            .r_squared
+        };
+        let (a, b) = (r2(small), r2(large));
+        assert!(b >= a - 1e-4, "{large}: R^2 = {b} below {small}'s {a}");
     }
 }

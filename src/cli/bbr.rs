@@ -239,7 +239,9 @@ pub fn main(a: BbrArgs) -> Result<i32> {
     output::write_json(&out.path().join("bbr.json"), &file)?;
     write_csv(&out.path().join("bbr.csv"), &runs)?;
     charts(&runs).0.write_svg(&out.path().join("bbr.svg"))?;
-    charts(&runs).1.write_svg(&out.path().join("deflection.svg"))?;
+    charts(&runs)
+        .1
+        .write_svg(&out.path().join("deflection.svg"))?;
     let replaced = out.commit()?;
     print!("{}", summary(&file));
     println!(

@@ -101,7 +101,12 @@ pub fn main(a: FitArgs) -> Result<i32> {
             } else {
                 String::new()
             };
-            eprint!("[{}/{}] fitting {} to {n} points{thinned} ... ", k + 1, models.len(), m.name());
+            eprint!(
+                "[{}/{}] fitting {} to {n} points{thinned} ... ",
+                k + 1,
+                models.len(),
+                m.name()
+            );
             let start = std::time::Instant::now();
             let f = fit::fit(&data.times_s, &data.stiffness_pa, m, &opts);
             eprintln!("{:.2} s", start.elapsed().as_secs_f64());
@@ -128,7 +133,11 @@ pub fn main(a: FitArgs) -> Result<i32> {
             )),
             model: f.material.clone(),
         };
-        output::write_json(&out.path().join(crate::names::path_component(&format!("{}.json", f.model))), &named)?;
+        output::write_json(
+            &out.path()
+                .join(crate::names::path_component(&format!("{}.json", f.model))),
+            &named,
+        )?;
     }
     write_csv(&out.path().join("fit.csv"), &data, &fits)?;
     chart(&data, &fits, a.log_axes).write_svg(&out.path().join("fit.svg"))?;

@@ -121,5 +121,8 @@ pub fn main(a: RunArgs) -> Result<i32> {
     if let Some(note) = replaced {
         eprintln!("{note}");
     }
-    Ok(super::convergence_exit(&result.convergence, a.accept_unconverged))
+    Ok(super::convergence_exit(
+        &result.convergence,
+        a.accept_unconverged,
+    ))
 }

@@ -151,7 +151,11 @@ impl Report {
                 if missing_cases.is_empty() { "none".into() } else { missing_cases.join(", ") },
             )));
         }
-        if let Some(extra) = out.cases.iter().find(|c| !out.suite_cases.contains(&c.case.id)) {
+        if let Some(extra) = out
+            .cases
+            .iter()
+            .find(|c| !out.suite_cases.contains(&c.case.id))
+        {
             return Err(refuse(format!(
                 "case \"{}\" is not in the suite's case list",
                 extra.case.id
@@ -439,7 +443,10 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
     let mut rep = state.into_inner().unwrap_or_else(|p| p.into_inner());
     rep.wall_time_s = start.elapsed().as_secs_f64();
     rep.refresh_verdict();
-    let (from, to) = (opts.out.display().to_string(), opts.final_out.display().to_string());
+    let (from, to) = (
+        opts.out.display().to_string(),
+        opts.final_out.display().to_string(),
+    );
     for r in rep.cases.iter_mut().flat_map(|c| c.records.iter_mut()) {
         for text in r.run_dir.iter_mut().chain(r.reason.iter_mut()) {
             *text = text.replace(&from, &to);

@@ -310,7 +310,9 @@ fn write_plots(dir: &Path, c: &CaseReport) -> Result<()> {
             if k == 0 { Mark::Line } else { Mark::Points },
         );
     }
-    defl.write_svg(&dir.join(crate::names::path_component(&format!("{id}_deflection.svg"))))?;
+    defl.write_svg(&dir.join(crate::names::path_component(&format!(
+        "{id}_deflection.svg"
+    ))))?;
 
     let mut sig = Chart::new(
         &format!("{id}: sigma11 through the depth at midspan"),
@@ -388,7 +390,9 @@ fn write_plots(dir: &Path, c: &CaseReport) -> Result<()> {
         }
     }
     if any {
-        te.write_svg(&dir.join(crate::names::path_component(&format!("{id}_time_error.svg"))))?;
+        te.write_svg(&dir.join(crate::names::path_component(&format!(
+            "{id}_time_error.svg"
+        ))))?;
     }
     Ok(())
 }

@@ -97,7 +97,12 @@ pub fn fingerprint(text: &str) -> String {
 /// Why a case with these engines and tolerances would compare nothing (None: it compares
 /// something). Engine pairs are those of `compare::pairs`: every engine against native-implicit
 /// in the linear regime, the geometrically exact engines pairwise at full load.
-fn compares_nothing(engines: &[String], regime: Regime, tolerance: bool, theory: bool) -> Option<String> {
+fn compares_nothing(
+    engines: &[String],
+    regime: Regime,
+    tolerance: bool,
+    theory: bool,
+) -> Option<String> {
     let exact = engines.iter().any(|e| e == "native-implicit");
     let others = engines.iter().filter(|e| *e != "native-implicit").count();
     let pairs = match regime {
@@ -272,7 +277,11 @@ impl Suite {
             if let Some(why) =
                 compares_nothing(&engines, regime, !tolerance.is_empty(), !theory.is_empty())
             {
-                let field = if tolerance.is_empty() { "theory" } else { "tolerance" };
+                let field = if tolerance.is_empty() {
+                    "theory"
+                } else {
+                    "tolerance"
+                };
                 return Err(c.err(&at(field), why));
             }
             let mut settings = BTreeMap::new();

@@ -674,7 +674,11 @@ pub fn relative_residual(
         .iter()
         .flat_map(|(_, l)| l.iter().map(|c| c.abs()))
         .fold(0.0, f64::max);
-    let scale = if scale > 0.0 && scale.is_finite() { scale } else { 1.0 };
+    let scale = if scale > 0.0 && scale.is_finite() {
+        scale
+    } else {
+        1.0
+    };
     let mut sum = 0.0;
     for (p, fp) in f.iter().enumerate() {
         for a in 0..3 {
