@@ -18,7 +18,7 @@ pub struct CrosscheckArgs {
     #[arg(long, default_value = "reports/crosscheck")]
     pub out: PathBuf,
     /// Engine runs at once (default: 2 on this kind of machine, one per core).
-    #[arg(long, allow_negative_numbers = true, value_parser = super::at_least_one)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::jobs)]
     pub jobs: Option<usize>,
     /// Run only shard I of N (cases taken round robin), e.g. --shard 1/3.
     #[arg(long, allow_hyphen_values = true)]

@@ -60,10 +60,15 @@ fn threads(text: &str) -> Result<usize, String> {
     crate::limits::worker_count(text, "--threads", crate::limits::max_threads())
 }
 
-/// A count of 1 or more given on the command line (`--mpi`, `--jobs`): a negative number is
-/// read as a number, so that the message gives the range.
-pub(crate) fn at_least_one(text: &str) -> Result<usize, String> {
-    crate::limits::worker_count(text, "the value", 1 << 20)
+/// `--mpi`: 1 to 4096 ranks (a negative number is read as a number, so the message gives the
+/// range instead of clap's "unexpected argument").
+pub(crate) fn mpi_ranks(text: &str) -> Result<usize, String> {
+    crate::limits::worker_count(text, "--mpi", 4096)
+}
+
+/// `--jobs`: engine runs at once, bounded like `--threads`.
+pub(crate) fn jobs(text: &str) -> Result<usize, String> {
+    crate::limits::worker_count(text, "--jobs", crate::limits::max_threads())
 }
 
 /// The exit status for an answer with this convergence, the one rule for every engine: a run

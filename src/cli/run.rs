@@ -31,7 +31,7 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 3600.0, allow_negative_numbers = true)]
     pub time_limit: f64,
     /// MPI ranks for LIGGGHTS (runs under mpirun when > 1).
-    #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = super::at_least_one)]
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = super::mpi_ranks)]
     pub mpi: usize,
     /// Engine setting, repeatable: --set key=value (each engine lists the keys it accepts).
     #[arg(long = "set", value_name = "KEY=VALUE")]
