@@ -11,6 +11,7 @@ pub mod engine;
 pub mod error;
 pub mod measure;
 pub mod model;
+pub mod names;
 pub mod report;
 pub mod result;
 pub mod scene;

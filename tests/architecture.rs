@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 /// Layers, lowest first. A module may import from a layer at or below its own; two different
 /// modules of one layer may not import each other.
 const LAYERS: &[&[&str]] = &[
-    &["error"],
+    &["error", "names"],
     &["settings"],
     &["model"],
     &["scene", "result", "theory"],

@@ -146,26 +146,48 @@ pub fn relative_residual(model: &Model, rotations: bool, forces: &[BondForce]) -
     relative_residual_of(model, rotations, &f, &m)
 }
 
-/// As [`relative_residual`], from the unbalanced loads already summed.
+/// As [`relative_residual`], from the unbalanced loads already summed. Scale-free: every force is
+/// divided by the largest load component before it is squared, so that neither a tiny nor a huge
+/// load under- or overflows the sums. Without a load it is the unbalanced force itself (N).
 pub fn relative_residual_of(model: &Model, rotations: bool, f: &[[f64; 3]], m: &[[f64; 3]]) -> f64 {
+    let scale = model
+        .loads
+        .iter()
+        .flat_map(|(_, l)| l.iter().map(|c| c.abs()))
+        .fold(0.0, f64::max);
+    let scale = if scale > 0.0 && scale.is_finite() {
+        scale
+    } else {
+        1.0
+    };
     let mut sum = 0.0;
     for (p, fp) in f.iter().enumerate() {
         for a in 0..3 {
             if !model.fixed[p][a] {
-                sum += fp[a] * fp[a];
+                sum += (fp[a] / scale).powi(2);
             }
         }
         if rotations {
             let r = model.particles[p].radius_m;
             for a in 0..3 {
                 if !model.fixed[p][3 + a] {
-                    sum += (m[p][a] / r).powi(2);
+                    sum += (m[p][a] / r / scale).powi(2);
                 }
             }
         }
     }
-    let load: f64 = model.loads.iter().map(|(_, l)| dot(*l, *l)).sum::<f64>();
-    (sum / load.max(f64::MIN_POSITIVE)).sqrt()
+    let load: f64 = model
+        .loads
+        .iter()
+        .map(|(_, l)| {
+            let l = [l[0] / scale, l[1] / scale, l[2] / scale];
+            dot(l, l)
+        })
+        .sum::<f64>();
+    if load == 0.0 {
+        return sum.sqrt() * scale;
+    }
+    (sum / load).sqrt()
 }
 
 /// Net force and moment on every particle from its bonds (N, N m).

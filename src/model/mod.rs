@@ -15,6 +15,7 @@
 pub mod budget;
 pub mod lattice;
 pub mod law;
+pub mod limits;
 pub mod modes;
 pub mod spec;
 pub mod stiffness;

@@ -3,5 +3,6 @@
 //! The cross-check report renders the agreement types and lives with them in `crosscheck`.
 
 pub mod failure;
+pub mod out_dir;
 pub mod output;
 pub mod plot;
