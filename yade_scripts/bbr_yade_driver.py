@@ -32,6 +32,8 @@ import os
 import sys
 import time
 
+from bbr_yade_common import add_balls, bonded_loop, import_yade, read_csv
+
 OUTCOME_CONVERGED = "converged"
 OUTCOME_NOT_CONVERGED = "not-converged"
 OUTCOME_NON_FINITE = "non-finite"
@@ -54,9 +56,6 @@ STALL_MIN_CHECKS = 50
 STALL_WINDOW_FRACTION = 0.25
 STALL_DEFLECTION_CHANGE = 1e-6
 
-# Exit status when the YADE library cannot be imported (the Rust side says how to install it).
-EXIT_NO_YADE = 4
-
 # Large enough never to be reached, small enough that YADE may square it without overflow.
 HUGE_ADHESION = 1e100
 
@@ -77,26 +76,6 @@ def finite_or_none(x):
     return float(x) if math.isfinite(x) else None
 
 
-def read_csv(path):
-    with open(path) as f:
-        header = f.readline().strip().split(",")
-        rows = [line.rstrip("\n").split(",") for line in f if line.strip()]
-    return header, rows
-
-
-def import_yade():
-    lib = os.environ.get("BBR_YADE_LIB", "/usr/lib/x86_64-linux-gnu/yade-double/py")
-    sys.path.insert(1, lib)
-    try:
-        import yade  # noqa: F401
-        from yade import utils
-        from yade.minieigenHP import Vector3
-    except ImportError as e:
-        sys.stderr.write("bbr-yade: cannot import YADE from %s: %s\n" % (lib, e))
-        sys.exit(EXIT_NO_YADE)
-    return yade, utils, Vector3
-
-
 def main(run_dir):
     settings = json.load(open(os.path.join(run_dir, "settings.json")))
     yade, utils, Vector3 = import_yade()
@@ -111,40 +90,10 @@ def main(run_dir):
     _, balls = read_csv(os.path.join(run_dir, "balls.csv"))
     if len(balls) != n_balls:
         raise ValueError("balls.csv has %d rows, settings.json says %d" % (len(balls), n_balls))
-    mat = O.materials.append(
-        W.CohFrictMat(
-            young=1.0,  # unused: every interaction's stiffness is set directly below
-            poisson=1.0,
-            frictionAngle=0.0,
-            isCohesive=True,
-            fragile=False,
-            momentRotationLaw=not central,
-        )
-    )
-    radius = [0.0] * n_balls
-    blocked = [""] * n_balls
-    for k, row in enumerate(balls):
-        bid = int(row[0])
-        if bid != k:
-            raise ValueError("balls.csv row %d has id %d (ids must be 0..n-1 in order)" % (k, bid))
-        x, y, z, r, m, inertia = (float(v) for v in row[1:7])
-        b = utils.sphere((x, y, z), r, material=mat)
-        got = O.bodies.append(b)
-        if got != k:
-            raise RuntimeError("YADE gave body id %d to ball %d" % (got, k))
-        b.state.mass = m
-        b.state.inertia = Vector3(inertia, inertia, inertia)
-        b.state.blockedDOFs = row[7]
-        radius[k] = r
-        blocked[k] = row[7]
+    radius, blocked = add_balls(O, W, utils, Vector3, balls, central, fragile=False)
 
     # ---- engines (the InteractionLoop's functors also serve createInteraction) -------------
-    law = W.Law2_ScGeom6D_CohFrictPhys_CohesionMoment(useIncrementalForm=False, always_use_moment_law=False)
-    loop = W.InteractionLoop(
-        [W.Ig2_Sphere_Sphere_ScGeom6D()],
-        [W.Ip2_CohFrictMat_CohFrictMat_CohFrictPhys()],
-        [law],
-    )
+    law, loop = bonded_loop(W)
     # Placed between the force pass and the integrator, alive only for the final evaluation pass:
     # forces are then computed at the final positions and nothing moves afterwards.
     freezer = W.PyRunner(command="freeze_all()", iterPeriod=1, dead=True)

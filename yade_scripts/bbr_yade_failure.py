@@ -24,15 +24,9 @@ import os
 import sys
 import time
 
+from bbr_yade_common import add_balls, bonded_loop, import_yade, read_csv
+
 START = time.time()
-EXIT_NO_YADE = 4
-
-
-def read_csv(path):
-    with open(path) as f:
-        header = f.readline().strip().split(",")
-        rows = [line.rstrip("\n").split(",") for line in f if line.strip()]
-    return header, rows
 
 
 def drive(t, rate, start):
@@ -43,34 +37,15 @@ def drive(t, rate, start):
 
 def main(run_dir):
     cfg = json.load(open(os.path.join(run_dir, "failure.json")))
-    lib = os.environ.get("BBR_YADE_LIB", "/usr/lib/x86_64-linux-gnu/yade-double/py")
-    sys.path.insert(1, lib)
-    try:
-        import yade
-        from yade import utils
-        from yade.minieigenHP import Vector3
-    except ImportError as e:
-        sys.stderr.write("bbr-yade: cannot import YADE from %s: %s\n" % (lib, e))
-        sys.exit(EXIT_NO_YADE)
+    yade, utils, Vector3 = import_yade()
     O = yade.Omega()
     W = yade.wrapper
     central = cfg["model"] == "central"
 
     _, balls = read_csv(os.path.join(run_dir, "balls.csv"))
-    mat = O.materials.append(
-        W.CohFrictMat(young=1.0, poisson=1.0, frictionAngle=0.0, isCohesive=True, fragile=True,
-                      momentRotationLaw=not central)
-    )
-    for k, row in enumerate(balls):
-        x, y, z, r, m, inertia = (float(v) for v in row[1:7])
-        b = utils.sphere((x, y, z), r, material=mat)
-        assert O.bodies.append(b) == k
-        b.state.mass = m
-        b.state.inertia = Vector3(inertia, inertia, inertia)
-        b.state.blockedDOFs = row[7]
+    add_balls(O, W, utils, Vector3, balls, central, fragile=True)
 
-    law = W.Law2_ScGeom6D_CohFrictPhys_CohesionMoment(useIncrementalForm=False, always_use_moment_law=False)
-    loop = W.InteractionLoop([W.Ig2_Sphere_Sphere_ScGeom6D()], [W.Ip2_CohFrictMat_CohFrictMat_CohFrictPhys()], [law])
+    law, loop = bonded_loop(W)
     watcher = W.PyRunner(command="watch()", iterPeriod=1)
     newton = W.NewtonIntegrator(damping=cfg["damping"], gravity=(0, 0, 0))
     O.engines = [W.ForceResetter(), loop, watcher, newton]

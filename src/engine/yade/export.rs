@@ -74,7 +74,7 @@ pub fn export(model: &Model, settings: &Settings, dt_s: f64, dir: &Path) -> Resu
         s += &format!("{id},{:?},{:?},{:?}\n", f[0], f[1], f[2]);
     }
     write_file(&dir.join("loads.csv"), s.as_bytes())?;
-    write_file(&dir.join(DRIVER_FILE), DRIVER_SOURCE.as_bytes())
+    write_driver(dir, DRIVER_FILE, DRIVER_SOURCE)
 }
 
 pub(super) fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {

@@ -126,7 +126,7 @@ pub fn first_break(
     };
     let json = serde_json::to_string_pretty(&cfg).map_err(|e| Error::Other(e.to_string()))?;
     std::fs::write(dir.join("failure.json"), json).map_err(|e| Error::io(dir, e))?;
-    std::fs::write(dir.join(SCRIPT_FILE), SCRIPT).map_err(|e| Error::io(dir, e))?;
+    super::write_driver(dir, SCRIPT_FILE, SCRIPT)?;
     let mut cmd = Command::new(&y.python);
     cmd.arg(SCRIPT_FILE)
         .arg(".")

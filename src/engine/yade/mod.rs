@@ -43,6 +43,15 @@ pub const DEFAULT_LIB: &str = "/usr/lib/x86_64-linux-gnu/yade-double/py";
 const ENGINE: &str = "yade";
 const DRIVER_SOURCE: &str = include_str!("../../../yade_scripts/bbr_yade_driver.py");
 pub const DRIVER_FILE: &str = "bbr_yade_driver.py";
+/// What both drivers set up alike, written beside them (`import bbr_yade_common`).
+const COMMON_SOURCE: &str = include_str!("../../../yade_scripts/bbr_yade_common.py");
+pub const COMMON_FILE: &str = "bbr_yade_common.py";
+
+/// Writes a driver and the common module it imports into the run directory.
+pub(crate) fn write_driver(dir: &Path, file: &str, source: &str) -> Result<()> {
+    export::write_file(&dir.join(COMMON_FILE), COMMON_SOURCE.as_bytes())?;
+    export::write_file(&dir.join(file), source.as_bytes())
+}
 /// Exit status of the driver when `import yade` fails.
 const EXIT_NO_YADE: i32 = 4;
 const INSTALL_HINT: &str = "install it with `apt-get install yade`";
