@@ -3,6 +3,7 @@
 
 pub mod liggghts;
 pub mod native;
+pub mod newton;
 pub mod plane;
 pub mod yade;
 pub mod yade_failure;
@@ -59,12 +60,19 @@ pub trait Engine: Sync {
 }
 
 /// Names accepted by `--engine`.
-pub const ENGINE_NAMES: &[&str] = &["native-implicit", "native-explicit", "yade", "liggghts"];
+pub const ENGINE_NAMES: &[&str] = &[
+    "native-implicit",
+    "native-explicit",
+    "native-newton",
+    "yade",
+    "liggghts",
+];
 
 pub fn by_name(name: &str) -> Result<Box<dyn Engine>> {
     match name {
         "native-implicit" => Ok(Box::new(native::Implicit)),
         "native-explicit" => Ok(Box::new(native::Explicit)),
+        "native-newton" => Ok(Box::new(newton::Newton)),
         "yade" => Ok(Box::new(yade::Yade::from_env())),
         "liggghts" => Ok(Box::new(liggghts::Liggghts::default())),
         other => Err(Error::input(

@@ -5,6 +5,7 @@
 //! unit diagonal (D K D y = D f, u = D y): translational and rotational DOFs differ by R^2 in
 //! stiffness, and a unit diagonal makes the singularity test a plain pivot threshold.
 
+use super::assembly::{assemble, BondMatrix, ReducedBond, FIXED};
 use super::ordering::{nested_dissection, Graph};
 use super::symmetry::Reduction;
 use crate::bond_law::{self, bond_stiffness_matrix};
@@ -19,9 +20,6 @@ use faer::sparse::linalg::cholesky::{
 };
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::{Conj, MatMut, Par, Side};
-use rayon::prelude::*;
-
-const FIXED: usize = usize::MAX;
 
 /// A pivot below this fraction of its (unit) diagonal means the DOF has no stiffness of its own
 /// once the DOFs before it are eliminated: the matrix is singular to working precision.
@@ -47,16 +45,30 @@ pub struct Factored {
     scale: Vec<f64>,
     symbolic: SymbolicCholesky<usize>,
     l_values: Vec<f64>,
+    /// What re-assembling needs: the bonds seen from the representatives, their graph, the
+    /// bonds joining a representative to itself, the elimination order, and the assembled
+    /// (scaled, lower) matrix itself, kept for the residual of iterative refinement.
+    pattern: Pattern,
     pub stats: FactorStats,
     pub timings_s: Vec<(String, f64)>,
 }
 
-/// One bond of the full model seen from the representatives: its ends' representatives and the
-/// DOF signs that map them onto the bond's own ends.
-struct ReducedBond {
-    bond: usize,
-    rep: [usize; 2],
-    sign: [[f64; 6]; 2],
+struct Pattern {
+    bonds: Vec<ReducedBond>,
+    graph: Graph,
+    self_loops: Vec<Vec<usize>>,
+    order: Vec<usize>,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    values: Vec<f64>,
+}
+
+/// How one linear solve went: the relative residual |b - K x| / |b| of the scaled system before
+/// and after one step of iterative refinement on the same factorization.
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+pub struct Refinement {
+    pub residual_before: f64,
+    pub residual_after: f64,
 }
 
 impl Factored {
@@ -116,10 +128,20 @@ impl Factored {
                 self_loops[b.rep[0]].push(k);
             }
         }
-        let (col_ptr, row_idx, values, scale) =
-            assemble(model, &bonds, &graph, &self_loops, &order, &dof_of, n);
+        let linear = |k: usize| bond_stiffness_matrix(model, &model.bonds[k], ndof);
+        let (col_ptr, row_idx, values, scale) = assemble(
+            model,
+            &linear,
+            &bonds,
+            &graph,
+            &self_loops,
+            &order,
+            &dof_of,
+            n,
+        );
         timer.lap("assemble");
-        let symbolic_mat = SymbolicSparseColMat::<usize>::new_checked(n, n, col_ptr, None, row_idx);
+        let symbolic_mat =
+            SymbolicSparseColMat::<usize>::new_checked(n, n, col_ptr.clone(), None, row_idx.clone());
         // The matrix is already in elimination order; faer's Identity ordering expects the upper
         // triangle, so the order is passed as an explicit (identity) permutation instead.
         let identity: Vec<usize> = (0..n).collect();
@@ -133,33 +155,6 @@ impl Factored {
         .map_err(|e| Error::Numerical(format!("symbolic factorization failed: {e:?}")))?;
         timer.lap("symbolic");
 
-        let par = Par::rayon(0);
-        let mut l_values = vec![0.0f64; symbolic.len_val()];
-        let mut mem =
-            MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()));
-        let a = SparseColMatRef::<usize, f64>::new(symbolic_mat.as_ref(), &values);
-        let regularization = LltRegularization {
-            // Clamp a collapsed pivot to a huge value so that the factorization finishes and the
-            // collapsed DOFs can be listed; any such DOF makes the solve an error below.
-            dynamic_regularization_delta: 1e30,
-            dynamic_regularization_epsilon: PIVOT_TOLERANCE,
-        };
-        symbolic
-            .factorize_numeric_llt(
-                &mut l_values,
-                a,
-                Side::Lower,
-                regularization,
-                par,
-                MemStack::new(&mut mem),
-                Default::default(),
-            )
-            .map_err(|e| {
-                let faer::linalg::solvers::LltError::NonPositivePivot { index } = e;
-                singular_error(model, &reduction, &dof_of, &[index])
-            })?;
-        timer.lap("factor");
-
         let supernodal = matches!(
             symbolic.raw(),
             faer::sparse::linalg::cholesky::SymbolicCholeskyRaw::Supernodal(_)
@@ -171,17 +166,150 @@ impl Factored {
             factor_flops: factor_flops(&symbolic),
             supernodal,
         };
-        let f = Factored {
+        let mut f = Factored {
             reduction,
             dof_of,
             scale,
+            l_values: vec![0.0f64; symbolic.len_val()],
             symbolic,
-            l_values,
+            pattern: Pattern {
+                bonds,
+                graph,
+                self_loops,
+                order,
+                col_ptr,
+                row_idx,
+                values,
+            },
             stats,
-            timings_s: timer.into_phases(),
+            timings_s: Vec::new(),
         };
-        f.check_pivots(model)?;
+        f.factor_numeric(model)?;
+        timer.lap("factor");
+        f.timings_s = timer.into_phases();
         Ok(f)
+    }
+
+    /// Assembles the matrix again from `bond_matrix` (per bond of the model, in the layout of
+    /// `bond_law::bond_stiffness_matrix`) on the same pattern and ordering, and factors it on the
+    /// same symbolic factorization: one Newton iteration's tangent.
+    pub fn refactor(&mut self, model: &Model, bond_matrix: &BondMatrix) -> Result<()> {
+        let p = &self.pattern;
+        let (_, _, values, scale) = assemble(
+            model,
+            bond_matrix,
+            &p.bonds,
+            &p.graph,
+            &p.self_loops,
+            &p.order,
+            &self.dof_of,
+            self.stats.free_dofs,
+        );
+        self.pattern.values = values;
+        self.scale = scale;
+        self.factor_numeric(model)
+    }
+
+    /// Numeric Cholesky factorization of the assembled matrix, refused if a pivot collapsed.
+    fn factor_numeric(&mut self, model: &Model) -> Result<()> {
+        let n = self.stats.free_dofs;
+        let p = &self.pattern;
+        let symbolic_mat = SymbolicSparseColMat::<usize>::new_checked(
+            n,
+            n,
+            p.col_ptr.clone(),
+            None,
+            p.row_idx.clone(),
+        );
+        let par = Par::rayon(0);
+        let mut mem = MemBuffer::new(
+            self.symbolic
+                .factorize_numeric_llt_scratch::<f64>(par, Default::default()),
+        );
+        let a = SparseColMatRef::<usize, f64>::new(symbolic_mat.as_ref(), &p.values);
+        let regularization = LltRegularization {
+            // Clamp a collapsed pivot to a huge value so that the factorization finishes and the
+            // collapsed DOFs can be listed; any such DOF makes the solve an error below.
+            dynamic_regularization_delta: 1e30,
+            dynamic_regularization_epsilon: PIVOT_TOLERANCE,
+        };
+        self.symbolic
+            .factorize_numeric_llt(
+                &mut self.l_values,
+                a,
+                Side::Lower,
+                regularization,
+                par,
+                MemStack::new(&mut mem),
+                Default::default(),
+            )
+            .map_err(|e| {
+                let faer::linalg::solvers::LltError::NonPositivePivot { index } = e;
+                singular_error(model, &self.reduction, &self.dof_of, &[index])
+            })?;
+        self.check_pivots(model)
+    }
+
+    /// Index of DOF `a` of representative `r` in the factored system, None if it is held.
+    pub fn dof_index(&self, r: usize, a: usize) -> Option<usize> {
+        let k = self.dof_of[r][a];
+        (k != FIXED).then_some(k)
+    }
+
+    /// Solves K x = b on the free DOFs (in `dof_index` numbering, unscaled units) with one step
+    /// of iterative refinement: x += K^-1 (b - K x) on the same factorization.
+    pub fn solve_refined(&self, b: &[f64]) -> (Vec<f64>, Refinement) {
+        let n = self.stats.free_dofs;
+        let rhs: Vec<f64> = (0..n).map(|k| b[k] * self.scale[k]).collect();
+        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let b_norm = norm(&rhs).max(f64::MIN_POSITIVE);
+        let mut y = rhs.clone();
+        self.solve_scaled_in_place(&mut y);
+        let mut r = self.scaled_residual(&rhs, &y);
+        let before = norm(&r) / b_norm;
+        self.solve_scaled_in_place(&mut r);
+        for k in 0..n {
+            y[k] += r[k];
+        }
+        let after = norm(&self.scaled_residual(&rhs, &y)) / b_norm;
+        let x = (0..n).map(|k| y[k] * self.scale[k]).collect();
+        (
+            x,
+            Refinement {
+                residual_before: before,
+                residual_after: after,
+            },
+        )
+    }
+
+    /// rhs - A y for the assembled (scaled, lower-stored symmetric) matrix A.
+    fn scaled_residual(&self, rhs: &[f64], y: &[f64]) -> Vec<f64> {
+        let p = &self.pattern;
+        let mut r = rhs.to_vec();
+        for c in 0..self.stats.free_dofs {
+            for k in p.col_ptr[c]..p.col_ptr[c + 1] {
+                let row = p.row_idx[k];
+                let v = p.values[k];
+                r[row] -= v * y[c];
+                if row != c {
+                    r[c] -= v * y[row];
+                }
+            }
+        }
+        r
+    }
+
+    fn solve_scaled_in_place(&self, rhs: &mut [f64]) {
+        let n = self.stats.free_dofs;
+        let par = Par::rayon(0);
+        let llt = LltRef::<usize, f64>::new(&self.symbolic, &self.l_values);
+        let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(1, par));
+        llt.solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(rhs, n, 1),
+            par,
+            MemStack::new(&mut mem),
+        );
     }
 
     /// Refuses a factorization in which some pivot collapsed (a mechanism).
@@ -249,13 +377,7 @@ impl Factored {
         load_scale: f64,
         stiffness_scale: f64,
     ) -> (Vec<[f64; 3]>, Option<Vec<[f64; 3]>>) {
-        let mut forces = vec![[0.0; 3]; model.particles.len()];
-        for &(p, f) in &model.loads {
-            for a in 0..3 {
-                forces[p][a] += f[a] * load_scale;
-            }
-        }
-        self.solve_forces(model, &forces, None, stiffness_scale)
+        self.solve_forces(model, &load_forces(model, load_scale), None, stiffness_scale)
     }
 
     /// Solves K u = f for any forces (N) and moments (N m) per particle of the full model, with
@@ -271,6 +393,18 @@ impl Factored {
         moments_nm: Option<&[[f64; 3]]>,
         stiffness_scale: f64,
     ) -> (Vec<[f64; 3]>, Option<Vec<[f64; 3]>>) {
+        let (disp, rot, _) = self.solve_forces_refined(model, forces_n, moments_nm, stiffness_scale);
+        (disp, rot)
+    }
+
+    /// As [`Factored::solve_forces`], also returning how the refined linear solve went.
+    pub fn solve_forces_refined(
+        &self,
+        model: &Model,
+        forces_n: &[[f64; 3]],
+        moments_nm: Option<&[[f64; 3]]>,
+        stiffness_scale: f64,
+    ) -> (Vec<[f64; 3]>, Option<Vec<[f64; 3]>>, Refinement) {
         let n = self.stats.free_dofs;
         let ndof = model.dofs_per_particle();
         let red = &self.reduction;
@@ -287,24 +421,34 @@ impl Factored {
                 } else {
                     moments_nm.map(|m| m[p][a - 3]).unwrap_or(0.0)
                 };
-                rhs[k] += red.sign[p][a] * v * self.scale[k];
+                rhs[k] += red.sign[p][a] * v;
             }
         }
-        let par = Par::rayon(0);
-        let llt = LltRef::<usize, f64>::new(&self.symbolic, &self.l_values);
-        let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(1, par));
-        llt.solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(&mut rhs, n, 1),
-            par,
-            MemStack::new(&mut mem),
-        );
+        let (x, refinement) = self.solve_refined(&rhs);
+        let mut scaled = x;
+        for v in &mut scaled {
+            *v /= stiffness_scale;
+        }
+        let (disp, rot) = self.expand(model, &scaled, true);
+        (disp, rot, refinement)
+    }
+
+    /// The full model's displacements and rotations from values on the free DOFs (`dof_index`
+    /// numbering); with `restore`, the dropped pins are brought back to zero by a rigid motion.
+    pub fn expand(
+        &self,
+        model: &Model,
+        x: &[f64],
+        restore: bool,
+    ) -> (Vec<[f64; 3]>, Option<Vec<[f64; 3]>>) {
+        let ndof = model.dofs_per_particle();
+        let red = &self.reduction;
         let value = |p: usize, a: usize| -> f64 {
             let k = self.dof_of[red.rep_of[p]][a];
             if k == FIXED {
                 0.0
             } else {
-                red.sign[p][a] * rhs[k] * self.scale[k] / stiffness_scale
+                red.sign[p][a] * x[k]
             }
         };
         let np = model.particles.len();
@@ -316,17 +460,28 @@ impl Factored {
                 .map(|p| [value(p, 3), value(p, 4), value(p, 5)])
                 .collect()
         });
-        if !red.dropped_pins.is_empty() {
+        if restore && !red.dropped_pins.is_empty() {
             restore_pins(model, &mut disp, rot.as_deref_mut());
         }
         (disp, rot)
     }
 }
 
+/// The model's loads times `load_scale` as forces per particle (N).
+pub fn load_forces(model: &Model, load_scale: f64) -> Vec<[f64; 3]> {
+    let mut forces = vec![[0.0; 3]; model.particles.len()];
+    for &(p, f) in &model.loads {
+        for a in 0..3 {
+            forces[p][a] += f[a] * load_scale;
+        }
+    }
+    forces
+}
+
 /// Adds the rigid motion that brings every fixed DOF of the full model back to zero. Only the
 /// dropped pins are off zero after a reduced solve; they are statically determinate, so the
 /// motion exists and leaves every force unchanged.
-fn restore_pins(model: &Model, disp: &mut [[f64; 3]], mut rot: Option<&mut [[f64; 3]]>) {
+pub(crate) fn restore_pins(model: &Model, disp: &mut [[f64; 3]], mut rot: Option<&mut [[f64; 3]]>) {
     use nalgebra::{Matrix6, Vector6};
     let ndof = model.dofs_per_particle();
     let d = model.lattice.spacing_m;
@@ -455,156 +610,6 @@ fn factor_flops(symbolic: &SymbolicCholesky<usize>) -> f64 {
     }
 }
 
-/// Lower triangle of D K D in CSC, columns in elimination order, plus D. Rows and columns are
-/// the representatives' free DOFs; every bond of the full model adds T^T K_b T.
-fn assemble(
-    model: &Model,
-    bonds: &[ReducedBond],
-    graph: &Graph,
-    self_loops: &[Vec<usize>],
-    order: &[usize],
-    dof_of: &[[usize; 6]],
-    n: usize,
-) -> (Vec<usize>, Vec<usize>, Vec<f64>, Vec<f64>) {
-    let ndof = model.dofs_per_particle();
-    let np = order.len();
-    let mut rank = vec![0usize; np];
-    for (r, &p) in order.iter().enumerate() {
-        rank[p] = r;
-    }
-    let free = |p: usize| -> Vec<usize> { (0..ndof).filter(|&a| dof_of[p][a] != FIXED).collect() };
-    // Lower neighbours of each representative, by rank.
-    let lower: Vec<Vec<usize>> = (0..np)
-        .into_par_iter()
-        .map(|p| {
-            let mut v: Vec<usize> = graph
-                .neighbours(p)
-                .map(|(q, _)| q)
-                .filter(|&q| rank[q] > rank[p])
-                .collect();
-            v.sort_unstable_by_key(|&q| rank[q]);
-            v.dedup();
-            v
-        })
-        .collect();
-    let nfree: Vec<usize> = (0..np).map(|p| free(p).len()).collect();
-    // Column pointers, and where each representative's columns start in the value array.
-    let mut col_ptr = Vec::with_capacity(n + 1);
-    col_ptr.push(0usize);
-    let mut node_start = vec![0usize; np];
-    for &p in order {
-        node_start[p] = *col_ptr.last().unwrap_or(&0);
-        let below: usize = lower[p].iter().map(|&q| nfree[q]).sum();
-        for t in 0..nfree[p] {
-            let len = (nfree[p] - t) + below;
-            col_ptr.push(col_ptr.last().unwrap_or(&0) + len);
-        }
-    }
-    let nnz = *col_ptr.last().unwrap_or(&0);
-    let mut row_idx = vec![0usize; nnz];
-    let mut values = vec![0.0f64; nnz];
-
-    // Each representative owns a contiguous slice of both arrays: fill them in parallel.
-    let mut slices: Vec<(usize, &mut [usize], &mut [f64])> = Vec::with_capacity(np);
-    {
-        let mut rest_r: &mut [usize] = &mut row_idx;
-        let mut rest_v: &mut [f64] = &mut values;
-        for (k, &p) in order.iter().enumerate() {
-            let end = order
-                .get(k + 1)
-                .map(|&next| node_start[next])
-                .unwrap_or(nnz);
-            let len = end - node_start[p];
-            let (r, rr) = std::mem::take(&mut rest_r).split_at_mut(len);
-            let (v, vv) = std::mem::take(&mut rest_v).split_at_mut(len);
-            slices.push((p, r, v));
-            rest_r = rr;
-            rest_v = vv;
-        }
-    }
-    slices.into_par_iter().for_each(|(p, rows, vals)| {
-        let fp = free(p);
-        let k = fp.len();
-        let below: usize = lower[p].iter().map(|&q| nfree[q]).sum();
-        // Offset of column t inside this slice, and of neighbour block q within a column.
-        let col_off = |t: usize| -> usize { (0..t).map(|s| (k - s) + below).sum() };
-        let mut block_off = Vec::with_capacity(lower[p].len());
-        let mut acc = 0;
-        for &q in &lower[p] {
-            block_off.push(acc);
-            acc += nfree[q];
-        }
-        for t in 0..k {
-            let base = col_off(t);
-            for (s, &a) in fp[t..].iter().enumerate() {
-                rows[base + s] = dof_of[p][a];
-            }
-            for (qi, &q) in lower[p].iter().enumerate() {
-                for (s, &b) in free(q).iter().enumerate() {
-                    rows[base + (k - t) + block_off[qi] + s] = dof_of[q][b];
-                }
-            }
-        }
-        // Adds sum over end pairs (row end, column end) of the signed bond matrix into the block
-        // of rows `row_free` (starting at `row_base(t)` in column t); the diagonal block keeps
-        // only its lower triangle.
-        let mut add_block = |rb: &ReducedBond,
-                             kb: &[[f64; 12]; 12],
-                             row_ends: &[usize],
-                             col_ends: &[usize],
-                             row_free: &[usize],
-                             row_base: &dyn Fn(usize) -> usize,
-                             diagonal: bool| {
-            for t in 0..k {
-                let a = fp[t];
-                let first = if diagonal { t } else { 0 };
-                for (s, &b) in row_free.iter().enumerate().skip(first) {
-                    let mut v = 0.0;
-                    for &er in row_ends {
-                        for &ec in col_ends {
-                            v += rb.sign[er][b] * rb.sign[ec][a] * kb[er * ndof + b][ec * ndof + a];
-                        }
-                    }
-                    vals[row_base(t) + s] += v;
-                }
-            }
-        };
-        // In column t the diagonal block's rows fp[t..] start at col_off(t).
-        let diag_base = |t: usize| col_off(t) - t;
-        for &e in &self_loops[p] {
-            let rb = &bonds[e];
-            let kb = bond_stiffness_matrix(model, &model.bonds[rb.bond], ndof);
-            add_block(rb, &kb, &[0, 1], &[0, 1], &fp, &diag_base, true);
-        }
-        for (q, e) in graph.neighbours(p) {
-            let rb = &bonds[e];
-            let kb = bond_stiffness_matrix(model, &model.bonds[rb.bond], ndof);
-            let ep = if rb.rep[0] == p { 0 } else { 1 };
-            add_block(rb, &kb, &[ep], &[ep], &fp, &diag_base, true);
-            if rank[q] > rank[p] {
-                let Ok(qi) = lower[p].binary_search_by_key(&rank[q], |&x| rank[x]) else {
-                    continue;
-                };
-                let off_base = |t: usize| col_off(t) + (k - t) + block_off[qi];
-                add_block(rb, &kb, &[1 - ep], &[ep], &free(q), &off_base, false);
-            }
-        }
-    });
-
-    // Unit-diagonal scaling.
-    let diag: Vec<f64> = (0..n).map(|c| values[col_ptr[c]]).collect();
-    let scale: Vec<f64> = diag
-        .iter()
-        .map(|&d| if d > 0.0 { 1.0 / d.sqrt() } else { 1.0 })
-        .collect();
-    for c in 0..n {
-        for k in col_ptr[c]..col_ptr[c + 1] {
-            values[k] *= scale[c] * scale[row_idx[k]];
-        }
-    }
-    (col_ptr, row_idx, values, scale)
-}
-
 /// The exact small-strain static answer of a model (symmetry-reduced where the model allows).
 pub fn solve(model: &Model) -> Result<RunResult> {
     solve_with(model, true)
@@ -614,7 +619,7 @@ pub fn solve(model: &Model) -> Result<RunResult> {
 pub fn solve_with(model: &Model, reduce: bool) -> Result<RunResult> {
     let factored = Factored::with_reduction(model, reduce)?;
     let mut timer = Timer::start();
-    let (disp, rot) = factored.solve(model, 1.0, 1.0);
+    let (disp, rot, refinement) = factored.solve_forces_refined(model, &load_forces(model, 1.0), None, 1.0);
     timer.lap("solve");
     let forces = bond_law::bond_forces(model, &disp, rot.as_deref());
     timer.lap("bond forces");
@@ -627,6 +632,10 @@ pub fn solve_with(model: &Model, reduce: bool) -> Result<RunResult> {
         serde_json::to_value(factored.stats).unwrap_or_default(),
     );
     info.insert("ordering".into(), "METIS nested dissection".into());
+    info.insert(
+        "linear_solve".into(),
+        serde_json::to_value(refinement).unwrap_or_default(),
+    );
     info.insert(
         "reduction".into(),
         serde_json::to_value(factored.reduction()).unwrap_or_default(),
@@ -643,7 +652,7 @@ pub fn solve_with(model: &Model, reduce: bool) -> Result<RunResult> {
             steps: None,
             residual: Some(residual),
             history: Vec::new(),
-            criterion: "direct sparse Cholesky solve".into(),
+            criterion: "direct sparse Cholesky solve with one step of iterative refinement".into(),
         },
         timings_s: timings,
         info,

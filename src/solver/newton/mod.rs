@@ -1,0 +1,243 @@
+//! Geometrically exact statics: Newton-Raphson on the bonded network's total (hyperelastic) bond
+//! laws (`law`), with their consistent tangent, load increments and a line search.
+//!
+//! The unknowns are the displacements and total rotation vectors of the balls (Q_i =
+//! exp([theta_i]x)); the loads are dead forces on translations, so the problem is the stationary
+//! point of Pi(q) = sum_b U_b(q) - f.u, whose gradient is the residual and whose Hessian (the
+//! consistent tangent, symmetric: the laws are derivatives of energies) is assembled and factored
+//! with the exact small-strain solver's pieces (`implicit::Factored`): the same METIS
+//! nested-dissection ordering and symbolic Cholesky factorization (once), a numeric factorization
+//! per iteration, one step of iterative refinement per linear solve.
+//!
+//! Which law: the central spring U = k (|r| - L0)^2 / 2 (hyperelastic: the equilibrium that
+//! LIGGGHTS's harmonic bonds, YADE with ks = kr = 0 and native-explicit reach); for the parallel
+//! bond the total law of `law` (shear on the rotated initial contact points, bending and twist on
+//! the relative rotation). The explicit engine's parallel bond is incremental (path-dependent);
+//! the two agree in small strain, and their gap at full load is measured in tests/newton.rs.
+//!
+//! Reductions, all exact under large displacement as well: the midspan and mid-width mirrors (each
+//! bond energy is invariant under a reflection of the configuration, rotations transforming as
+//! pseudovectors, so a symmetric beam under a symmetric load has a symmetric equilibrium, the one
+//! reached from the symmetric unloaded state), and the plane row of the parallel-bond lattice (a
+//! bond along y between balls of one row moving alike has r = D, psi = 0 and, theta being about y,
+//! (Q - I) D = 0: no energy at any in-plane motion; every other bond lies in an x-z plane, whose
+//! reflection leaves it unchanged, so it exerts no out-of-plane force). Bonds equal under the
+//! reduction (same representatives, signs and geometry: the rows of the plane problem) are
+//! evaluated once. Pins dropped by the reduction are restored by the rigid translation that zeroes
+//! them, as in the small-strain solve.
+//!
+//! Stop: |residual| / |load| <= tolerance on the free DOFs of the full model (moments over the
+//! ball radius), per load increment.
+
+pub mod jet;
+pub mod law;
+
+mod network;
+
+use super::implicit::{load_forces, Factored, Refinement};
+use crate::error::{Error, Result};
+use crate::model::Model;
+use crate::result::{Convergence, Kinematics, RunResult, Timer};
+use network::Network;
+
+/// The engine name.
+pub const NAME: &str = "native-newton";
+
+/// How the Newton solve runs.
+#[derive(Debug, Clone, Copy)]
+pub struct Settings {
+    /// Relative residual |R| / |f| to stop at, per load increment.
+    pub tolerance: f64,
+    /// Equal load increments up to the full load.
+    pub increments: usize,
+    /// Newton iterations allowed per increment.
+    pub max_iterations: usize,
+    /// Solve on the symmetry-reduced model where the model allows.
+    pub reduce: bool,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            tolerance: 1e-12,
+            increments: 1,
+            max_iterations: 30,
+            reduce: true,
+        }
+    }
+}
+
+/// One Newton iteration, for the report and the convergence tests.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct Iteration {
+    pub increment: usize,
+    pub load_fraction: f64,
+    pub iteration: usize,
+    /// Relative residual at the start of the iteration.
+    pub residual: f64,
+    /// Step length the line search took (1 = full Newton step).
+    pub step: f64,
+    pub linear_solve: Refinement,
+}
+
+/// A converged (or not) Newton solve.
+pub struct Solution {
+    pub result: RunResult,
+    pub iterations: Vec<Iteration>,
+    /// Relative residual after the last iteration.
+    pub residual: f64,
+}
+
+/// The geometrically exact static answer of `model`.
+pub fn solve(model: &Model, settings: &Settings) -> Result<RunResult> {
+    Ok(solve_detailed(model, settings)?.result)
+}
+
+/// As [`solve`], with the iteration history.
+pub fn solve_detailed(model: &Model, settings: &Settings) -> Result<Solution> {
+    if settings.increments == 0 || settings.max_iterations == 0 {
+        return Err(Error::input(
+            "--set",
+            "increments",
+            "increments and max_iterations must be at least 1",
+        ));
+    }
+    let mut timer = Timer::start();
+    let mut factored = Factored::with_reduction(model, settings.reduce)?;
+    let mut timings = factored.timings_s.clone();
+    timer.lap("first factorization");
+    let net = Network::new(model, &factored)?;
+    timer.lap("bond classes");
+    let n = factored.stats.free_dofs;
+    let full_load = net.reduced_load(&factored, &load_forces(model, 1.0));
+    let load_norm = net.load_norm(model);
+    let mut x = vec![0.0f64; n];
+    let mut iterations = Vec::new();
+    let mut state = net.evaluate(model, &x)?;
+    // The factorization at q = 0 is the tangent there (the small-strain matrix).
+    let mut tangent_at_x = true;
+    let mut converged = true;
+    let mut residual = 0.0;
+    for inc in 1..=settings.increments {
+        let lambda = inc as f64 / settings.increments as f64;
+        let rhs_of = |grad: &[f64]| -> Vec<f64> {
+            (0..n)
+                .map(|k| lambda * full_load[k] - grad[k])
+                .collect::<Vec<f64>>()
+        };
+        let mut r = rhs_of(&state.gradient);
+        residual = net.residual_norm(&r) / (lambda * load_norm);
+        let mut it = 0;
+        loop {
+            if residual <= settings.tolerance {
+                break;
+            }
+            if it == settings.max_iterations {
+                converged = false;
+                break;
+            }
+            if !tangent_at_x {
+                factored.refactor(model, &|k| net.tangent(&state, k))?;
+            }
+            timer.lap("tangent and factorization");
+            let (dx, linear) = factored.solve_refined(&r);
+            timer.lap("solve");
+            // Line search on |R|: the full step unless it fails to reduce the residual.
+            let mut step = 1.0;
+            let (new_x, new_state, new_r, new_res) = loop {
+                let trial: Vec<f64> = (0..n).map(|k| x[k] + step * dx[k]).collect();
+                let st = net.evaluate(model, &trial)?;
+                let tr = rhs_of(&st.gradient);
+                let res = net.residual_norm(&tr) / (lambda * load_norm);
+                if res < residual || res <= settings.tolerance || step < 1e-3 {
+                    break (trial, st, tr, res);
+                }
+                step *= 0.5;
+            };
+            timer.lap("internal forces and tangent");
+            iterations.push(Iteration {
+                increment: inc,
+                load_fraction: lambda,
+                iteration: it + 1,
+                residual,
+                step,
+                linear_solve: linear,
+            });
+            x = new_x;
+            state = new_state;
+            r = new_r;
+            let stalled = new_res >= residual;
+            residual = new_res;
+            tangent_at_x = false;
+            it += 1;
+            if stalled {
+                converged = residual <= settings.tolerance;
+                break;
+            }
+        }
+        if !converged {
+            break;
+        }
+    }
+    let (disp, rot) = factored.expand(model, &x, true);
+    let forces = net.bond_forces(model, &state);
+    timer.lap("bond forces");
+    timings.extend(timer.into_phases());
+    let mut info = serde_json::Map::new();
+    info.insert(
+        "factor".into(),
+        serde_json::to_value(factored.stats).unwrap_or_default(),
+    );
+    info.insert("ordering".into(), "METIS nested dissection".into());
+    info.insert(
+        "reduction".into(),
+        serde_json::to_value(factored.reduction()).unwrap_or_default(),
+    );
+    info.insert("bond_classes".into(), net.summary());
+    info.insert(
+        "iterations".into(),
+        serde_json::to_value(&iterations).unwrap_or_default(),
+    );
+    info.insert(
+        "law".into(),
+        match model.bond_model {
+            crate::model::BondModel::Central => "central spring k (|r| - L0)^2 / 2".into(),
+            crate::model::BondModel::ParallelBond => {
+                "total parallel bond: shear on the rotated initial contact points, bending and \
+                 twist on the relative rotation (solver::newton::law)"
+                    .into()
+            }
+        },
+    );
+    info.insert("threads".into(), rayon::current_num_threads().into());
+    let result = RunResult {
+        engine: NAME.into(),
+        kinematics: Kinematics::GeometricallyExact,
+        displacement_m: disp,
+        rotation_rad: rot,
+        bond_forces: forces,
+        convergence: Convergence {
+            converged,
+            steps: Some(iterations.len() as u64),
+            residual: Some(residual),
+            history: Vec::new(),
+            criterion: format!(
+                "Newton-Raphson, {} load increment(s), |R|/|f| <= {:e} on the free DOFs \
+                 (moments over R)",
+                settings.increments, settings.tolerance
+            ),
+        },
+        timings_s: timings,
+        info,
+    };
+    if let Some(what) = result.first_non_finite() {
+        return Err(Error::Numerical(format!(
+            "the Newton solve produced a non-finite {what}"
+        )));
+    }
+    Ok(Solution {
+        result,
+        iterations,
+        residual,
+    })
+}
