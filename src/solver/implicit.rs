@@ -250,6 +250,11 @@ impl Factored {
         self.check_pivots(model)
     }
 
+    /// The diagonal of the factored (unscaled) matrix, in `dof_index` numbering.
+    pub fn diagonal(&self) -> Vec<f64> {
+        self.scale.iter().map(|s| 1.0 / (s * s)).collect()
+    }
+
     /// Index of DOF `a` of representative `r` in the factored system, None if it is held.
     pub fn dof_index(&self, r: usize, a: usize) -> Option<usize> {
         let k = self.dof_of[r][a];

@@ -1,7 +1,8 @@
 //! Second-order forward differentiation: a number carrying its gradient and Hessian with respect
 //! to N variables, so that one evaluation of a bond's energy gives the energy, the internal
 //! forces (gradient) and the consistent tangent (Hessian), exact to rounding and symmetric by
-//! construction.
+//! construction. Only the upper triangle of the Hessian (h[a][b], b >= a) is computed;
+//! [`Jet::hessian`] returns the full matrix.
 
 use std::ops::{Add, Mul, Neg, Sub};
 
@@ -10,6 +11,7 @@ use std::ops::{Add, Mul, Neg, Sub};
 pub struct Jet<const N: usize> {
     pub v: f64,
     pub g: [f64; N],
+    /// Upper triangle (b >= a) only.
     pub h: [[f64; N]; N],
 }
 
@@ -30,12 +32,35 @@ impl<const N: usize> Jet<N> {
         j
     }
 
+    /// A jet in N variables from one in M of them, its variables placed at `at..at + M`.
+    pub fn embed<const M: usize>(j: &Jet<M>, at: usize) -> Self {
+        let mut out = Jet::cst(j.v);
+        for a in 0..M {
+            out.g[at + a] = j.g[a];
+            for b in a..M {
+                out.h[at + a][at + b] = j.h[a][b];
+            }
+        }
+        out
+    }
+
+    /// The full (symmetric) Hessian.
+    pub fn hessian(&self) -> [[f64; N]; N] {
+        let mut h = self.h;
+        for a in 0..N {
+            for b in 0..a {
+                h[a][b] = h[b][a];
+            }
+        }
+        h
+    }
+
     /// f(self) given f, f' and f'' at self.v (chain rule to second order).
     pub fn apply(self, f: f64, d1: f64, d2: f64) -> Self {
         let mut out = Jet::cst(f);
         for a in 0..N {
             out.g[a] = d1 * self.g[a];
-            for b in 0..N {
+            for b in a..N {
                 out.h[a][b] = d1 * self.h[a][b] + d2 * self.g[a] * self.g[b];
             }
         }
@@ -57,7 +82,7 @@ impl<const N: usize> Jet<N> {
         out.v *= s;
         for a in 0..N {
             out.g[a] *= s;
-            for b in 0..N {
+            for b in a..N {
                 out.h[a][b] *= s;
             }
         }
@@ -84,7 +109,7 @@ impl<const N: usize> Add for Jet<N> {
         out.v += o.v;
         for a in 0..N {
             out.g[a] += o.g[a];
-            for b in 0..N {
+            for b in a..N {
                 out.h[a][b] += o.h[a][b];
             }
         }
@@ -112,7 +137,7 @@ impl<const N: usize> Mul for Jet<N> {
         let mut out = Jet::cst(self.v * o.v);
         for a in 0..N {
             out.g[a] = self.v * o.g[a] + o.v * self.g[a];
-            for b in 0..N {
+            for b in a..N {
                 // The outer products summed first: h stays exactly symmetric.
                 out.h[a][b] = self.v * o.h[a][b]
                     + o.v * self.h[a][b]
@@ -166,6 +191,11 @@ pub fn scale3<const N: usize>(s: Jet<N>, a: &V3<N>) -> V3<N> {
     [s * a[0], s * a[1], s * a[2]]
 }
 
+/// a.b for a constant a.
+pub fn dot_c<const N: usize>(a: [f64; 3], b: &V3<N>) -> Jet<N> {
+    b[0] * a[0] + b[1] * a[1] + b[2] * a[2]
+}
+
 pub fn cst3<const N: usize>(a: [f64; 3]) -> V3<N> {
     [Jet::cst(a[0]), Jet::cst(a[1]), Jet::cst(a[2])]
 }
@@ -191,7 +221,8 @@ mod tests {
         assert!(close(f.v, want_v));
         assert!(close(f.g[0], fx) && close(f.g[1], fy));
         assert!(close(f.h[0][0], fxx) && close(f.h[1][1], fyy));
-        assert!(close(f.h[0][1], fxy) && close(f.h[1][0], fxy));
+        let h = f.hessian();
+        assert!(close(h[0][1], fxy) && close(h[1][0], fxy));
     }
 
     #[test]

@@ -33,7 +33,7 @@
 //! U and the tangent its exact, symmetric Hessian. Differences that vanish at small load (the
 //! stretch, (Q - I) a) are formed without cancellation, as in the explicit kernel.
 
-use super::jet::{add3, cross, cst3, dot, scale3, sub3, Jet, V3};
+use super::jet::{add3, cross, cst3, dot, dot_c, scale3, sub3, Jet, V3};
 use std::sync::OnceLock;
 
 /// Number of terms of the power series in x = |theta|^2 (entire functions: at |theta| = 3 rad the
@@ -121,7 +121,7 @@ pub struct ParallelConst {
 
 /// What one parallel bond gives at a configuration.
 pub struct ParallelOut {
-    /// Energy with its gradient and Hessian in (u_i, theta_i, u_j, theta_j).
+    /// Energy with its gradient and (full) Hessian in (u_i, theta_i, u_j, theta_j).
     pub energy: Jet<12>,
     /// Current unit normal and relative rotation vector (of Q_i Q_j^T).
     pub normal: [f64; 3],
@@ -151,28 +151,29 @@ pub fn parallel_energy(c: &ParallelConst, u: [[f64; 3]; 2], theta: [[f64; 3]; 2]
     type J = Jet<12>;
     let var = |v: [f64; 3], at: usize| -> V3<12> { std::array::from_fn(|a| J::var(v[a], at + a)) };
     let ui = var(u[0], 0);
-    let ti = var(theta[0], 3);
     let uj = var(u[1], 6);
-    let tj = var(theta[1], 9);
-    let d = cst3::<12>(c.d);
     let du = sub3(&uj, &ui);
-    let r = add3(&d, &du);
+    let r: V3<12> = std::array::from_fn(|a| du[a] + c.d[a]);
     // |r|^2 - L0^2 = 2 D.du + du.du without the cancellation.
-    let num = dot(&d, &du) * 2.0 + dot(&du, &du);
+    let num = dot_c(c.d, &du) * 2.0 + dot(&du, &du);
     let r2 = num + c.l0 * c.l0;
     let inv_r2 = r2.recip();
     let rl = r2.sqrt();
     let e = num * (rl + c.l0).recip();
     let n0 = [c.d[0] / c.l0, c.d[1] / c.l0, c.d[2] / c.l0];
     let arm = |rho: f64| [n0[0] * rho, n0[1] * rho, n0[2] * rho];
-    let delta = sub3(
-        &sub3(&du, &turned_minus_rest(&ti, arm(c.rho_i))),
-        &turned_minus_rest(&tj, arm(c.rho_j)),
-    );
+    // What depends on one ball's rotation alone is formed on jets in its three variables.
+    let ball = |theta: [f64; 3], rho: f64, at: usize| {
+        let t: V3<3> = std::array::from_fn(|a| Jet::var(theta[a], a));
+        let turned = turned_minus_rest(&t, arm(rho)).map(|x| J::embed(&x, at));
+        let (w, v) = quaternion(&t);
+        (turned, J::embed(&w, at), v.map(|x| J::embed(&x, at)))
+    };
+    let (turned_i, wi, vi) = ball(theta[0], c.rho_i, 3);
+    let (turned_j, wj, vj) = ball(theta[1], c.rho_j, 9);
+    let delta = sub3(&sub3(&du, &turned_i), &turned_j);
     let rd = dot(&r, &delta);
     let shear2 = dot(&delta, &delta) - rd * rd * inv_r2;
-    let (wi, vi) = quaternion(&ti);
-    let (wj, vj) = quaternion(&tj);
     // q_i q_j^*: w = w_i w_j + v_i.v_j, v = w_j v_i - w_i v_j - v_i x v_j.
     let w = wi.v * wj.v + (0..3).map(|a| vi[a].v * vj[a].v).sum::<f64>();
     let vx = cross(&vi, &vj);
@@ -190,6 +191,8 @@ pub fn parallel_energy(c: &ParallelConst, u: [[f64; 3]; 2], theta: [[f64; 3]; 2]
         + pr * pr * inv_r2 * (c.kt - c.kb))
         * 0.5;
     let rlv = rl.v;
+    let mut energy = energy;
+    energy.h = energy.hessian();
     ParallelOut {
         energy,
         normal: [r[0].v / rlv, r[1].v / rlv, r[2].v / rlv],

@@ -75,6 +75,9 @@ pub struct Iteration {
     pub iteration: usize,
     /// Relative residual at the start of the iteration.
     pub residual: f64,
+    /// The rounding floor of the residual at the iterate: eps/2 |K_kk x_k| per DOF, normed as the
+    /// residual (relative to the load).
+    pub rounding_floor: f64,
     /// Step length the line search took (1 = full Newton step).
     pub step: f64,
     pub linear_solve: Refinement,
@@ -113,72 +116,72 @@ pub fn solve_detailed(model: &Model, settings: &Settings) -> Result<Solution> {
     let load_norm = net.load_norm(model);
     let mut x = vec![0.0f64; n];
     let mut iterations = Vec::new();
-    let mut state = net.evaluate(model, &x)?;
-    // The factorization at q = 0 is the tangent there (the small-strain matrix).
-    let mut tangent_at_x = true;
+    // The state is evaluated where the tangent is needed; at q = 0 the gradient is zero and the
+    // first factorization is the tangent there (the small-strain matrix).
+    let mut state: Option<network::State> = None;
+    let mut gradient = vec![0.0f64; n];
     let mut converged = true;
     let mut residual = 0.0;
+    let mut floor = 0.0;
     for inc in 1..=settings.increments {
         let lambda = inc as f64 / settings.increments as f64;
+        let scale = lambda * load_norm;
         let rhs_of = |grad: &[f64]| -> Vec<f64> {
             (0..n)
                 .map(|k| lambda * full_load[k] - grad[k])
                 .collect::<Vec<f64>>()
         };
-        let mut r = rhs_of(&state.gradient);
-        residual = net.residual_norm(&r) / (lambda * load_norm);
-        let mut it = 0;
-        loop {
-            if residual <= settings.tolerance {
+        let mut r = rhs_of(&gradient);
+        residual = net.residual_norm(&r) / scale;
+        let mut stalls = 0;
+        for it in 0.. {
+            floor = net.floor_norm(&factored.diagonal(), &x) / scale;
+            if residual <= settings.tolerance.max(floor) {
                 break;
             }
-            if it == settings.max_iterations {
+            if it == settings.max_iterations || stalls == 2 {
                 converged = false;
                 break;
             }
-            if !tangent_at_x {
-                factored.refactor(model, &|k| net.tangent(&state, k))?;
+            if let Some(st) = &state {
+                factored.refactor(model, &|k| net.tangent(st, k))?;
             }
             timer.lap("tangent and factorization");
             let (dx, linear) = factored.solve_refined(&r);
             timer.lap("solve");
-            // Line search on |R|: the full step unless it fails to reduce the residual.
-            let mut step = 1.0;
-            let (new_x, new_state, new_r, new_res) = loop {
-                let trial: Vec<f64> = (0..n).map(|k| x[k] + step * dx[k]).collect();
-                let st = net.evaluate(model, &trial)?;
-                let tr = rhs_of(&st.gradient);
-                let res = net.residual_norm(&tr) / (lambda * load_norm);
-                if res < residual || res <= settings.tolerance || step < 1e-3 {
-                    break (trial, st, tr, res);
-                }
-                step *= 0.5;
-            };
+            let (step, new_x, new_state) = line_search(model, &net, &x, &dx, &r, &rhs_of)?;
             timer.lap("internal forces and tangent");
             iterations.push(Iteration {
                 increment: inc,
                 load_fraction: lambda,
                 iteration: it + 1,
                 residual,
+                rounding_floor: floor,
                 step,
                 linear_solve: linear,
             });
             x = new_x;
-            state = new_state;
-            r = new_r;
-            let stalled = new_res >= residual;
+            gradient = new_state.gradient.clone();
+            state = Some(new_state);
+            r = rhs_of(&gradient);
+            let new_res = net.residual_norm(&r) / scale;
+            // Stagnation near the floor ends the increment; far from it Newton may go up first.
+            let near_floor = residual < 1e3 * settings.tolerance.max(floor);
+            stalls = if new_res > 0.5 * residual && near_floor {
+                stalls + 1
+            } else {
+                0
+            };
             residual = new_res;
-            tangent_at_x = false;
-            it += 1;
-            if stalled {
-                converged = residual <= settings.tolerance;
-                break;
-            }
         }
         if !converged {
             break;
         }
     }
+    let state = match state {
+        Some(s) => s,
+        None => net.evaluate(model, &x)?,
+    };
     let (disp, rot) = factored.expand(model, &x, true);
     let forces = net.bond_forces(model, &state);
     timer.lap("bond forces");
@@ -223,7 +226,8 @@ pub fn solve_detailed(model: &Model, settings: &Settings) -> Result<Solution> {
             history: Vec::new(),
             criterion: format!(
                 "Newton-Raphson, {} load increment(s), |R|/|f| <= {:e} on the free DOFs \
-                 (moments over R)",
+                 (moments over R), or <= the rounding floor of the displacements ({floor:.1e}: \
+                 eps/2 |K_kk u_k| per DOF) where that is higher",
                 settings.increments, settings.tolerance
             ),
         },
@@ -240,4 +244,54 @@ pub fn solve_detailed(model: &Model, settings: &Settings) -> Result<Solution> {
         iterations,
         residual,
     })
+}
+
+/// Crisfield's line search on the slope of the energy along the Newton direction,
+/// g(s) = dx . R(x + s dx): the full step when |g(1)| <= 0.8 g(0), else up to four secant steps
+/// toward g = 0, keeping the best. A trial outside the rotation parametrisation's range is cut
+/// back by four.
+fn line_search(
+    model: &Model,
+    net: &Network,
+    x: &[f64],
+    dx: &[f64],
+    r: &[f64],
+    rhs_of: &dyn Fn(&[f64]) -> Vec<f64>,
+) -> Result<(f64, Vec<f64>, network::State)> {
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| p * q).sum::<f64>();
+    let g0 = dot(dx, r);
+    let mut best: Option<(f64, f64, Vec<f64>, network::State)> = None;
+    let mut s = 1.0f64;
+    let mut last_err = None;
+    for _ in 0..6 {
+        let trial: Vec<f64> = x.iter().zip(dx).map(|(a, d)| a + s * d).collect();
+        match net.evaluate(model, &trial) {
+            Err(e) => {
+                last_err = Some(e);
+                s *= 0.25;
+                continue;
+            }
+            Ok(st) => {
+                let g = dot(dx, &rhs_of(&st.gradient));
+                let good = g.abs() <= 0.8 * g0.abs();
+                if best.as_ref().is_none_or(|b| g.abs() < b.1.abs()) {
+                    best = Some((s, g, trial, st));
+                }
+                if good {
+                    break;
+                }
+                // Root of the line through (0, g0) and (s, g), kept within [0.1, 1.5].
+                let next = if (g0 - g).abs() > 0.0 {
+                    s * g0 / (g0 - g)
+                } else {
+                    0.5 * s
+                };
+                s = next.clamp(0.1, 1.5);
+            }
+        }
+    }
+    match best {
+        Some((s, _, trial, st)) => Ok((s, trial, st)),
+        None => Err(last_err.unwrap_or_else(|| Error::Numerical("line search failed".into()))),
+    }
 }

@@ -63,6 +63,11 @@ impl Network {
         let mut class_of = vec![INERT; model.bonds.len()];
         let mut key_to_class: HashMap<Vec<u64>, usize> = HashMap::new();
         let mut inert = 0;
+        // Bonds can be equal under the reduction only where it maps several particles onto one
+        // with the same signs (the rows of the plane problem); elsewhere every bond is a class.
+        let rows = model.bonds.iter().any(|b| {
+            red.rep_of[b.i] == red.rep_of[b.j] && red.sign[b.i] == red.sign[b.j]
+        });
         for (k, b) in model.bonds.iter().enumerate() {
             let rep = [red.rep_of[b.i], red.rep_of[b.j]];
             let sign = [red.sign[b.i], red.sign[b.j]];
@@ -71,24 +76,14 @@ impl Network {
                 inert += 1;
                 continue;
             }
-            let (ri, rj) = bond_law::contact_arms(model, b);
-            let s = &b.stiffness;
-            let mut key: Vec<u64> = vec![rep[0] as u64, rep[1] as u64];
-            key.extend(sign.iter().flatten().map(|v| v.to_bits()));
-            key.extend(d.iter().map(|v| v.to_bits()));
-            key.extend(
-                [
-                    ri,
-                    rj,
-                    s.kn_n_per_m,
-                    s.ks_n_per_m,
-                    s.kb_nm_per_rad,
-                    s.kt_nm_per_rad,
-                    bond_law::shear_stiffness(model, b),
-                ]
-                .map(f64::to_bits),
-            );
-            let c = *key_to_class.entry(key).or_insert_with(|| {
+            let key = if rows { class_key(model, b, rep, sign, d) } else { Vec::new() };
+            let new_class = classes.len();
+            let c = if rows {
+                *key_to_class.entry(key).or_insert(new_class)
+            } else {
+                new_class
+            };
+            if c == new_class {
                 classes.push(Class {
                     bond: k,
                     count: 0.0,
@@ -103,8 +98,7 @@ impl Network {
                         })
                     }),
                 });
-                classes.len() - 1
-            });
+            }
             classes[c].count += 1.0;
             class_of[k] = c;
         }
@@ -202,6 +196,16 @@ impl Network {
             .map(|((v, m), u)| (v / u).powi(2) / m)
             .sum::<f64>()
             .sqrt()
+    }
+
+    /// The residual's rounding floor at `x`: rounding each displacement to the nearest double
+    /// moves its DOF's force by up to u K_kk |x_k| (u = eps/2 the unit roundoff, `diagonal`
+    /// the tangent's diagonal), normed as the residual.
+    pub fn floor_norm(&self, diagonal: &[f64], x: &[f64]) -> f64 {
+        let per_dof: Vec<f64> = (0..x.len())
+            .map(|k| 0.5 * f64::EPSILON * diagonal[k] * x[k].abs())
+            .collect();
+        self.residual_norm(&per_dof)
     }
 
     /// Gradient and per-class tangent at the reduced unknowns `x`.
@@ -317,6 +321,35 @@ impl Network {
             })
             .collect()
     }
+}
+
+/// What makes two bonds' energies the same function of the reduced unknowns: their ends'
+/// representatives and signs, reference vector, arms and stiffness (exact bits).
+fn class_key(
+    model: &Model,
+    b: &crate::model::Bond,
+    rep: [usize; 2],
+    sign: [[f64; 6]; 2],
+    d: [f64; 3],
+) -> Vec<u64> {
+    let (ri, rj) = bond_law::contact_arms(model, b);
+    let s = &b.stiffness;
+    let mut key: Vec<u64> = vec![rep[0] as u64, rep[1] as u64];
+    key.extend(sign.iter().flatten().map(|v| v.to_bits()));
+    key.extend(d.iter().map(|v| v.to_bits()));
+    key.extend(
+        [
+            ri,
+            rj,
+            s.kn_n_per_m,
+            s.ks_n_per_m,
+            s.kb_nm_per_rad,
+            s.kt_nm_per_rad,
+            bond_law::shear_stiffness(model, b),
+        ]
+        .map(f64::to_bits),
+    );
+    key
 }
 
 fn scaled(v: [f64; 3], s: f64) -> [f64; 3] {
