@@ -324,3 +324,37 @@ fn central_lattice_newton_is_the_explicit_equilibrium() {
         assert!(rel(w_l, w_n) > 1e-5, "{}: geometric effect {:e}", m.name, rel(w_l, w_n));
     }
 }
+
+#[test]
+fn incremental_parallel_bond_ends_within_the_measured_gap_of_the_total_law() {
+    // small_parallel at its full load (deflection/span 2e-3, geometric effect 9.7e-4 in
+    // deflection): native-explicit with physical masses and local damping, from the sudden load
+    // to 1e-10 (the quasi-static path, see README), carries the shear force incrementally; Newton
+    // solves the total law. Measured: 6.6e-8 in deflection, 6.6e-6 in the bottom layer's sigma11
+    // (viscous damping: 6.6e-8 and 7.1e-6). The bounds are those figures with a margin of 1.5-3,
+    // and the gap is far below the geometric effect, which both laws carry.
+    let m = scene("compare/scenes/small_parallel.toml");
+    let opts = |d: &str| {
+        let mut o = RunOptions::default();
+        for (k, v) in [("damping", d), ("mass_scaling", "false"), ("tolerance", "1e-10")] {
+            o.settings.insert(k.into(), v.into());
+        }
+        o
+    };
+    let total = newton::solve(&m, &Settings::default()).unwrap();
+    let lin = implicit::solve(&m).unwrap();
+    let want = Measures::of(&m, &total);
+    let linear = Measures::of(&m, &lin);
+    for damping in ["local", "viscous"] {
+        let eng = bbr_dem::engine::by_name("native-explicit").unwrap();
+        let inc = bbr_dem::engine::run(eng.as_ref(), &m, &opts(damping)).unwrap();
+        assert!(inc.convergence.converged);
+        let got = Measures::of(&m, &inc);
+        let dw = rel(got.deflection_m, want.deflection_m);
+        let ds = rel(got.sigma11_layers_pa[0], want.sigma11_layers_pa[0]);
+        assert!(dw < 2e-7, "{damping}: deflection gap {dw:e}");
+        assert!(ds < 2e-5, "{damping}: sigma11 gap {ds:e}");
+        let geometric = rel(want.deflection_m, linear.deflection_m);
+        assert!(geometric > 1e3 * dw, "geometric effect {geometric:e} vs gap {dw:e}");
+    }
+}
