@@ -358,3 +358,30 @@ fn incremental_parallel_bond_ends_within_the_measured_gap_of_the_total_law() {
         assert!(geometric > 1e3 * dw, "geometric effect {geometric:e} vs gap {dw:e}");
     }
 }
+
+#[test]
+fn literal_eq6_gets_one_verdict_with_and_without_the_reduction() {
+    // Reading (ii) of Eqs. 6-7 leaves bending springs ~1e-15 of KS R^2: gear modes. The midspan
+    // mirror removes them for one parity of nx only, so before this check the reduced model solved
+    // odd nx and refused even nx while the full model refused both.
+    for nx in [20, 21] {
+        let text = format!(
+            "[lattice]\nnx = {nx}\nny = 3\nnz = 4\nspacing_m = 0.0005\n[material]\n\
+             youngs_modulus_pa = 192.8e6\n[bond]\nmodel = \"parallel-bond\"\nalpha = 1.0941\n\
+             parallel_radius = \"literal-eq6\"\n[load]\ntotal_force_n = 0.1\n"
+        );
+        let m = Model::from_scene(&Scene::from_toml(&text, "lit").unwrap()).unwrap();
+        for reduce in [true, false] {
+            let err = implicit::solve_with(&m, reduce).unwrap_err().to_string();
+            assert!(
+                err.contains("literal-eq6") && err.contains("mechanism") && err.contains("ball-radius"),
+                "nx {nx}, reduce {reduce}: {err}"
+            );
+            let settings = Settings {
+                reduce,
+                ..Settings::default()
+            };
+            assert!(newton::solve(&m, &settings).is_err());
+        }
+    }
+}

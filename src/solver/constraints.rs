@@ -65,6 +65,74 @@ pub fn check_rigid_modes(model: &Model) -> Result<()> {
     Ok(())
 }
 
+/// A bending spring below this fraction of KS rho_i rho_j leaves the gear mode without stiffness
+/// to working precision (the exact solve's pivot threshold on its unit-diagonal matrix).
+const GEAR_TOLERANCE: f64 = 1e-10;
+
+/// Refuses a parallel-bond model whose bonds have no bending stiffness to speak of: neighbouring
+/// balls turning in opposite directions by the same angle (a checkerboard of rotations about one
+/// axis, uniform along it) move their shared contact point alike, so the normal and shear springs
+/// do not see it and only the bending springs hold it. Without them the lattice is a mechanism,
+/// whatever part of it is solved: the verdict must not depend on a symmetry reduction, which
+/// removes such modes of one parity only.
+pub fn check_gear_modes(model: &Model) -> Result<()> {
+    let crate::scene::BondSpec::ParallelBond {
+        alpha,
+        parallel_radius,
+        parallel_shear_ratio,
+    } = model.spec
+    else {
+        return Ok(());
+    };
+    let ratio = |kb: f64, b: &crate::model::Bond| -> f64 {
+        let (ri, rj) = crate::bond_law::contact_arms(model, b);
+        kb / (crate::bond_law::shear_stiffness(model, b) * ri * rj)
+    };
+    let worst = model
+        .bonds
+        .iter()
+        .map(|b| ratio(b.stiffness.kb_nm_per_rad, b))
+        .fold(0.0f64, f64::max);
+    if model.bonds.is_empty() || worst >= GEAR_TOLERANCE {
+        return Ok(());
+    }
+    let b = &model.bonds[0];
+    let (ri, rj) = (model.particles[b.i].radius_m, model.particles[b.j].radius_m);
+    let held = crate::bond::parallel_bond_model_stiffness(
+        model.youngs_modulus_pa,
+        alpha.max(f64::MIN_POSITIVE),
+        ri,
+        rj,
+        crate::scene::ParallelRadius::BallRadius,
+        parallel_shear_ratio,
+    );
+    let mut with_ball_radius = *b;
+    with_ball_radius.stiffness = held;
+    let hold = if alpha > 0.0 {
+        format!(
+            "reading (i), parallel_radius = \"ball-radius\", gives {:.2} here (alpha = {alpha})",
+            ratio(held.kb_nm_per_rad, &with_ball_radius)
+        )
+    } else {
+        "a parallel bond (alpha > 0) with parallel_radius = \"ball-radius\" gives that".into()
+    };
+    let reading = match parallel_radius {
+        crate::scene::ParallelRadius::LiteralEq6 => {
+            "parallel_radius = \"literal-eq6\" (reading (ii) of Eqs. 6-7: a parallel bond 2.5e-4 R \
+             wide, its bending spring scaling with the width to the fourth power)"
+        }
+        crate::scene::ParallelRadius::BallRadius if alpha == 0.0 => "alpha = 0 (no parallel bond)",
+        crate::scene::ParallelRadius::BallRadius => "these bond stiffnesses",
+    };
+    Err(Error::Singular(format!(
+        "the lattice is a mechanism: with {reading} every bending spring is at most {worst:.1e} of \
+         KS R_i R_j, so neighbouring balls counter-rotating like gears (a checkerboard of opposite \
+         rotations) strain no bond; this holds on the full model and on every reduced one (a mirror \
+         removes such modes of one parity only). A bending spring of at least {GEAR_TOLERANCE:e} of \
+         KS R_i R_j per bond would hold it: {hold}"
+    )))
+}
+
 /// Refuses a central-spring model that is a mechanism by counting alone, before any step: a
 /// spring constrains one DOF, so fewer springs than free DOFs leave at least the difference as
 /// zero-energy modes (Maxwell's counting rule; J. C. Maxwell, Phil. Mag. 27, 294 (1864)), and a

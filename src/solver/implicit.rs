@@ -80,6 +80,7 @@ impl Factored {
 
     pub fn with_reduction(model: &Model, reduce: bool) -> Result<Factored> {
         super::constraints::check_rigid_modes(model)?;
+        super::constraints::check_gear_modes(model)?;
         if reduce {
             let reduction = Reduction::analyse(model);
             if !reduction.is_identity() {
