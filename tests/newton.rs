@@ -67,7 +67,10 @@ fn at_vanishing_load_newton_is_the_small_strain_solve() {
         let got = newton::solve(&small, &Settings::default()).unwrap();
         assert!(got.convergence.converged, "{bond} {nx}");
         let du = max_rel(&got.displacement_m, &linear.displacement_m, s);
-        assert!(du < 1e-9, "{bond} {nx}x{ny}x{nz}: displacements differ by {du:e}");
+        assert!(
+            du < 1e-9,
+            "{bond} {nx}x{ny}x{nz}: displacements differ by {du:e}"
+        );
         if let (Some(a), Some(b)) = (&got.rotation_rad, &linear.rotation_rad) {
             let dr = max_rel(a, b, s);
             assert!(dr < 1e-9, "{bond} {nx}: rotations differ by {dr:e}");
@@ -146,7 +149,12 @@ fn planar_chain<const N: usize>(n: usize, p: f64) -> Vec<[f64; 3]> {
             let pos = |m: usize| [var(m, 0) + m as f64, var(m, 1)];
             let (pi, pj) = (pos(i), pos(j));
             let (fi, fj) = (var(i, 2), var(j, 2));
-            let cs = |f: Jet<N>| (f.apply(f.v.cos(), -f.v.sin(), -f.v.cos()), f.apply(f.v.sin(), f.v.cos(), -f.v.sin()));
+            let cs = |f: Jet<N>| {
+                (
+                    f.apply(f.v.cos(), -f.v.sin(), -f.v.cos()),
+                    f.apply(f.v.sin(), f.v.cos(), -f.v.sin()),
+                )
+            };
             let (ci, si) = cs(fi);
             let (cj, sj) = cs(fj);
             // Q x = (c, -s) in (x, z).
@@ -205,7 +213,10 @@ fn chain_against_planar<const N: usize>(n: usize, p: f64) {
         let [ux, uz, phi] = want[b - 1];
         let u = got.displacement_m[b];
         for (g, w) in [(u[0], ux), (u[2], uz), (rot[b][1], phi)] {
-            assert!((g - w).abs() < 1e-10 * (1.0 + w.abs()), "ball {b}: {g} vs {w}");
+            assert!(
+                (g - w).abs() < 1e-10 * (1.0 + w.abs()),
+                "ball {b}: {g} vs {w}"
+            );
         }
         assert!(u[1].abs() < 1e-15 && rot[b][0].abs() < 1e-15 && rot[b][2].abs() < 1e-15);
     }
@@ -274,7 +285,11 @@ fn newton_converges_quadratically() {
             .iterations
             .iter()
             .fold(0.0f64, |m, i| m.max(i.rounding_floor));
-        assert!(sol.residual <= 1e-12f64.max(floor), "{bond}: {:e}", sol.residual);
+        assert!(
+            sol.residual <= 1e-12f64.max(floor),
+            "{bond}: {:e}",
+            sol.residual
+        );
         let r: Vec<f64> = sol
             .iterations
             .iter()
@@ -290,7 +305,10 @@ fn newton_converges_quadratically() {
                 checked += 1;
             }
         }
-        assert!(checked >= 1, "{bond}: no iteration near the solution: {r:?}");
+        assert!(
+            checked >= 1,
+            "{bond}: no iteration near the solution: {r:?}"
+        );
     }
 }
 
@@ -319,9 +337,18 @@ fn central_lattice_newton_is_the_explicit_equilibrium() {
         let w_e = Measures::of(m, &dyn_).deflection_m;
         let w_l = Measures::of(m, &lin).deflection_m;
         assert!(du < 1e-8, "{}: explicit vs Newton {du:e}", m.name);
-        assert!(rel(w_e, w_n) < 1e-8, "{}: deflection {w_e} vs {w_n}", m.name);
+        assert!(
+            rel(w_e, w_n) < 1e-8,
+            "{}: deflection {w_e} vs {w_n}",
+            m.name
+        );
         // And the geometric effect itself is far above that agreement.
-        assert!(rel(w_l, w_n) > 1e-5, "{}: geometric effect {:e}", m.name, rel(w_l, w_n));
+        assert!(
+            rel(w_l, w_n) > 1e-5,
+            "{}: geometric effect {:e}",
+            m.name,
+            rel(w_l, w_n)
+        );
     }
 }
 
@@ -336,7 +363,11 @@ fn incremental_parallel_bond_ends_within_the_measured_gap_of_the_total_law() {
     let m = scene("compare/scenes/small_parallel.toml");
     let opts = |d: &str| {
         let mut o = RunOptions::default();
-        for (k, v) in [("damping", d), ("mass_scaling", "false"), ("tolerance", "1e-10")] {
+        for (k, v) in [
+            ("damping", d),
+            ("mass_scaling", "false"),
+            ("tolerance", "1e-10"),
+        ] {
             o.settings.insert(k.into(), v.into());
         }
         o
@@ -355,7 +386,10 @@ fn incremental_parallel_bond_ends_within_the_measured_gap_of_the_total_law() {
         assert!(dw < 2e-7, "{damping}: deflection gap {dw:e}");
         assert!(ds < 2e-5, "{damping}: sigma11 gap {ds:e}");
         let geometric = rel(want.deflection_m, linear.deflection_m);
-        assert!(geometric > 1e3 * dw, "geometric effect {geometric:e} vs gap {dw:e}");
+        assert!(
+            geometric > 1e3 * dw,
+            "geometric effect {geometric:e} vs gap {dw:e}"
+        );
     }
 }
 
@@ -374,7 +408,9 @@ fn literal_eq6_gets_one_verdict_with_and_without_the_reduction() {
         for reduce in [true, false] {
             let err = implicit::solve_with(&m, reduce).unwrap_err().to_string();
             assert!(
-                err.contains("literal-eq6") && err.contains("mechanism") && err.contains("ball-radius"),
+                err.contains("literal-eq6")
+                    && err.contains("mechanism")
+                    && err.contains("ball-radius"),
                 "nx {nx}, reduce {reduce}: {err}"
             );
             let settings = Settings {

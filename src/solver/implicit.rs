@@ -25,6 +25,9 @@ use faer::{Conj, MatMut, Par, Side};
 /// once the DOFs before it are eliminated: the matrix is singular to working precision.
 const PIVOT_TOLERANCE: f64 = 1e-10;
 
+/// Rotations per particle (rad), None for 3-DOF models.
+pub type Rotations = Option<Vec<[f64; 3]>>;
+
 /// Statistics of one factorization.
 #[derive(Debug, Clone, Copy, serde::Serialize)]
 pub struct FactorStats {
@@ -141,8 +144,13 @@ impl Factored {
             n,
         );
         timer.lap("assemble");
-        let symbolic_mat =
-            SymbolicSparseColMat::<usize>::new_checked(n, n, col_ptr.clone(), None, row_idx.clone());
+        let symbolic_mat = SymbolicSparseColMat::<usize>::new_checked(
+            n,
+            n,
+            col_ptr.clone(),
+            None,
+            row_idx.clone(),
+        );
         // The matrix is already in elimination order; faer's Identity ordering expects the upper
         // triangle, so the order is passed as an explicit (identity) permutation instead.
         let identity: Vec<usize> = (0..n).collect();
@@ -383,7 +391,12 @@ impl Factored {
         load_scale: f64,
         stiffness_scale: f64,
     ) -> (Vec<[f64; 3]>, Option<Vec<[f64; 3]>>) {
-        self.solve_forces(model, &load_forces(model, load_scale), None, stiffness_scale)
+        self.solve_forces(
+            model,
+            &load_forces(model, load_scale),
+            None,
+            stiffness_scale,
+        )
     }
 
     /// Solves K u = f for any forces (N) and moments (N m) per particle of the full model, with
@@ -399,7 +412,8 @@ impl Factored {
         moments_nm: Option<&[[f64; 3]]>,
         stiffness_scale: f64,
     ) -> (Vec<[f64; 3]>, Option<Vec<[f64; 3]>>) {
-        let (disp, rot, _) = self.solve_forces_refined(model, forces_n, moments_nm, stiffness_scale);
+        let (disp, rot, _) =
+            self.solve_forces_refined(model, forces_n, moments_nm, stiffness_scale);
         (disp, rot)
     }
 
@@ -410,7 +424,7 @@ impl Factored {
         forces_n: &[[f64; 3]],
         moments_nm: Option<&[[f64; 3]]>,
         stiffness_scale: f64,
-    ) -> (Vec<[f64; 3]>, Option<Vec<[f64; 3]>>, Refinement) {
+    ) -> (Vec<[f64; 3]>, Rotations, Refinement) {
         let n = self.stats.free_dofs;
         let ndof = model.dofs_per_particle();
         let red = &self.reduction;
@@ -625,7 +639,8 @@ pub fn solve(model: &Model) -> Result<RunResult> {
 pub fn solve_with(model: &Model, reduce: bool) -> Result<RunResult> {
     let factored = Factored::with_reduction(model, reduce)?;
     let mut timer = Timer::start();
-    let (disp, rot, refinement) = factored.solve_forces_refined(model, &load_forces(model, 1.0), None, 1.0);
+    let (disp, rot, refinement) =
+        factored.solve_forces_refined(model, &load_forces(model, 1.0), None, 1.0);
     timer.lap("solve");
     let forces = bond_law::bond_forces(model, &disp, rot.as_deref());
     timer.lap("bond forces");

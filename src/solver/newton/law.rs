@@ -60,7 +60,7 @@ fn series() -> &'static Series {
     static S: OnceLock<Series> = OnceLock::new();
     S.get_or_init(|| {
         let fact = |n: usize| (1..=n).fold(1.0f64, |f, k| f * k as f64);
-        let sign = |k: usize| if k % 2 == 0 { 1.0 } else { -1.0 };
+        let sign = |k: usize| if k.is_multiple_of(2) { 1.0 } else { -1.0 };
         Series {
             sinc: std::array::from_fn(|k| sign(k) / fact(2 * k + 1)),
             cosc: std::array::from_fn(|k| sign(k) / fact(2 * k + 2)),
@@ -185,11 +185,9 @@ pub fn parallel_energy(c: &ParallelConst, u: [[f64; 3]; 2], theta: [[f64; 3]; 2]
     let y = dot(&v, &v);
     let psi = scale3(asinc(y), &v);
     let pr = dot(&psi, &r);
-    let energy = (e * e * c.kn
-        + shear2 * c.ks
-        + dot(&psi, &psi) * c.kb
-        + pr * pr * inv_r2 * (c.kt - c.kb))
-        * 0.5;
+    let energy =
+        (e * e * c.kn + shear2 * c.ks + dot(&psi, &psi) * c.kb + pr * pr * inv_r2 * (c.kt - c.kb))
+            * 0.5;
     let rlv = rl.v;
     let mut energy = energy;
     energy.h = energy.hessian();
@@ -212,9 +210,8 @@ pub fn spring_moment(c: &ParallelConst, out: &ParallelOut) -> [f64; 3] {
 /// du = u_j - u_i: (force on i, 3 x 3 tangent on du).
 pub fn central(d: [f64; 3], l0: f64, kn: f64, du: [f64; 3]) -> ([f64; 3], [[f64; 3]; 3]) {
     let r: [f64; 3] = std::array::from_fn(|a| d[a] + du[a]);
-    let num = du[0] * (2.0 * d[0] + du[0])
-        + du[1] * (2.0 * d[1] + du[1])
-        + du[2] * (2.0 * d[2] + du[2]);
+    let num =
+        du[0] * (2.0 * d[0] + du[0]) + du[1] * (2.0 * d[1] + du[1]) + du[2] * (2.0 * d[2] + du[2]);
     let rl = (l0 * l0 + num).sqrt();
     let e_over_rl = num / (rl * (rl + l0));
     let n: [f64; 3] = std::array::from_fn(|a| r[a] / rl);
@@ -314,7 +311,11 @@ mod tests {
         let out = parallel_energy(&c, [[0.2, 0.2, 0.2], uj], [th, th]);
         assert!(out.energy.v.abs() < 1e-28, "energy {}", out.energy.v);
         for a in 0..12 {
-            assert!(out.energy.g[a].abs() < 1e-14, "force {a}: {}", out.energy.g[a]);
+            assert!(
+                out.energy.g[a].abs() < 1e-14,
+                "force {a}: {}",
+                out.energy.g[a]
+            );
         }
     }
 

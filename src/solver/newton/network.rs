@@ -65,9 +65,10 @@ impl Network {
         let mut inert = 0;
         // Bonds can be equal under the reduction only where it maps several particles onto one
         // with the same signs (the rows of the plane problem); elsewhere every bond is a class.
-        let rows = model.bonds.iter().any(|b| {
-            red.rep_of[b.i] == red.rep_of[b.j] && red.sign[b.i] == red.sign[b.j]
-        });
+        let rows = model
+            .bonds
+            .iter()
+            .any(|b| red.rep_of[b.i] == red.rep_of[b.j] && red.sign[b.i] == red.sign[b.j]);
         for (k, b) in model.bonds.iter().enumerate() {
             let rep = [red.rep_of[b.i], red.rep_of[b.j]];
             let sign = [red.sign[b.i], red.sign[b.j]];
@@ -76,7 +77,11 @@ impl Network {
                 inert += 1;
                 continue;
             }
-            let key = if rows { class_key(model, b, rep, sign, d) } else { Vec::new() };
+            let key = if rows {
+                class_key(model, b, rep, sign, d)
+            } else {
+                Vec::new()
+            };
             let new_class = classes.len();
             let c = if rows {
                 *key_to_class.entry(key).or_insert(new_class)
@@ -224,7 +229,8 @@ impl Network {
                 if self.ndof == 3 {
                     let du = bond_law::sub(u[1], u[0]);
                     let d = scaled(model.bond_normal(b), b.rest_length_m);
-                    let (force_on_i, h) = law::central(d, b.rest_length_m, b.stiffness.kn_n_per_m, du);
+                    let (force_on_i, h) =
+                        law::central(d, b.rest_length_m, b.stiffness.kn_n_per_m, du);
                     return ClassState::Central { force_on_i, h };
                 }
                 let th = [0, 1].map(|e| [3, 4, 5].map(|a| value(c, e, a)));
@@ -243,7 +249,9 @@ impl Network {
             let g: [f64; 12] = match st {
                 ClassState::Central { force_on_i, .. } => {
                     let f = force_on_i;
-                    [-f[0], -f[1], -f[2], f[0], f[1], f[2], 0., 0., 0., 0., 0., 0.]
+                    [
+                        -f[0], -f[1], -f[2], f[0], f[1], f[2], 0., 0., 0., 0., 0., 0.,
+                    ]
                 }
                 ClassState::Parallel { g, .. } => *g,
             };
