@@ -14,7 +14,8 @@ use std::path::PathBuf;
 pub struct RunArgs {
     /// Scene file (TOML), e.g. compare/scenes/paper.toml.
     pub scene: PathBuf,
-    /// Engine: native-implicit (exact small-strain solve), native-explicit, yade, liggghts.
+    /// Engine: native-implicit (exact small-strain solve), native-explicit, native-newton
+    /// (geometrically exact static solve), yade, liggghts.
     #[arg(long, default_value = "native-implicit")]
     pub engine: String,
     /// Output directory (created).

@@ -259,6 +259,23 @@ impl Factored {
         self.check_pivots(model)
     }
 
+    /// What result.json's `info` reports of the factorization: its size, the ordering, the
+    /// reduction and the threads.
+    pub fn info(&self) -> serde_json::Map<String, serde_json::Value> {
+        let mut info = serde_json::Map::new();
+        info.insert(
+            "factor".into(),
+            serde_json::to_value(self.stats).unwrap_or_default(),
+        );
+        info.insert("ordering".into(), "METIS nested dissection".into());
+        info.insert(
+            "reduction".into(),
+            serde_json::to_value(self.reduction()).unwrap_or_default(),
+        );
+        info.insert("threads".into(), rayon::current_num_threads().into());
+        info
+    }
+
     /// The diagonal of the factored (unscaled) matrix, in `dof_index` numbering.
     pub fn diagonal(&self) -> Vec<f64> {
         self.scale.iter().map(|s| 1.0 / (s * s)).collect()
@@ -647,21 +664,11 @@ pub fn solve_with(model: &Model, reduce: bool) -> Result<RunResult> {
     let mut timings = factored.timings_s.clone();
     timings.extend(timer.into_phases());
     let residual = relative_residual(model, &disp, rot.as_deref(), &forces);
-    let mut info = serde_json::Map::new();
-    info.insert(
-        "factor".into(),
-        serde_json::to_value(factored.stats).unwrap_or_default(),
-    );
-    info.insert("ordering".into(), "METIS nested dissection".into());
+    let mut info = factored.info();
     info.insert(
         "linear_solve".into(),
         serde_json::to_value(refinement).unwrap_or_default(),
     );
-    info.insert(
-        "reduction".into(),
-        serde_json::to_value(factored.reduction()).unwrap_or_default(),
-    );
-    info.insert("threads".into(), rayon::current_num_threads().into());
     let result = RunResult {
         engine: "native-implicit".into(),
         kinematics: Kinematics::Linear,

@@ -186,16 +186,7 @@ pub fn solve_detailed(model: &Model, settings: &Settings) -> Result<Solution> {
     let forces = net.bond_forces(model, &state);
     timer.lap("bond forces");
     timings.extend(timer.into_phases());
-    let mut info = serde_json::Map::new();
-    info.insert(
-        "factor".into(),
-        serde_json::to_value(factored.stats).unwrap_or_default(),
-    );
-    info.insert("ordering".into(), "METIS nested dissection".into());
-    info.insert(
-        "reduction".into(),
-        serde_json::to_value(factored.reduction()).unwrap_or_default(),
-    );
+    let mut info = factored.info();
     info.insert("bond_classes".into(), net.summary());
     info.insert(
         "iterations".into(),
@@ -212,7 +203,6 @@ pub fn solve_detailed(model: &Model, settings: &Settings) -> Result<Solution> {
             }
         },
     );
-    info.insert("threads".into(), rayon::current_num_threads().into());
     let result = RunResult {
         engine: NAME.into(),
         kinematics: Kinematics::GeometricallyExact,
