@@ -115,7 +115,37 @@ pub fn main(a: RunArgs) -> Result<i32> {
         );
     } else {
         print!("{}", file.summary());
+        if let Some(line) = geometric_effect(&model, &result, &measures, a.full_model) {
+            println!("{line}");
+        }
         println!("  files in {}", a.out.display());
     }
     Ok(0)
+}
+
+/// For a geometrically exact answer on the reduced model: how far it is from the small-strain
+/// exact solve of the same scene (a fraction of a second to a few seconds), or None when that
+/// solve is not cheap (the full model) or does not apply (failure scenes).
+fn geometric_effect(
+    model: &Model,
+    result: &crate::result::RunResult,
+    measures: &Measures,
+    full_model: bool,
+) -> Option<String> {
+    if full_model
+        || model.is_failure_scene()
+        || result.kinematics != crate::result::Kinematics::GeometricallyExact
+    {
+        return None;
+    }
+    let linear = crate::solver::implicit::solve(model).ok()?;
+    let lin = Measures::of(model, &linear);
+    let rel = |a: f64, b: f64| (a - b) / b;
+    Some(format!(
+        "  geometric effect     {:+.3e} in deflection, {:+.3e} in sigma11 bottom (this answer vs the \
+         small-strain exact solve {:.7e} m)",
+        rel(measures.deflection_m, lin.deflection_m),
+        rel(measures.sigma11_bottom_pa, lin.sigma11_bottom_pa),
+        lin.deflection_m
+    ))
 }

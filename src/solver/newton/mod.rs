@@ -105,10 +105,10 @@ pub fn solve_detailed(model: &Model, settings: &Settings) -> Result<Solution> {
             "increments and max_iterations must be at least 1",
         ));
     }
-    let mut timer = Timer::start();
+    // The first factorization's phases (order, assemble, symbolic, factor) are its own.
     let mut factored = Factored::with_reduction(model, settings.reduce)?;
     let mut timings = factored.timings_s.clone();
-    timer.lap("first factorization");
+    let mut timer = Timer::start();
     let net = Network::new(model, &factored)?;
     timer.lap("bond classes");
     let n = factored.stats.free_dofs;
