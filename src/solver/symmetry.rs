@@ -397,6 +397,72 @@ impl Mirror {
     }
 }
 
+/// Adds the rigid motion that brings every fixed DOF of the full model back to zero. Only the
+/// dropped pins are off zero after a reduced solve; they are statically determinate, so the
+/// motion exists and leaves every force unchanged.
+pub fn restore_pins(model: &Model, disp: &mut [[f64; 3]], mut rot: Option<&mut [[f64; 3]]>) {
+    use nalgebra::{Matrix6, Vector6};
+    let ndof = model.dofs_per_particle();
+    let d = model.lattice.spacing_m;
+    let mut c = [0.0; 3];
+    for p in &model.particles {
+        for k in 0..3 {
+            c[k] += p.position_m[k] / model.particles.len() as f64;
+        }
+    }
+    // Rigid mode m at DOF (p, a); rotations scaled by d to weigh like translations.
+    let mode = |m: usize, p: usize, a: usize| -> f64 {
+        let x = model.particles[p].position_m;
+        let r = [(x[0] - c[0]) / d, (x[1] - c[1]) / d, (x[2] - c[2]) / d];
+        if m < 3 {
+            return if a == m { 1.0 } else { 0.0 };
+        }
+        let mut e = [0.0; 3];
+        e[m - 3] = 1.0;
+        if a < 3 {
+            crate::bond_law::cross(e, r)[a]
+        } else if a - 3 == m - 3 {
+            1.0 / d
+        } else {
+            0.0
+        }
+    };
+    let mut ata = Matrix6::<f64>::zeros();
+    let mut atb = Vector6::<f64>::zeros();
+    for (p, fixed) in model.fixed.iter().enumerate() {
+        for a in 0..ndof {
+            if !fixed[a] {
+                continue;
+            }
+            let v: [f64; 6] = std::array::from_fn(|m| mode(m, p, a));
+            let u = if a < 3 {
+                disp[p][a]
+            } else {
+                rot.as_ref().map(|r| r[p][a - 3]).unwrap_or(0.0)
+            };
+            for i in 0..6 {
+                atb[i] -= v[i] * u;
+                for j in 0..6 {
+                    ata[(i, j)] += v[i] * v[j];
+                }
+            }
+        }
+    }
+    let Some(coef) = ata.cholesky().map(|ch| ch.solve(&atb)) else {
+        return;
+    };
+    for p in 0..model.particles.len() {
+        for a in 0..3 {
+            disp[p][a] += (0..6).map(|m| coef[m] * mode(m, p, a)).sum::<f64>();
+        }
+        if let Some(rot) = rot.as_deref_mut() {
+            for a in 0..3 {
+                rot[p][a] += (0..6).map(|m| coef[m] * mode(m, p, 3 + a)).sum::<f64>();
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
