@@ -5,6 +5,7 @@
 pub mod external;
 pub mod liggghts;
 pub mod native;
+pub mod newton;
 pub mod plane;
 pub mod yade;
 
@@ -95,6 +96,7 @@ pub struct Capabilities {
 pub const ENGINES: &[&Capabilities] = &[
     &native::IMPLICIT,
     &native::EXPLICIT,
+    &newton::CAPABILITIES,
     &yade::CAPABILITIES,
     &liggghts::CAPABILITIES,
 ];
