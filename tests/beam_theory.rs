@@ -114,12 +114,16 @@ fn central_lattice_matches_the_exact_solve_across_widths_depths_and_diagonal_rat
 }
 
 #[test]
-fn parallel_bond_matches_the_exact_solve_for_any_alpha_shear_ratio_and_eq6_reading() {
+fn parallel_bond_matches_the_exact_solve_for_any_alpha_and_shear_ratio() {
+    // Reading (ii) of Eqs. 6-7 (`literal-eq6`) leaves the lattice without bending springs: the
+    // exact solve refuses it as a gear mechanism, so there is no answer to hold the theory to.
+    let literal = "model=\"parallel-bond\"\nalpha=1.0941\nparallel_radius=\"literal-eq6\"";
+    let e = implicit::solve(&beam(literal, 41, 2, 2)).unwrap_err().to_string();
+    assert!(e.contains("mechanism"), "{e}");
     let mut cases = Vec::new();
     let bonds = [
         "model=\"parallel-bond\"\nalpha=1.0941".to_string(),
         "model=\"parallel-bond\"\nalpha=0.2\nparallel_shear_ratio=0.3".to_string(),
-        "model=\"parallel-bond\"\nalpha=1.0941\nparallel_radius=\"literal-eq6\"".to_string(),
         "model=\"parallel-bond\"\nalpha=4.0".to_string(),
     ];
     for (ny, nz) in [(2, 2), (2, 13), (3, 5), (6, 9), (25, 4)] {
