@@ -169,15 +169,19 @@ impl Suite {
         let mut ids = std::collections::BTreeSet::new();
         for (k, rc) in raw_cases.into_iter().enumerate() {
             let at = |f: &str| format!("case[{k}].{f}");
-            let id = c.required(rc.id, &at("id"), "a name of letters, digits, _ and -")?;
-            if id.is_empty()
-                || !id
-                    .chars()
-                    .all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-')
-            {
+            let id = c.required(
+                rc.id,
+                &at("id"),
+                "a name of ASCII letters, digits, -, _ and .",
+            )?;
+            // The id names the case's files: it must be a path component as it stands.
+            if crate::names::path_component(&id) != id {
                 return Err(c.err(
                     &at("id"),
-                    format!("\"{id}\" (accepted: letters, digits, _ and -)"),
+                    format!(
+                        "\"{id}\" cannot name a file (accepted: ASCII letters, digits, -, _ and ., \
+                         not starting with a dot)"
+                    ),
                 ));
             }
             if !ids.insert(id.clone()) {
@@ -370,6 +374,17 @@ mod tests {
         load_scale = 1e-3
         tolerance = { deflection = 1e-5 }
     "#;
+
+    #[test]
+    fn every_shipped_suite_loads() {
+        // The nightly suite's case ids hold dots (r0.5mm_parallel): ids are checked by the one
+        // path-component rule, which keeps them.
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("compare");
+        for name in ["quick.toml", "paper.toml", "nightly.toml"] {
+            let s = Suite::load(&dir.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert!(!s.cases.is_empty(), "{name}");
+        }
+    }
 
     #[test]
     fn a_good_suite_parses() {
