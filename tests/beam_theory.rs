@@ -118,7 +118,9 @@ fn parallel_bond_matches_the_exact_solve_for_any_alpha_and_shear_ratio() {
     // Reading (ii) of Eqs. 6-7 (`literal-eq6`) leaves the lattice without bending springs: the
     // exact solve refuses it as a gear mechanism, so there is no answer to hold the theory to.
     let literal = "model=\"parallel-bond\"\nalpha=1.0941\nparallel_radius=\"literal-eq6\"";
-    let e = implicit::solve(&beam(literal, 41, 2, 2)).unwrap_err().to_string();
+    let e = implicit::solve(&beam(literal, 41, 2, 2))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("mechanism"), "{e}");
     let mut cases = Vec::new();
     let bonds = [
