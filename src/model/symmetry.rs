@@ -466,18 +466,13 @@ pub fn restore_pins(model: &Model, disp: &mut [[f64; 3]], mut rot: Option<&mut [
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::spec::Scene;
+    use crate::testkit::{bond_table, Beam};
 
     fn model(nx: usize, ny: usize) -> Model {
-        let s = Scene::from_toml(
-            &format!(
-                "[lattice]\nnx={nx}\nny={ny}\nnz=3\nspacing_m=0.001\n[material]\nyoungs_modulus_pa=1e8\n\
-                 [bond]\nmodel=\"parallel-bond\"\nalpha=1.0\n[load]\ntotal_force_n=1.0\n"
-            ),
-            "t",
-        )
-        .unwrap();
-        Model::from_scene(&s).unwrap()
+        Beam::unit("parallel-bond", nx, ny, 3)
+            .bond_toml(&bond_table("parallel-bond", 1.0))
+            .file("t")
+            .model()
     }
 
     #[test]
@@ -494,16 +489,7 @@ mod tests {
     #[test]
     fn central_beams_are_quartered() {
         for (nx, ny, reps) in [(10, 4, 5 * 2 * 3), (11, 5, 6 * 3 * 3)] {
-            let mut m = model(nx, ny);
-            let s = Scene::from_toml(
-                &format!(
-                    "[lattice]\nnx={nx}\nny={ny}\nnz=3\nspacing_m=0.001\n[material]\nyoungs_modulus_pa=1e8\n\
-                     [bond]\nmodel=\"central\"\n[load]\ntotal_force_n=1.0\n"
-                ),
-                "t",
-            )
-            .unwrap();
-            m = Model::from_scene(&s).unwrap_or(m);
+            let m = Beam::unit("central", nx, ny, 3).file("t").model();
             let r = Reduction::analyse(&m);
             assert_eq!(
                 r.planes,

@@ -2,14 +2,10 @@ use super::*;
 use crate::solver::implicit;
 
 fn scene(e_pa: f64) -> Scene {
-    Scene::from_toml(
-        &format!(
-            "[lattice]\nnx = 30\nny = 4\nnz = 4\nspacing_m = 0.0005\n[material]\nyoungs_modulus_pa = {e_pa:e}\n\
-             [bond]\nmodel = \"parallel-bond\"\nalpha = 1.0941\n[load]\ntotal_force_n = 0.98\n"
-        ),
-        "small",
-    )
-    .unwrap()
+    crate::testkit::Beam::paper("parallel-bond", 30, 4, 4)
+        .youngs_modulus_pa(e_pa)
+        .file("small")
+        .scene()
 }
 
 fn small_spec() -> CalibrationSpec {

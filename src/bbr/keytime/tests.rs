@@ -5,14 +5,10 @@ use crate::model::spec::Scene;
 use crate::solver::implicit;
 
 fn scene(e_pa: f64) -> Scene {
-    Scene::from_toml(
-        &format!(
-            "[lattice]\nnx = 24\nny = 3\nnz = 3\nspacing_m = 0.0005\n[material]\nyoungs_modulus_pa = {e_pa:e}\n\
-             [bond]\nmodel = \"parallel-bond\"\nalpha = 1.0941\n[load]\ntotal_force_n = 0.98\n"
-        ),
-        "small",
-    )
-    .unwrap()
+    crate::testkit::Beam::paper("parallel-bond", 24, 3, 3)
+        .youngs_modulus_pa(e_pa)
+        .file("small")
+        .scene()
 }
 
 fn preset(name: &str) -> NamedMaterial {
