@@ -1,6 +1,6 @@
-//! Generates one test per (case, engine pair) of compare/quick.toml for
+//! Generates one test per (case, engine) of compare/quick.toml for
 //! `cargo test --features crosscheck` (tests/crosscheck.rs includes the file), so that a failing
-//! test's name says which scene and which engines disagree.
+//! test's name says which scene and which engine disagrees; its message names the partner.
 
 use std::fmt::Write as _;
 
@@ -49,32 +49,16 @@ fn main() {
             .and_then(|v| v.as_array())
             .map(|a| a.iter().filter_map(|e| e.as_str()).collect())
             .unwrap_or_default();
-        let linear = case.get("regime").and_then(|v| v.as_str()) == Some("linear");
-        // The same pairs as crosscheck::compare::pairs.
-        let mut pairs = Vec::new();
-        if linear {
-            for e in &engines {
-                if *e != "native-implicit" {
-                    pairs.push((*e, "native-implicit"));
-                }
-            }
-        } else {
-            let exact: Vec<&str> = engines
-                .iter()
-                .copied()
-                .filter(|e| *e != "native-implicit")
-                .collect();
-            for (k, a) in exact.iter().enumerate() {
-                for b in &exact[k + 1..] {
-                    pairs.push((*a, *b));
-                }
-            }
-        }
-        // One module per case: the test is named `case::a_vs_b`.
-        let _ = writeln!(out, "mod {} {{\n    use super::check_pair;", ident(id));
-        for (a, b) in pairs {
-            let name = format!("{}_vs_{}", ident(a), ident(b));
-            let _ = writeln!(out, "    #[test]\n    fn {name}() {{\n        check_pair(\"{id}\", \"{a}\", \"{b}\");\n    }}");
+        // One test per engine: it checks every pair of crosscheck::compare::pairs the engine is
+        // in (which pairs a case compares follows from the engines' capabilities, decided at
+        // run time, not here from their names).
+        let _ = writeln!(out, "mod {} {{\n    use super::check_engine;", ident(id));
+        for e in engines {
+            let _ = writeln!(
+                out,
+                "    #[test]\n    fn {}() {{\n        check_engine(\"{id}\", \"{e}\");\n    }}",
+                ident(e)
+            );
         }
         let _ = writeln!(out, "}}\n");
     }

@@ -64,6 +64,29 @@ pub fn pairs(case: &Case) -> Vec<(String, String)> {
     out
 }
 
+/// The run a case's engines are shown against in the report's summary and plots: in the linear
+/// regime the exact small-strain solve; at full load the native geometrically exact static
+/// solve when the case ran it, else a native geometrically exact engine, else any geometrically
+/// exact one. Only runs that ran and converged qualify; None when no run does.
+pub fn reference_record<'a>(case: &Case, records: &'a [RunRecord]) -> Option<&'a RunRecord> {
+    let usable = |r: &&RunRecord| r.status == RunStatus::Ran && r.converged != Some(false);
+    let caps = |r: &RunRecord| crate::engine::capabilities(&r.engine);
+    let native = |r: &RunRecord| caps(r).is_some_and(|c| !c.external);
+    let direct = |r: &RunRecord| caps(r).is_some_and(|c| c.static_solve && !c.external);
+    let of = |k: Kinematics| move |r: &&RunRecord| r.kinematics == Some(k);
+    let ran = || records.iter().filter(usable);
+    match case.regime {
+        Regime::Linear => ran().filter(of(Kinematics::Linear)).find(|r| direct(r)),
+        Regime::Full => {
+            let exact = || ran().filter(of(Kinematics::GeometricallyExact));
+            exact()
+                .find(|r| direct(r))
+                .or_else(|| exact().find(|r| native(r)))
+                .or_else(|| exact().next())
+        }
+    }
+}
+
 /// Rows comparing engines `a` and `b` on `case`.
 pub fn engine_rows(case: &Case, a: &RunRecord, b: &RunRecord) -> Vec<Row> {
     let note = match case.regime {

@@ -2,6 +2,7 @@
 //! Rust code, compared engine against engine and against theory, written as an agreement report.
 
 pub mod compare;
+pub mod plots;
 pub mod record;
 pub mod report;
 pub mod suite;
@@ -314,8 +315,9 @@ pub fn case_rows(cr: &CaseReport) -> Vec<Row> {
     rows
 }
 
-/// Runs a suite (or one shard of it), writing report.json after every finished engine run and the
-/// full report (md, json, csv, svg) at the end.
+/// Runs a suite (or one shard of it), writing report.json, report.md (marked partial) and the
+/// case's plots after every finished engine run, and the full report (md, json, csv, svg) at the
+/// end.
 pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
     let start = std::time::Instant::now();
@@ -431,10 +433,8 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
                 cr.rows = case_rows(cr);
                 rep.wall_time_s = start.elapsed().as_secs_f64();
                 rep.refresh_verdict();
-                // Partial results survive an interrupted suite.
-                if let Err(e) =
-                    crate::report::output::write_json(&opts.out.join("report.json"), &*rep)
-                {
+                // Partial results survive an interrupted suite, readable as they come.
+                if let Err(e) = report::write_progress(&opts.out, &rep, *ci) {
                     *write_error.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
                 }
                 drop(rep);

@@ -1,16 +1,17 @@
 //! The agreement report: report.md (tables to read), report.json (everything, for scripts),
-//! rows.csv and runs.csv, and per case three SVG plots.
+//! rows.csv and runs.csv, and per case four SVG plots (plots.rs).
 
-use super::compare::Verdict;
-use super::record::{RunRecord, RunStatus};
+use super::compare::{reference_record, Verdict};
+use super::plots::{plot_file, write_plots};
+use super::record::RunStatus;
 use super::suite::Regime;
 use super::{CaseReport, Report};
 use crate::error::{Error, Result};
-use crate::report::plot::{Chart, Mark};
-use crate::result::Kinematics;
 use std::fmt::Write as _;
 use std::path::Path;
 
+/// Writes the whole report into `dir`: report.json, rows.csv, runs.csv, every case's plots and
+/// report.md.
 pub fn write_all(dir: &Path, rep: &Report) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     crate::report::output::write_json(&dir.join("report.json"), rep)?;
@@ -19,9 +20,25 @@ pub fn write_all(dir: &Path, rep: &Report) -> Result<()> {
     for c in &rep.cases {
         write_plots(dir, c)?;
     }
-    let md = markdown(rep);
+    write_markdown(dir, rep)
+}
+
+/// Writes what a running suite has so far: report.json, report.md (which says it is partial
+/// while a case is incomplete) and the plots of case `case` (the one whose run just finished).
+pub fn write_progress(dir: &Path, rep: &Report, case: usize) -> Result<()> {
+    crate::report::output::write_json(&dir.join("report.json"), rep)?;
+    if let Some(c) = rep.cases.get(case) {
+        write_plots(dir, c)?;
+    }
+    write_markdown(dir, rep)
+}
+
+fn write_markdown(dir: &Path, rep: &Report) -> Result<()> {
     let path = dir.join("report.md");
-    std::fs::write(&path, md).map_err(|e| Error::io(&path, e))
+    // Written beside and renamed: a reader never sees half a file.
+    let tmp = dir.join(".report.md.tmp");
+    std::fs::write(&tmp, markdown(rep)).map_err(|e| Error::io(&tmp, e))?;
+    std::fs::rename(&tmp, &path).map_err(|e| Error::io(&path, e))
 }
 
 fn fmt_opt(v: Option<f64>, digits: usize) -> String {
@@ -51,10 +68,26 @@ pub fn markdown(rep: &Report) -> String {
     if !rep.description.is_empty() {
         let _ = writeln!(s, "{}\n", rep.description);
     }
+    let done = rep.cases.iter().filter(|c| c.complete).count();
+    if done < rep.cases.len() {
+        let _ = writeln!(
+            s,
+            "**PARTIAL REPORT: {done} of {} cases complete.** The suite is still running, or was \
+             stopped before it finished; the verdict below covers only what has run and is not \
+             the suite's.\n",
+            rep.cases.len()
+        );
+    }
     let _ = writeln!(
         s,
         "**{}** - {} rows: {} PASS, {} FAIL, {} info; {} cases{}; wall time {:.1} s.\n",
-        if rep.passed { "PASS" } else { "FAIL" },
+        if done < rep.cases.len() {
+            "INCOMPLETE"
+        } else if rep.passed {
+            "PASS"
+        } else {
+            "FAIL"
+        },
         rows.len(),
         count(Verdict::Pass),
         count(Verdict::Fail),
@@ -68,9 +101,13 @@ pub fn markdown(rep: &Report) -> String {
     let _ = writeln!(
         s,
         "Relative differences are (a - b) / b. Linear-regime rows hold every engine against the exact \
-         small-strain solve (native-implicit) at a scaled-down load; full-load rows hold the geometrically \
-         exact engines (native-explicit, YADE, LIGGGHTS) against each other. Theory rows say how far each \
-         engine is from Eq. 8 and beam theory; they pass or fail only where the suite gives a tolerance.\n"
+         small-strain solve at a scaled-down load; full-load rows hold the geometrically exact engines \
+         against each other. Each case opens with a summary: one column per engine, its measures and \
+         their difference to the case's reference run (the exact small-strain solve in the linear \
+         regime; at full load the native geometrically exact static solve when the case runs it, else \
+         the native explicit engine), its verdict over every row it is in, steps, residual and time. \
+         Theory rows say how far each engine is from Eq. 8 and beam theory; they pass or fail only \
+         where the suite gives a tolerance.\n"
     );
     for c in &rep.cases {
         case_markdown(&mut s, c);
@@ -99,6 +136,7 @@ fn case_markdown(s: &mut String, c: &CaseReport) {
             " **Incomplete: some engines did not finish.**"
         }
     );
+    summary_table(s, c);
     let _ = writeln!(
         s,
         "| engine | model run | kinematics | deflection (m) | sigma11 bottom (Pa) | sigma11 top (Pa) | S Eq. 14 (Pa) | steps | residual | wall (s) | ns/bond/step |"
@@ -198,8 +236,86 @@ fn case_markdown(s: &mut String, c: &CaseReport) {
     let id = &c.case.id;
     let _ = writeln!(
         s,
-        "\n![deflection along the span]({id}_deflection.svg) ![sigma11 through the depth]({id}_sigma11.svg) ![time against error]({id}_time_error.svg)\n"
+        "\n![deflection along the span]({}) ![difference to the reference along the span]({}) \
+         ![sigma11 through the depth]({}) ![time against error]({})\n",
+        plot_file(id, "deflection"),
+        plot_file(id, "deflection_difference"),
+        plot_file(id, "sigma11"),
+        plot_file(id, "time_error"),
     );
+}
+
+/// The case at a glance: one column per engine; its deflection and sigma11 with their difference
+/// to the reference run, its verdict over every row it is in, steps, residual and wall time.
+fn summary_table(s: &mut String, c: &CaseReport) {
+    if c.records.is_empty() {
+        return;
+    }
+    let reference = reference_record(&c.case, &c.records);
+    let _ = writeln!(
+        s,
+        "Summary (reference: {}).\n",
+        reference.map_or("none ran".to_string(), |r| r.engine.clone())
+    );
+    let mut head = String::from("| |");
+    let mut rule = String::from("|---|");
+    for r in &c.records {
+        let _ = write!(head, " {} |", r.engine);
+        rule.push_str("---|");
+    }
+    let _ = writeln!(s, "{head}\n{rule}");
+    let mut line = |label: &str, cell: &dyn Fn(&super::record::RunRecord) -> String| {
+        let mut l = format!("| {label} |");
+        for r in &c.records {
+            let _ = write!(l, " {} |", cell(r));
+        }
+        let _ = writeln!(s, "{l}");
+    };
+    for (label, measure, digits) in [
+        ("deflection (m)", "deflection", 7),
+        ("sigma11 bottom (Pa)", "sigma11_bottom", 6),
+        ("sigma11 top (Pa)", "sigma11_top", 6),
+    ] {
+        line(label, &|r| fmt_opt(r.measure(measure), digits));
+        line("  vs reference", &|r| match reference {
+            Some(x) if x.engine == r.engine => "reference".into(),
+            Some(x) => match (r.measure(measure), x.measure(measure)) {
+                (Some(a), Some(b)) if b != 0.0 => pct(Some((a - b) / b)),
+                _ => "-".into(),
+            },
+            None => "-".into(),
+        });
+    }
+    line("verdict", &|r| {
+        let mine = c
+            .rows
+            .iter()
+            .filter(|row| row.a == r.engine || row.b == r.engine);
+        let verdicts: Vec<Verdict> = mine.map(|row| row.verdict).collect();
+        if verdicts.contains(&Verdict::Fail) {
+            "**FAIL**".into()
+        } else if r.status == RunStatus::NotApplicable {
+            "not run".into()
+        } else if verdicts.contains(&Verdict::Pass) {
+            "PASS".into()
+        } else if c.complete {
+            "info".into()
+        } else {
+            "pending".into()
+        }
+    });
+    line("steps", &|r| match (r.status, r.steps) {
+        (RunStatus::Ran, Some(n)) => n.to_string(),
+        (RunStatus::Ran, None) => "direct".into(),
+        _ => "-".into(),
+    });
+    line("residual", &|r| fmt_opt(r.residual, 1));
+    line("wall (s)", &|r| {
+        r.wall_time_s
+            .map(|t| format!("{t:.2}"))
+            .unwrap_or_else(|| "-".into())
+    });
+    let _ = writeln!(s);
 }
 
 fn write_rows_csv(path: &Path, rep: &Report) -> Result<()> {
@@ -280,126 +396,4 @@ fn write_runs_csv(path: &Path, rep: &Report) -> Result<()> {
         }
     }
     w.flush().map_err(|e| Error::io(path, e))
-}
-
-/// Deflection along the span, sigma11 through the depth with the linear Eq. 8 profile, and time
-/// against error for every engine of a case.
-fn write_plots(dir: &Path, c: &CaseReport) -> Result<()> {
-    let ran: Vec<_> = c
-        .records
-        .iter()
-        .filter(|r| r.status == RunStatus::Ran)
-        .collect();
-    if ran.is_empty() {
-        return Ok(());
-    }
-    let id = &c.case.id;
-    let mut defl = Chart::new(
-        &format!("{id}: deflection along the span"),
-        "x (mm)",
-        "downward displacement of the bottom layer (mm)",
-    );
-    for (k, r) in ran.iter().enumerate() {
-        let pts = r
-            .deflection_profile
-            .iter()
-            .map(|&(x, d)| (x * 1e3, d * 1e3))
-            .collect();
-        defl = defl.series(
-            &r.engine,
-            pts,
-            if k == 0 { Mark::Line } else { Mark::Points },
-        );
-    }
-    defl.write_svg(&dir.join(crate::names::path_component(&format!(
-        "{id}_deflection.svg"
-    ))))?;
-
-    let mut sig = Chart::new(
-        &format!("{id}: sigma11 through the depth at midspan"),
-        "sigma11 (kPa)",
-        "height above mid-plane z (mm)",
-    );
-    if let Some(t) = &c.theory {
-        // Eq. 8 gives the outer fibre; beam theory is linear in z.
-        let h = t.height_m;
-        sig = sig.series(
-            "Eq. 8, linear in z",
-            vec![
-                (-t.eq8_pa * 1e-3, -h / 2.0 * 1e3),
-                (t.eq8_pa * 1e-3, h / 2.0 * 1e3),
-            ],
-            Mark::DashedLine,
-        );
-    }
-    for r in &ran {
-        let pts = r
-            .sigma11_layers_pa
-            .iter()
-            .zip(&r.layer_z_m)
-            .map(|(&s, &z)| (s * 1e-3, z * 1e3))
-            .collect();
-        sig = sig.series(&r.engine, pts, Mark::LineAndPoints);
-    }
-    sig.write_svg(&dir.join(crate::names::path_component(&format!("{id}_sigma11.svg"))))?;
-
-    // Error of the deflection against the case's reference, over the run's wall time.
-    // Linear: the small-strain solve; full: a native geometrically exact run, else any.
-    let exact = |r: &RunRecord| r.kinematics == Some(Kinematics::GeometricallyExact);
-    let native =
-        |r: &RunRecord| crate::engine::capabilities(&r.engine).is_some_and(|c| !c.external);
-    let reference = match c.case.regime {
-        Regime::Linear => ran
-            .iter()
-            .find(|r| r.kinematics == Some(Kinematics::Linear)),
-        Regime::Full => ran
-            .iter()
-            .find(|r| exact(r) && native(r))
-            .or_else(|| ran.iter().find(|r| exact(r))),
-    }
-    .and_then(|r| r.deflection_m);
-    let mut te = Chart::new(
-        &format!("{id}: time against error"),
-        "wall time (s)",
-        "|deflection - reference| / reference",
-    )
-    .log_y();
-    let mut any = false;
-    if let Some(reference) = reference {
-        for r in &ran {
-            let (Some(steps), Some(wall)) = (r.steps, r.wall_time_s) else {
-                if let (Some(d), Some(wall)) = (r.deflection_m, r.wall_time_s) {
-                    let e = ((d - reference) / reference).abs().max(1e-16);
-                    te = te.series(
-                        &format!("{} (direct)", r.engine),
-                        vec![(wall, e)],
-                        Mark::Points,
-                    );
-                    any = true;
-                }
-                continue;
-            };
-            let per_step = wall / steps.max(1) as f64;
-            let pts: Vec<(f64, f64)> = r
-                .history
-                .iter()
-                .map(|&(step, d)| {
-                    (
-                        step as f64 * per_step,
-                        ((d - reference) / reference).abs().max(1e-16),
-                    )
-                })
-                .collect();
-            if !pts.is_empty() {
-                te = te.series(&r.engine, pts, Mark::Line);
-                any = true;
-            }
-        }
-    }
-    if any {
-        te.write_svg(&dir.join(crate::names::path_component(&format!(
-            "{id}_time_error.svg"
-        ))))?;
-    }
-    Ok(())
 }

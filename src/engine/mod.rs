@@ -90,6 +90,9 @@ pub struct Capabilities {
     pub uses_mpi: bool,
     /// It runs an outside code (through [`external`]); the native solvers do not.
     pub external: bool,
+    /// It solves the static equilibrium directly (a factorization, Newton's method), not by
+    /// stepping in time: a native one is the reference of its kinematics ([`static_reference`]).
+    pub static_solve: bool,
 }
 
 /// Every engine, in the order `--engine` lists them. Adding an engine is one line here.
@@ -119,11 +122,16 @@ pub fn capabilities(name: &str) -> Option<&'static Capabilities> {
 
 /// The engine whose answer is the exact small-strain solve: the reference of the linear regime.
 pub fn small_strain_reference() -> &'static Capabilities {
+    static_reference(Kinematics::Linear).expect("the registry holds a native small-strain solve")
+}
+
+/// The native static solve of `kinematics` (the exact answer the time-stepping engines of that
+/// kinematics converge to), if the registry has one.
+pub fn static_reference(kinematics: Kinematics) -> Option<&'static Capabilities> {
     ENGINES
         .iter()
         .copied()
-        .find(|c| c.kinematics == Kinematics::Linear && !c.external)
-        .expect("the registry holds a native small-strain engine")
+        .find(|c| c.kinematics == kinematics && c.static_solve && !c.external)
 }
 
 pub fn by_name(name: &str) -> Result<Box<dyn Engine>> {

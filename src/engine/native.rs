@@ -16,6 +16,7 @@ pub const IMPLICIT: Capabilities = Capabilities {
     runs_failure_scenes: false,
     uses_mpi: false,
     external: false,
+    static_solve: true,
 };
 
 /// The explicit solver's registry row.
@@ -28,6 +29,7 @@ pub const EXPLICIT: Capabilities = Capabilities {
     runs_failure_scenes: true,
     uses_mpi: false,
     external: false,
+    static_solve: false,
 };
 
 /// Exact static solve with a sparse Cholesky factorization (small strain).

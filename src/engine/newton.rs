@@ -19,6 +19,7 @@ pub const CAPABILITIES: Capabilities = Capabilities {
     runs_failure_scenes: false,
     uses_mpi: false,
     external: false,
+    static_solve: true,
 };
 
 /// `--set` keys native-newton reads.

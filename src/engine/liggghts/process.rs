@@ -385,6 +385,7 @@ pub const CAPABILITIES: Capabilities = Capabilities {
     runs_failure_scenes: false,
     uses_mpi: true,
     external: true,
+    static_solve: false,
 };
 
 impl Engine for Liggghts {

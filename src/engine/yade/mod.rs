@@ -353,6 +353,7 @@ pub const CAPABILITIES: Capabilities = Capabilities {
     runs_failure_scenes: false,
     uses_mpi: false,
     external: true,
+    static_solve: false,
 };
 
 impl Engine for Yade {

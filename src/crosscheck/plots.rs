@@ -1,0 +1,229 @@
+//! The SVG plots of one case of the agreement report: deflection along the span, each engine's
+//! difference to the reference along the span (log scale), sigma11 through the depth with the
+//! linear Eq. 8 profile, and time against error.
+
+use super::compare::reference_record;
+use super::record::{RunRecord, RunStatus};
+use super::CaseReport;
+use crate::error::Result;
+use crate::report::plot::{Chart, Mark};
+use std::path::Path;
+
+/// Smallest value a log-scale axis shows (differences below it are drawn there).
+const LOG_FLOOR: f64 = 1e-16;
+
+/// File name of a case's plot `what` (e.g. "deflection").
+pub fn plot_file(case_id: &str, what: &str) -> String {
+    crate::names::path_component(&format!("{case_id}_{what}.svg"))
+}
+
+/// Writes the case's plots into `dir` (none when no engine ran).
+pub fn write_plots(dir: &Path, c: &CaseReport) -> Result<()> {
+    let ran: Vec<&RunRecord> = c
+        .records
+        .iter()
+        .filter(|r| r.status == RunStatus::Ran)
+        .collect();
+    if ran.is_empty() {
+        return Ok(());
+    }
+    let id = &c.case.id;
+    let reference = reference_record(&c.case, &c.records);
+
+    let mut defl = Chart::new(
+        &format!("{id}: deflection along the span"),
+        "x (mm)",
+        "downward displacement of the bottom layer (mm)",
+    );
+    for (k, r) in ran.iter().enumerate() {
+        let pts = r
+            .deflection_profile
+            .iter()
+            .map(|&(x, d)| (x * 1e3, d * 1e3))
+            .collect();
+        defl = defl.series(
+            &r.engine,
+            pts,
+            if k == 0 { Mark::Line } else { Mark::Points },
+        );
+    }
+    defl.write_svg(&dir.join(plot_file(id, "deflection")))?;
+
+    if let Some(reference) = reference {
+        let mut diff = Chart::new(
+            &format!("{id}: difference to {} along the span", reference.engine),
+            "x (mm)",
+            &format!(
+                "|u(x) - u_{}(x)| / |u_{} at midspan|",
+                reference.engine, reference.engine
+            ),
+        )
+        .log_y();
+        let mut any = false;
+        for r in ran.iter().filter(|r| r.engine != reference.engine) {
+            let pts: Vec<(f64, f64)> = profile_difference(
+                &r.deflection_profile,
+                &reference.deflection_profile,
+                reference.deflection_m,
+            )
+            .into_iter()
+            .map(|(x, e)| (x * 1e3, e.max(LOG_FLOOR)))
+            .collect();
+            if !pts.is_empty() {
+                diff = diff.series(&r.engine, pts, Mark::LineAndPoints);
+                any = true;
+            }
+        }
+        if any {
+            diff.write_svg(&dir.join(plot_file(id, "deflection_difference")))?;
+        }
+    }
+
+    let mut sig = Chart::new(
+        &format!("{id}: sigma11 through the depth at midspan"),
+        "sigma11 (kPa)",
+        "height above mid-plane z (mm)",
+    );
+    if let Some(t) = &c.theory {
+        // Eq. 8 gives the outer fibre; beam theory is linear in z.
+        let h = t.height_m;
+        sig = sig.series(
+            "Eq. 8, linear in z",
+            vec![
+                (-t.eq8_pa * 1e-3, -h / 2.0 * 1e3),
+                (t.eq8_pa * 1e-3, h / 2.0 * 1e3),
+            ],
+            Mark::DashedLine,
+        );
+    }
+    for r in &ran {
+        let pts = r
+            .sigma11_layers_pa
+            .iter()
+            .zip(&r.layer_z_m)
+            .map(|(&s, &z)| (s * 1e-3, z * 1e3))
+            .collect();
+        sig = sig.series(&r.engine, pts, Mark::LineAndPoints);
+    }
+    sig.write_svg(&dir.join(plot_file(id, "sigma11")))?;
+
+    // Error of the deflection against the case's reference, over the run's wall time.
+    let mut te = Chart::new(
+        &format!("{id}: time against error"),
+        "wall time (s)",
+        &format!(
+            "|deflection - reference| / reference ({})",
+            reference.map_or("none", |r| r.engine.as_str())
+        ),
+    )
+    .log_y();
+    let mut any = false;
+    if let Some(reference) = reference.and_then(|r| r.deflection_m) {
+        for r in &ran {
+            let (Some(steps), Some(wall)) = (r.steps, r.wall_time_s) else {
+                if let (Some(d), Some(wall)) = (r.deflection_m, r.wall_time_s) {
+                    let e = ((d - reference) / reference).abs().max(LOG_FLOOR);
+                    te = te.series(
+                        &format!("{} (direct)", r.engine),
+                        vec![(wall, e)],
+                        Mark::Points,
+                    );
+                    any = true;
+                }
+                continue;
+            };
+            let per_step = wall / steps.max(1) as f64;
+            let pts: Vec<(f64, f64)> = r
+                .history
+                .iter()
+                .map(|&(step, d)| {
+                    (
+                        step as f64 * per_step,
+                        ((d - reference) / reference).abs().max(LOG_FLOOR),
+                    )
+                })
+                .collect();
+            if !pts.is_empty() {
+                te = te.series(&r.engine, pts, Mark::Line);
+                any = true;
+            }
+        }
+    }
+    if any {
+        te.write_svg(&dir.join(plot_file(id, "time_error")))?;
+    }
+    Ok(())
+}
+
+/// |u(x) - u_ref(x)| / |u_ref at midspan| at every x of `profile` (x in m, u in m) that lies within
+/// the reference profile's span; u_ref is interpolated linearly between its points. Empty when
+/// the reference has fewer than two points or its midspan deflection is zero or missing.
+pub fn profile_difference(
+    profile: &[(f64, f64)],
+    reference: &[(f64, f64)],
+    reference_midspan_m: Option<f64>,
+) -> Vec<(f64, f64)> {
+    let Some(scale) = reference_midspan_m.map(f64::abs).filter(|s| *s > 0.0) else {
+        return Vec::new();
+    };
+    let mut refs: Vec<(f64, f64)> = reference
+        .iter()
+        .copied()
+        .filter(|(x, u)| x.is_finite() && u.is_finite())
+        .collect();
+    refs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if refs.len() < 2 {
+        return Vec::new();
+    }
+    let (lo, hi) = (refs[0].0, refs[refs.len() - 1].0);
+    let tol = 1e-9 * (hi - lo).abs().max(f64::MIN_POSITIVE);
+    profile
+        .iter()
+        .filter(|(x, u)| x.is_finite() && u.is_finite() && *x >= lo - tol && *x <= hi + tol)
+        .map(|&(x, u)| {
+            let k = refs.partition_point(|p| p.0 < x).clamp(1, refs.len() - 1);
+            let ((x0, u0), (x1, u1)) = (refs[k - 1], refs[k]);
+            let t = if x1 > x0 { (x - x0) / (x1 - x0) } else { 0.0 };
+            let u_ref = u0 + t * (u1 - u0);
+            (x, (u - u_ref).abs() / scale)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn difference_on_the_same_points_is_pointwise_over_the_midspan_value() {
+        // u_ref = x (1 - x) on [0, 1], midspan 0.25; u = u_ref + 1e-6 x.
+        let xs: Vec<f64> = (0..=10).map(|k| k as f64 / 10.0).collect();
+        let reference: Vec<(f64, f64)> = xs.iter().map(|&x| (x, x * (1.0 - x))).collect();
+        let profile: Vec<(f64, f64)> = xs.iter().map(|&x| (x, x * (1.0 - x) + 1e-6 * x)).collect();
+        let d = profile_difference(&profile, &reference, Some(0.25));
+        assert_eq!(d.len(), 11);
+        for (&(x, e), &x0) in d.iter().zip(&xs) {
+            assert_eq!(x, x0);
+            assert!((e - 4e-6 * x).abs() < 1e-15, "x {x}: {e}");
+        }
+    }
+
+    #[test]
+    fn difference_interpolates_the_reference_and_drops_points_outside_it() {
+        // A linear reference is interpolated exactly: u = 2x against u_ref = 2x -> zero.
+        let reference = vec![(0.0, 0.0), (1.0, 2.0), (2.0, 4.0)];
+        let profile = vec![(0.5, 1.0), (1.5, 3.0 + 0.02), (2.5, 5.0)];
+        let d = profile_difference(&profile, &reference, Some(-2.0));
+        assert_eq!(d.len(), 2, "x = 2.5 is beyond the reference: {d:?}");
+        assert!(d[0].1.abs() < 1e-15);
+        assert!((d[1].1 - 0.01).abs() < 1e-15);
+    }
+
+    #[test]
+    fn no_difference_without_a_usable_reference() {
+        let p = vec![(0.0, 1.0), (1.0, 1.0)];
+        assert!(profile_difference(&p, &p, None).is_empty());
+        assert!(profile_difference(&p, &p, Some(0.0)).is_empty());
+        assert!(profile_difference(&p, &p[..1], Some(1.0)).is_empty());
+    }
+}
