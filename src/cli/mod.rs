@@ -6,6 +6,7 @@ mod calibrate;
 mod crosscheck;
 mod fail;
 mod fit;
+mod load_steps;
 mod run;
 mod study;
 

@@ -47,6 +47,11 @@ pub struct RunArgs {
     /// Print result.json to stdout instead of the summary.
     #[arg(long)]
     pub json: bool,
+    /// Also solve at 1/N, 2/N, ... of the load, each from the unloaded state, and write the
+    /// load-deflection curve (load_deflection.csv and .svg) with the small-strain line beside it
+    /// (with native-newton: the exact curve and its geometric stiffening). 1 to 1000.
+    #[arg(long, allow_negative_numbers = true)]
+    pub load_steps: Option<i64>,
     /// Exit 0 even when the engine's convergence criterion is not met (a fixed number of steps,
     /// a dynamics run); the result is marked not converged either way. Without it such a run
     /// exits with status 3.
@@ -69,6 +74,17 @@ pub fn main(a: RunArgs) -> Result<i32> {
             format!("{} is out of range (accepted: > 0 s)", a.time_limit),
         ));
     }
+    let load_steps = match a.load_steps {
+        None => None,
+        Some(n) if (1..=1000).contains(&n) => Some(n as usize),
+        Some(n) => {
+            return Err(Error::input(
+                "--load-steps",
+                "load_steps",
+                format!("{n} is out of range (accepted: 1 to 1000)"),
+            ))
+        }
+    };
     // Checked and made before any work: an unusable --out is reported now, not after the solve.
     let out = OutDir::prepare(&a.out)?;
     let mut timer = Timer::start();
@@ -108,6 +124,23 @@ pub fn main(a: RunArgs) -> Result<i32> {
         file.timings_s.insert(k, v.into());
         file.wall_time_s += v;
     }
+    let curve_converged = match load_steps {
+        Some(n) => {
+            let curve = super::load_steps::run_curve(
+                &model,
+                eng.as_ref(),
+                &opts,
+                n,
+                (&result, &measures, result.total_time_s()),
+            )?;
+            super::load_steps::write(out.path(), &model, eng.name(), &curve)?;
+            if !a.json {
+                print!("{}", super::load_steps::table(&curve));
+            }
+            curve.iter().all(|p| p.converged)
+        }
+        None => true,
+    };
     output::write_json(&out.path().join("result.json"), &file)?;
     let replaced = out.commit()?;
     if a.json {
@@ -124,6 +157,15 @@ pub fn main(a: RunArgs) -> Result<i32> {
     }
     if let Some(note) = replaced {
         eprintln!("{note}");
+    }
+    if !curve_converged {
+        eprintln!(
+            "NOT CONVERGED: a point of the load-deflection curve did not meet its engine's \
+             criterion (load_deflection.csv, column converged)"
+        );
+        if !a.accept_unconverged {
+            return Ok(super::EXIT_NOT_CONVERGED);
+        }
     }
     Ok(super::convergence_exit(
         &result.convergence,
