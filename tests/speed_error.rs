@@ -146,3 +146,92 @@ engine = "native-explicit"
         "{err}"
     );
 }
+
+/// At full load the geometrically exact engines are measured against native-newton at the same
+/// R (their convergence error), not against the small-strain solve (which would add the
+/// geometric effect of the load); the small-strain solve stays its own reference. The central
+/// lattice is hyperelastic, so there the explicit engine's converged answer is the Newton one
+/// whatever its path (on the parallel bond the incremental law's gap to the total one would be
+/// in the error: measured 1.3e-6 on this beam).
+#[test]
+fn at_full_load_the_explicit_engine_is_measured_against_newton() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    scene(d, "parallel.toml", [16, 2, 3], 0.0005);
+    let text = std::fs::read_to_string(d.join("parallel.toml")).unwrap();
+    assert!(text.contains("\"parallel-bond\"\nalpha = 1.0941"), "{text}");
+    std::fs::write(
+        d.join("beam.toml"),
+        text.replace("\"parallel-bond\"\nalpha = 1.0941", "\"central\""),
+    )
+    .unwrap();
+    std::fs::write(
+        d.join("suite.toml"),
+        r#"
+name = "full"
+time_limit_s = 60
+[[family]]
+id = "beam"
+resolutions = [ { radius_mm = 0.25, scene = "beam.toml" } ]
+[[case]]
+family = "beam"
+engine = "native-implicit"
+label = ""
+[[case]]
+family = "beam"
+engine = "native-newton"
+label = ""
+[[case]]
+family = "beam"
+engine = "native-explicit"
+label = "tol 1e-10"
+settings = { tolerance = "1e-10" }
+"#,
+    )
+    .unwrap();
+    let out = d.join("out");
+    let st = Command::new(env!("CARGO_BIN_EXE_bbr-dem"))
+        .args(["study", "speed-error"])
+        .arg(d.join("suite.toml"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let rep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("speed_error.json")).unwrap())
+            .unwrap();
+    let rows = rep["rows"].as_array().unwrap();
+    let row = |engine: &str| {
+        rows.iter()
+            .find(|r| r["engine"] == engine)
+            .unwrap_or_else(|| panic!("no {engine} row: {rows:#?}"))
+    };
+    let s = |engine: &str| row(engine)["stiffness_eq14_pa"].as_f64().unwrap();
+    let (lin, newton, explicit) = (
+        s("native-implicit"),
+        s("native-newton"),
+        s("native-explicit"),
+    );
+    let e = row("native-explicit");
+    assert_eq!(e["reference_engine"], "native-newton", "{e}");
+    assert_eq!(
+        row("native-implicit")["reference_engine"],
+        "native-implicit"
+    );
+    assert_eq!(row("native-newton")["reference_engine"], "native-newton");
+    let err = e["error_vs_exact_same_r"].as_f64().unwrap();
+    assert!((err - (explicit / newton - 1.0).abs()).abs() < 1e-15, "{e}");
+    // The explicit answer at tolerance 1e-10 is the Newton one to its convergence, far closer
+    // than the geometric effect the small-strain solve would have charged it.
+    let geometric = (newton / lin - 1.0).abs();
+    assert!(err < 1e-6, "explicit vs newton {err:e}");
+    assert!(
+        geometric > 100.0 * err,
+        "geometric {geometric:e} vs {err:e}"
+    );
+}

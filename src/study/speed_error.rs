@@ -4,11 +4,14 @@
 //! with the Pareto front marked.
 //!
 //! Error measures (relative, absolute value):
-//! - `error_vs_reference`: S of Eq. 14 against S of the exact solve at the finest resolution. S
-//!   divides out the beam's dimensions, which differ between resolutions (12.5 x 6.5 mm do not
-//!   divide into 2 mm balls), so this is the error of reading the paper beam's S from this run;
-//! - `error_vs_exact_same_r`: the same against the exact solve at this run's own resolution (the
-//!   solver's own error, without the discretisation's);
+//! - `error_vs_reference`: S of Eq. 14 against S of the exact static solve of the same kinematics
+//!   at the finest resolution (native-newton for the geometrically exact engines, so that at full
+//!   load the error is the engine's convergence and not the geometric effect; the small-strain
+//!   solve for the small-strain ones, or where the family has no native-newton run). S divides
+//!   out the beam's dimensions, which differ between resolutions (12.5 x 6.5 mm do not divide into
+//!   2 mm balls), so this is the error of reading the paper beam's S from this run;
+//! - `error_vs_exact_same_r`: the same against that static solve at this run's own resolution
+//!   (the solver's own error, without the discretisation's); `reference_engine` names it;
 //! - `error_vs_theory`: midspan deflection against Timoshenko with the lattice's discrete
 //!   section and bond bending (`theory::Theory::timoshenko_discrete_m`).
 
@@ -51,11 +54,15 @@ pub struct Row {
     pub stiffness_eq14_pa: Option<f64>,
     pub error_vs_reference: Option<f64>,
     pub error_vs_exact_same_r: Option<f64>,
+    /// The static solve the two errors above are against (`reference_for`).
+    #[serde(default)]
+    pub reference_engine: String,
     pub error_vs_theory: Option<f64>,
     /// On the family's Pareto front of (wall_s, error_vs_reference).
     pub pareto: bool,
     pub time_limit_s: f64,
-    /// The exact solve with the default (reduced) model: the family's reference at its finest R.
+    /// A native static solve (small strain or geometrically exact) with the default settings and
+    /// the reduced model: the reference of its kinematics at its R.
     pub exact_default: bool,
 }
 
@@ -202,6 +209,7 @@ fn run_one(
         stiffness_eq14_pa: None,
         error_vs_reference: None,
         error_vs_exact_same_r: None,
+        reference_engine: String::new(),
         error_vs_theory: None,
         pareto: false,
         time_limit_s: cs.time_limit_s,
@@ -307,29 +315,54 @@ fn own_peak_rss_mib() -> f64 {
     usage.ru_maxrss as f64 / 1024.0
 }
 
+/// The static solve a row's errors are measured against: the native static solve of the row
+/// engine's own kinematics (native-newton for the geometrically exact engines, the small-strain
+/// solve for the small-strain ones) where the family ran it at `radius_mm`, else the small-strain
+/// solve. Returns its engine name and S (Eq. 14).
+fn reference_for<'a>(
+    exact: &'a [(String, f64, String, f64)],
+    family: &str,
+    radius_mm: f64,
+    engine_name: &str,
+) -> Option<(&'a str, f64)> {
+    let at = |name: &str| {
+        exact
+            .iter()
+            .find(|(f, r, e, _)| f == family && *r == radius_mm && e == name)
+            .map(|(_, _, e, s)| (e.as_str(), *s))
+    };
+    let own = engine::capabilities(engine_name)
+        .and_then(|c| engine::static_reference(c.kinematics))
+        .and_then(|c| at(c.name));
+    own.or_else(|| at(engine::small_strain_reference().name))
+}
+
 /// Fills the errors against the exact answers and marks the Pareto fronts.
 pub fn finish(rep: &mut Report) {
-    let exact: Vec<(String, f64, f64)> = rep
+    let exact: Vec<(String, f64, String, f64)> = rep
         .rows
         .iter()
         .filter(|r| r.exact_default && r.status == "ok")
-        .filter_map(|r| Some((r.family.clone(), r.radius_mm, r.stiffness_eq14_pa?)))
+        .filter_map(|r| {
+            Some((
+                r.family.clone(),
+                r.radius_mm,
+                r.engine.clone(),
+                r.stiffness_eq14_pa?,
+            ))
+        })
         .collect();
     for fam in &rep.families {
         let finest = fam.finest().radius_mm;
-        let reference = exact
-            .iter()
-            .find(|(f, r, _)| *f == fam.id && *r == finest)
-            .map(|e| e.2);
         for row in rep.rows.iter_mut().filter(|r| r.family == fam.id) {
             let Some(s) = row.stiffness_eq14_pa.filter(|_| row.has_answer()) else {
                 continue;
             };
-            row.error_vs_reference = reference.map(|s_ref| (s / s_ref - 1.0).abs());
-            row.error_vs_exact_same_r = exact
-                .iter()
-                .find(|(f, r, _)| *f == fam.id && *r == row.radius_mm)
-                .map(|e| (s / e.2 - 1.0).abs());
+            let same_r = reference_for(&exact, &fam.id, row.radius_mm, &row.engine);
+            row.reference_engine = same_r.map(|r| r.0.to_string()).unwrap_or_default();
+            row.error_vs_reference = reference_for(&exact, &fam.id, finest, &row.engine)
+                .map(|(_, s_ref)| (s / s_ref - 1.0).abs());
+            row.error_vs_exact_same_r = same_r.map(|(_, s_ref)| (s / s_ref - 1.0).abs());
         }
         let points: Vec<(usize, f64, f64)> = rep
             .rows
@@ -460,8 +493,9 @@ fn fmt(v: Option<f64>, p: usize) -> String {
 pub fn markdown(rep: &Report) -> String {
     let mut s = format!(
         "# Speed against error: {}\n\n{}\n\nCommand: `{}` ({} hardware threads). Errors are relative \
-         (absolute values): S (Eq. 14) against the exact solve at the finest resolution and at the \
-         run's own resolution, and the midspan deflection against Timoshenko with the discrete section. \
+         (absolute values): S (Eq. 14) against the exact static solve of the run's own kinematics \
+         (native-newton for the geometrically exact engines where the family runs it, else the small-strain \
+         solve; column `exact solve`) at the finest resolution and at the run's own resolution, and the midspan deflection against Timoshenko with the discrete section. \
          Wall time is the child process's, spawn to exit; memory its peak resident set (or its largest \
          descendant's; the study process's own {:.0} MiB is the floor of that figure). `*` marks the Pareto \
          front of each family (no other run is both faster and more accurate).\n",
@@ -473,7 +507,7 @@ pub fn markdown(rep: &Report) -> String {
     );
     for fam in &rep.families {
         s += &format!(
-            "\n## {}\n\n{} Load: {} x the scene's.\n\n| engine | settings | R (mm) | balls | status | wall (s) | peak mem (MiB) | steps | residual | S (Pa) | err vs finest exact | err vs exact same R | err vs theory | front |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+            "\n## {}\n\n{} Load: {} x the scene's.\n\n| engine | settings | R (mm) | balls | status | wall (s) | peak mem (MiB) | steps | residual | S (Pa) | err vs finest exact | err vs exact same R | exact solve | err vs theory | front |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
             fam.id, fam.description, fam.load_scale
         );
         for r in rep.rows.iter().filter(|r| r.family == fam.id) {
@@ -484,7 +518,7 @@ pub fn markdown(rep: &Report) -> String {
                 (l, true) => format!("{l}, --full-model"),
             };
             s += &format!(
-                "| {} | {} | {} | {} | {}{} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                "| {} | {} | {} | {} | {}{} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
                 r.engine,
                 settings,
                 r.radius_mm,
@@ -504,6 +538,11 @@ pub fn markdown(rep: &Report) -> String {
                 fmt(r.stiffness_eq14_pa, 5),
                 fmt(r.error_vs_reference, 2),
                 fmt(r.error_vs_exact_same_r, 2),
+                if r.reference_engine.is_empty() {
+                    "-"
+                } else {
+                    r.reference_engine.as_str()
+                },
                 fmt(r.error_vs_theory, 2),
                 if r.pareto { "*" } else { "" }
             );

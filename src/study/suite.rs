@@ -73,7 +73,7 @@ pub struct CaseSpec {
 impl CaseSpec {
     /// The case that gives a family its reference answer.
     pub fn is_reference_solver(&self) -> bool {
-        self.engine == crate::engine::small_strain_reference().name
+        crate::engine::capabilities(&self.engine).is_some_and(|c| c.static_solve && !c.external)
             && !self.full_model
             && self.settings.is_empty()
     }
