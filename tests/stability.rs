@@ -126,10 +126,36 @@ fn at_100x_the_bbr_load_the_geometric_answer_is_in_equilibrium() {
     for d in ["fire2", "local", "viscous"] {
         assert!(value(&o, &format!("{d}_force_balance_error")).is_finite());
     }
+    // The total law (native-newton) against the incremental one: a gap, measured and bounded,
+    // far below the geometric effect both carry.
+    let gap = value(&o, "incremental_total_gap");
+    assert!(
+        gap <= value(&o, "incremental_total_gap_bound"),
+        "{}",
+        o.observed
+    );
+    let geometric = (value(&o, "deflection_over_small_strain") - 1.0).abs();
+    assert!(
+        gap < geometric / 100.0,
+        "gap {gap:e} vs geometric {geometric:e}"
+    );
     // Large deflection: the geometric answer departs from small strain by far more than the
     // agreement required, so the check is not met by the linear answer.
     assert!(
         (value(&o, "deflection_over_small_strain") - 1.0).abs() > 100.0 * value(&o, "tolerance")
+    );
+}
+
+/// The hyperelastic central lattice at 100 x its BBR load: native-explicit's answer is
+/// native-newton's, whatever the damping, within the residual's error bound.
+#[test]
+fn at_100x_the_bbr_load_the_central_lattice_reaches_the_newton_answer() {
+    let o = assert_converges("load_100x_central");
+    // The check is not met by the small-strain answer.
+    assert!(
+        (value(&o, "deflection_over_small_strain") - 1.0).abs() > 1e3 * value(&o, "tolerance"),
+        "{}",
+        o.observed
     );
 }
 
@@ -198,6 +224,7 @@ const TESTED: &[&str] = &[
     "one_layer_central",
     "polydisperse_ratio_3",
     "load_100x",
+    "load_100x_central",
     "rigid_body_mode",
     "mechanism_central",
     "single_precision",

@@ -19,6 +19,8 @@
 //!   reactions minus the load equal the sum of the z residuals on the free balls, at most
 //!   sqrt(free DOFs) * r * |load| (Cauchy-Schwarz).
 
+mod large_load;
+
 use crate::engine::{self, RunOptions};
 use crate::error::{Error, Result};
 use crate::measure::Measures;
@@ -60,7 +62,8 @@ pub const CASES: &[(&str, Runner)] = &[
     ("one_layer_parallel", one_layer_parallel),
     ("one_layer_central", one_layer_central),
     ("polydisperse_ratio_3", polydisperse),
-    ("load_100x", load_100x),
+    ("load_100x", large_load::load_100x),
+    ("load_100x_central", large_load::load_100x_central),
     ("rigid_body_mode", rigid_body_mode),
     ("mechanism_central", mechanism_central),
     ("single_precision", single_precision),
@@ -522,70 +525,6 @@ pub const LARGE_DEFLECTION_AGREEMENT: f64 = 1e-4;
 
 pub fn large_deflection_tolerance() -> f64 {
     LARGE_DEFLECTION_AGREEMENT
-}
-
-fn load_100x() -> Result<Outcome> {
-    let model = at_bbr_load(&beam(24, 3, 3, PARALLEL, "")?, 100.0)?;
-    let mut o = Outcome::new(
-        "load_100x",
-        "24 x 3 x 3 parallel-bond beam at 100 x its BBR load (deflection / span ~ 0.28), native-explicit with \
-         fire2, local and viscous damping",
-        "each converges; the support reactions balance the load within sqrt(free DOFs) x residual tolerance; \
-         the three dampings agree within the cross-check suites' full-load tolerance (1e-4)"
-            .into(),
-    );
-    let linear = implicit::solve(&model)?;
-    let d_lin = deflection(&model, &linear);
-    o.value("small_strain_deflection_m", d_lin);
-    let mut ds = Vec::new();
-    let mut all_ok = true;
-    let mut notes = Vec::new();
-    for damping in ["fire2", "local", "viscous"] {
-        match explicit_run(
-            &model,
-            &tol_pairs(&[("damping", damping.into()), ("max_steps", "5000000".into())]),
-        ) {
-            Ok(r) => {
-                let m = Measures::of(&model, &r);
-                let balance =
-                    ((m.reaction_left_n + m.reaction_right_n) / model.total_load_n - 1.0).abs();
-                let bound = (model.free_dofs() as f64).sqrt() * RESIDUAL_TOLERANCE;
-                o.value(&format!("{damping}_deflection_m"), m.deflection_m);
-                o.value(&format!("{damping}_force_balance_error"), balance);
-                all_ok &= r.convergence.converged && balance <= bound;
-                notes.push(format!(
-                    "{damping}: {} in {} steps, deflection {:.7e} m, |reactions / load - 1| = {balance:.1e} \
-                     (bound {bound:.1e})",
-                    if r.convergence.converged { "converged" } else { "NOT converged" },
-                    r.convergence.steps.unwrap_or(0),
-                    m.deflection_m
-                ));
-                ds.push(m.deflection_m);
-            }
-            Err(e) => {
-                all_ok = false;
-                notes.push(format!("{damping}: error {e}"));
-            }
-        }
-    }
-    if ds.len() == 3 {
-        let spread = ds
-            .iter()
-            .fold(0.0f64, |a, &d| a.max((d / ds[0] - 1.0).abs()));
-        o.value("damping_spread", spread);
-        o.value("tolerance", large_deflection_tolerance());
-        o.value("deflection_over_small_strain", ds[0] / d_lin);
-        all_ok &= spread <= large_deflection_tolerance();
-        notes.push(format!(
-            "spread between dampings {spread:.1e} (required {:.0e}; path dependence of the incremental shear law); \
-             geometric / small-strain deflection {:.4}",
-            large_deflection_tolerance(),
-            ds[0] / d_lin
-        ));
-    }
-    o.passed = all_ok;
-    o.observed = notes.join("; ");
-    Ok(o)
 }
 
 fn rigid_body_mode() -> Result<Outcome> {
