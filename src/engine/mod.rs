@@ -3,6 +3,7 @@
 //! that the shared `measure` code reads.
 
 pub mod external;
+pub mod lammps;
 pub mod liggghts;
 pub mod native;
 pub mod newton;
@@ -99,6 +100,7 @@ pub const ENGINES: &[&Capabilities] = &[
     &newton::CAPABILITIES,
     &yade::CAPABILITIES,
     &liggghts::CAPABILITIES,
+    &lammps::CAPABILITIES,
 ];
 
 /// Names accepted by `--engine` (and by the suites), from [`ENGINES`].

@@ -24,17 +24,17 @@
 //! geometrically exact).
 //!
 //! Files: settings.rs (`--set` and the plan), physics.rs (the estimates the plan uses), deck.rs
-//! (the input files), output.rs (the screen and the dumps), process.rs (the run, through
+//! (the deck; the data and groups files, the screen and the dumps are
+//! `engine::external::lammps_family`'s, shared with LAMMPS), process.rs (the run, through
 //! `engine::external`, and the `Engine` impl); tests.rs.
 
 use super::external::{self, Ended, Network, Process, RunDir, Tail};
 use super::{Capabilities, Engine, RunOptions};
 use crate::error::{Error, Result};
-use crate::model::law::{self, BondForce};
+use crate::model::law;
 use crate::model::{BondModel, Model};
 use crate::result::{Convergence, Kinematics, RunResult, Timer};
 use crate::theory::{self, Theory};
-use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus};
@@ -47,21 +47,25 @@ pub const EXECUTABLE_ENV: &str = "BBR_LIGGGHTS";
 pub const MPIRUN_ENV: &str = "BBR_MPIRUN";
 
 const TEMPLATE: &str = include_str!("../../../liggghts_inputs/bbr_static.in.template");
-pub const DECK_FILE: &str = "bbr.in";
-pub const DATA_FILE: &str = "beam.data";
-pub const GROUPS_FILE: &str = "groups.in";
-pub const POSITIONS_FILE: &str = "positions.dump";
-pub const BONDS_FILE: &str = "bonds.dump";
-pub const SCREEN_FILE: &str = "screen.txt";
-pub const STDERR_FILE: &str = "stderr.txt";
+/// LIGGGHTS in the messages of the code it shares with LAMMPS (`external::lammps_family`).
+pub const CODE: Code = Code {
+    engine: ENGINE_NAME,
+    label: "LIGGGHTS",
+    ghost_cutoff_command: "communicate single cutoff",
+};
+
+// The data file, the groups file, the screen and the dumps are the LAMMPS family's.
+pub use super::external::lammps_family::{
+    data_file, dump_rows, groups_file, num, number, parse_bond_forces, parse_chunk,
+    parse_positions, types_by, AtomKind, Chunk, Code, Screen, Types, Units, BONDS_FILE, DATA_FILE,
+    DECK_FILE, GROUPS_FILE, POSITIONS_FILE, SCREEN_FILE, STDERR_FILE,
+};
 
 mod deck;
-mod output;
 mod physics;
 mod process;
 mod settings;
 pub use deck::*;
-pub use output::*;
 pub use physics::*;
 pub use process::*;
 pub use settings::*;

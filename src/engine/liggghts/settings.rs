@@ -56,7 +56,12 @@ pub struct Settings {
 
 impl Settings {
     pub fn from_options(opts: &RunOptions) -> Result<Settings> {
-        opts.settings.check_keys(ENGINE_NAME, SETTING_KEYS)?;
+        Settings::for_engine(ENGINE_NAME, opts)
+    }
+
+    /// [`Settings::from_options`] for `engine` (LAMMPS takes the same settings), named in errors.
+    pub fn for_engine(engine: &str, opts: &RunOptions) -> Result<Settings> {
+        opts.settings.check_keys(engine, SETTING_KEYS)?;
         let method = match opts
             .settings
             .choice("method", "relax", &["relax", "minimize"])?

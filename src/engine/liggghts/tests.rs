@@ -1,4 +1,6 @@
 use super::*;
+use crate::model::law::BondForce;
+use std::collections::HashMap;
 use crate::model::spec::Scene;
 use std::collections::{BTreeSet, HashSet};
 use std::os::unix::process::ExitStatusExt;
@@ -165,7 +167,7 @@ fn groups_hold_the_supports_and_carry_the_load() {
     for nx in [8, 9] {
         let m = beam(nx, 3, 3, "model = \"central\"");
         let types = Types::of(&m);
-        let groups = groups_file(&types, Method::Relax);
+        let groups = groups_file(&types, false);
         let with = |pattern: [bool; 3]| -> HashSet<usize> {
             (0..m.particles.len())
                 .filter(|&p| m.fixed[p][..3] == pattern)
@@ -199,7 +201,7 @@ fn groups_hold_the_supports_and_carry_the_load() {
         }
         assert!((total + m.total_load_n).abs() < 1e-15 * m.total_load_n);
         assert!(!groups.contains("energy yes"));
-        assert!(groups_file(&types, Method::Minimize).contains("fix_modify load_1 energy yes"));
+        assert!(groups_file(&types, true).contains("fix_modify load_1 energy yes"));
     }
 }
 
@@ -490,7 +492,7 @@ fn broken_dumps_are_refused_each_with_its_own_message() {
         &x,
     )
     .unwrap_err();
-    assert!(e.contains("type 2 in LIGGGHTS"), "{e}");
+    assert!(e.contains("type 2 in the dump"), "{e}");
     let e = parse_bond_forces(
         &bonds.replace(&first, &first.replacen("1 5 1 ", "1 16 1 ", 1)),
         &m,

@@ -1,9 +1,7 @@
-//! Reading LIGGGHTS's output: the screen (chunks, errors, counts, loop times) and the position and
-//! bond-force dumps.
+//! Reading the output of the LAMMPS family: the screen (chunks, errors, counts, loop times) and
+//! the position and bond-force dumps.
 
 use super::*;
-
-// ---- reading the output --------------------------------------------------------------------------
 
 /// One line `BBR-CHUNK step deflection residual change` of the deck's loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,8 +35,8 @@ pub struct Screen {
     pub force_evaluations: u64,
 }
 
-/// A number as LIGGGHTS prints it, non-finite ones included (`nan`, `-nan`, `inf`).
-pub(super) fn number(token: &str) -> Option<f64> {
+/// A number as the codes print it, non-finite ones included (`nan`, `-nan`, `inf`).
+pub fn number(token: &str) -> Option<f64> {
     let t = token.to_ascii_lowercase();
     if t.contains("nan") {
         return Some(f64::NAN);
@@ -61,7 +59,7 @@ impl Screen {
             .map(|t| Screen::parse(&t))
     }
 
-    /// LIGGGHTS's own time per bond update (ns): its summed loop time over the steps it ran
+    /// The code's own time per bond update (ns): its summed loop time over the steps it ran
     /// and the `bonds`; None when no loop finished (or there are no bonds).
     pub fn ns_per_bond_step(&self, bonds: usize) -> Option<f64> {
         (self.loop_steps > 0 && bonds > 0)
@@ -87,7 +85,9 @@ impl Screen {
                 }
             } else if t == "BBR-END" {
                 s.ended = true;
-            } else if t.starts_with("LIGGGHTS (") && s.version.is_none() {
+            } else if (t.starts_with("LIGGGHTS (") || t.starts_with("LAMMPS ("))
+                && s.version.is_none()
+            {
                 s.version = Some(t.to_string());
             } else if let Some(rest) = t.strip_prefix("Loop time of ") {
                 // "Loop time of T on P procs for N steps with A atoms ..."
@@ -144,7 +144,7 @@ pub fn parse_chunk(line: &str) -> Option<Chunk> {
 
 /// The rows of a LAMMPS-style dump after `ITEM: <section>`, with the count given after
 /// `ITEM: NUMBER OF <count_item>`.
-pub(super) fn dump_rows<'a>(
+pub fn dump_rows<'a>(
     text: &'a str,
     file: &str,
     count_item: &str,
@@ -168,13 +168,13 @@ pub(super) fn dump_rows<'a>(
     ))
 }
 
-/// Final positions (m) in model order from the `id x y z` dump.
+/// Final positions in model order from the `id x y z` dump, in the dump's units (m for SI).
 pub fn parse_positions(text: &str, model: &Model) -> std::result::Result<Vec<[f64; 3]>, String> {
     let n = model.particles.len();
     let (count, rows) = dump_rows(text, POSITIONS_FILE, "ATOMS", "ATOMS")?;
     if count != n {
         return Err(format!(
-            "atom count differs: LIGGGHTS dumped {count} atoms, the model has {n}"
+            "atom count differs: the dump has {count} atoms, the model has {n}"
         ));
     }
     if rows.len() < count {
@@ -215,9 +215,10 @@ pub fn parse_positions(text: &str, model: &Model) -> std::result::Result<Vec<[f6
     Ok(x)
 }
 
-/// Per-bond forces in model order from the `batom1 batom2 btype dist force` dump, with the
-/// BondForce convention of `bond_law`: the force on particle i (the lower id), tension pulling
-/// i toward j along the current bond direction. LIGGGHTS's force is -dE/dr, negative in tension.
+/// Per-bond forces (N) in model order from the `batom1 batom2 btype dist force` dump (in
+/// `types.units`), with the BondForce convention of `bond_law`: the force on particle i (the
+/// lower id), tension pulling i toward j along the current bond direction. The dumped force is
+/// -dE/dr, negative in tension. `positions` are the final ones in m.
 pub fn parse_bond_forces(
     text: &str,
     model: &Model,
@@ -228,7 +229,7 @@ pub fn parse_bond_forces(
     let (count, rows) = dump_rows(text, BONDS_FILE, "ENTRIES", "ENTRIES")?;
     if count != nb {
         return Err(format!(
-            "bond count differs: LIGGGHTS dumped {count} bonds, the model has {nb}"
+            "bond count differs: the dump has {count} bonds, the model has {nb}"
         ));
     }
     if rows.len() < count {
@@ -257,7 +258,7 @@ pub fn parse_bond_forces(
         let (i, j) = (a.min(b).wrapping_sub(1), a.max(b).wrapping_sub(1));
         let k = *index.get(&(i, j)).ok_or_else(|| {
             format!(
-                "{BONDS_FILE} row {}: LIGGGHTS has a bond {a}-{b} that the model does not",
+                "{BONDS_FILE} row {}: the dump has a bond {a}-{b} that the model does not",
                 row_no + 1
             )
         })?;
@@ -269,12 +270,12 @@ pub fn parse_bond_forces(
         seen[k] = true;
         if btype != types.bond_type[k] + 1 {
             return Err(format!(
-                "{BONDS_FILE}: bond {a}-{b} has type {btype} in LIGGGHTS, {} in the data file",
+                "{BONDS_FILE}: bond {a}-{b} has type {btype} in the dump, {} in the data file",
                 types.bond_type[k] + 1
             ));
         }
-        let dist = number(w[3]).ok_or_else(bad)?;
-        let force = number(w[4]).ok_or_else(bad)?;
+        let dist = number(w[3]).ok_or_else(bad)? * types.units.length_m;
+        let force = number(w[4]).ok_or_else(bad)? * types.units.force_n;
         if !dist.is_finite() || !force.is_finite() {
             return Err(format!(
                 "non-finite value in {BONDS_FILE} (length {}, force {}) of bond {a}-{b}: the run blew up",
