@@ -102,8 +102,9 @@ pub fn deck(model: &Model, plan: &Plan, types: &Types) -> Result<String> {
         ("tolerance", num(s.tolerance)),
         ("residual_tolerance", num(s.residual_tolerance)),
         ("max_steps", s.max_steps.to_string()),
-        // Beyond the longest bond with room for its stretch.
-        ("ghost_cutoff", num(1.5 * max_r0.max(d) / u.length_m)),
+        // Beyond the longest bond with room for its stretch: LAMMPS warns below 1.5 r0 + skin.
+        ("ghost_cutoff", num(2.0 * max_r0.max(d) / u.length_m)),
+        // The skin LIGGGHTS's deck uses, on which the plan bounds the line-search step.
         ("skin", num(0.1 * d / u.length_m)),
         ("load_norm", num(plan.load_norm_n / u.force_n)),
         ("method_setup", method_setup),
