@@ -16,7 +16,7 @@ pub struct RunArgs {
     /// Scene file (TOML), e.g. compare/scenes/paper.toml.
     pub scene: PathBuf,
     /// Engine: native-implicit (exact small-strain solve), native-explicit, native-newton
-    /// (geometrically exact static solve), yade, liggghts.
+    /// (geometrically exact static solve), yade, liggghts, lammps.
     #[arg(long, default_value = "native-implicit")]
     pub engine: String,
     /// Output directory (created).
@@ -31,7 +31,7 @@ pub struct RunArgs {
     /// Wall-clock limit for the engine (s).
     #[arg(long, default_value_t = 3600.0, allow_negative_numbers = true)]
     pub time_limit: f64,
-    /// MPI ranks for LIGGGHTS (runs under mpirun when > 1).
+    /// MPI ranks for LIGGGHTS or LAMMPS (runs under mpirun when > 1).
     #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = super::mpi_ranks)]
     pub mpi: usize,
     /// Engine setting, repeatable: --set key=value (each engine lists the keys it accepts).

@@ -1,12 +1,13 @@
-//! `--mpi 2` on real LIGGGHTS opens nothing beyond loopback: while the run goes, every process
-//! it started (found by its working directory, the run directory) is looked at in /proc, and
-//! every socket it listens on, read from /proc/<pid>/net/tcp and tcp6, must be on a loopback
-//! address or in a network namespace whose only interface is `lo`. Needs `liggghts` and
-//! `mpirun`: `cargo test --features crosscheck --test liggghts_mpi_loopback`.
+//! `--mpi 2` on every engine of the registry that uses MPI (the `uses_mpi` capability: LIGGGHTS,
+//! LAMMPS, and whichever are registered after them) opens nothing beyond loopback: while the run
+//! goes, every process it started (found by its working directory, the run directory) is looked
+//! at in /proc, and every socket it listens on, read from /proc/<pid>/net/tcp and tcp6, must be
+//! on a loopback address or in a network namespace whose only interface is `lo`. Needs each such
+//! engine installed and `mpirun`: `cargo test --features crosscheck --test mpi_loopback`.
 #![cfg(feature = "crosscheck")]
 
-use bbr_dem::engine::liggghts::Liggghts;
-use bbr_dem::engine::{Engine, RunOptions};
+use bbr_dem::engine::{Capabilities, RunOptions, ENGINES};
+use bbr_dem::error::Error;
 use bbr_dem::model::spec::Scene;
 use bbr_dem::model::Model;
 use std::collections::{BTreeMap, BTreeSet};
@@ -113,8 +114,15 @@ fn listeners_of(pid: i32, comm: &str, host_ns: &Path) -> Vec<Listener> {
     out
 }
 
-#[test]
-fn an_mpi_run_listens_on_loopback_only() {
+/// The MPI engines of the registry.
+fn mpi_engines() -> Vec<&'static Capabilities> {
+    ENGINES.iter().copied().filter(|c| c.uses_mpi).collect()
+}
+
+/// Runs `engine` under `mpirun -np 2` on the quick suite's central beam and judges every socket
+/// its processes listen on while it runs. A run that reaches its time limit still counts: the
+/// sockets were seen (an engine slower than the limit on this beam needs no other scene).
+fn listens_on_loopback_only(engine: &Capabilities) {
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("compare/scenes/small_central.toml");
     let model = Model::from_scene(&Scene::load(&scene).unwrap()).unwrap();
     let tmp = tempfile::tempdir().unwrap();
@@ -125,10 +133,16 @@ fn an_mpi_run_listens_on_loopback_only() {
     let opts = RunOptions {
         mpi_ranks: 2,
         run_dir: Some(run_dir.clone()),
-        time_limit_s: 600.0,
+        time_limit_s: 120.0,
+        // The whole beam, as the engine would run it with --full-model.
+        full_model: true,
         ..Default::default()
     };
-    let runner = std::thread::spawn(move || Liggghts::default().run(&model, &opts));
+    let make = engine.make;
+    let runner = std::thread::spawn(move || {
+        let e = make();
+        bbr_dem::engine::run(e.as_ref(), &model, &opts)
+    });
     let mut seen_processes = BTreeSet::new();
     let mut seen = BTreeSet::new();
     while !runner.is_finished() {
@@ -138,22 +152,46 @@ fn an_mpi_run_listens_on_loopback_only() {
         }
         std::thread::sleep(Duration::from_millis(20));
     }
-    let result = runner.join().unwrap();
-    assert!(result.is_ok(), "{:?}", result.err());
-    let names: BTreeSet<&str> = seen_processes.iter().map(|(_, c)| c.as_str()).collect();
-    // mpirun and two LIGGGHTS ranks were looked at while they ran.
-    assert!(names.contains("mpirun"), "{seen_processes:?}");
+    match runner.join().unwrap() {
+        Ok(_) => {}
+        Err(Error::Engine { message, .. }) if message.contains("time limit") => {}
+        Err(e) => panic!("{}: {e}", engine.name),
+    }
+    // mpirun and two ranks were looked at while they ran.
+    assert!(
+        seen_processes.iter().any(|(_, c)| c == "mpirun"),
+        "{}: {seen_processes:?}",
+        engine.name
+    );
     let ranks = seen_processes
         .iter()
-        .filter(|(_, c)| c == "liggghts")
+        .filter(|(_, c)| c != "mpirun" && c != "sh" && c != "stdbuf")
         .count();
-    assert!(ranks >= 2, "{seen_processes:?}");
+    assert!(ranks >= 2, "{}: {seen_processes:?}", engine.name);
     // mpirun always listens (its out-of-band channel): the check saw the sockets it judges.
-    assert!(seen.iter().any(|l| l.process == "mpirun"), "{seen:?}");
+    assert!(
+        seen.iter().any(|l| l.process == "mpirun"),
+        "{}: {seen:?}",
+        engine.name
+    );
     let beyond: Vec<&Listener> = seen
         .iter()
         .filter(|l| !l.loopback_address && (l.host_namespace || l.interfaces != ["lo"]))
         .collect();
-    assert!(beyond.is_empty(), "listening beyond loopback: {beyond:#?}");
-    eprintln!("listeners seen during the run: {seen:#?}");
+    assert!(
+        beyond.is_empty(),
+        "{}: listening beyond loopback: {beyond:#?}",
+        engine.name
+    );
+    eprintln!("{}: listeners seen during the run: {seen:#?}", engine.name);
+}
+
+#[test]
+fn every_mpi_run_listens_on_loopback_only() {
+    let engines = mpi_engines();
+    // LIGGGHTS and LAMMPS at least; engines not registered on this build are simply not here.
+    assert!(engines.len() >= 2, "{:?}", engines.iter().map(|c| c.name).collect::<Vec<_>>());
+    for engine in engines {
+        listens_on_loopback_only(engine);
+    }
 }
