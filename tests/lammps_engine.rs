@@ -113,7 +113,10 @@ fn data_file_reads_back_to_the_model_bit_for_bit_in_si() {
         let p = &m.particles[w[0].parse::<usize>().unwrap() - 1];
         for a in 0..3 {
             // Scaled by a power of two: exact both ways.
-            assert_eq!((num(w[3 + a]) * u.length_m).to_bits(), p.position_m[a].to_bits());
+            assert_eq!(
+                (num(w[3 + a]) * u.length_m).to_bits(),
+                p.position_m[a].to_bits()
+            );
         }
         let t: usize = w[2].parse().unwrap();
         assert_eq!((masses[t - 1] * u.mass_kg).to_bits(), p.mass_kg.to_bits());
@@ -145,7 +148,10 @@ fn data_file_reads_back_to_the_model_bit_for_bit_in_si() {
         let count = types.atom_type.iter().filter(|&&k| k + 1 == t).count() as f64;
         total += count * num(w[6]) * u.force_n;
     }
-    assert!((total + m.total_load_n).abs() <= 1e-15 * m.total_load_n, "{total}");
+    assert!(
+        (total + m.total_load_n).abs() <= 1e-15 * m.total_load_n,
+        "{total}"
+    );
     assert!(!groups.contains("energy yes"));
     assert!(family::groups_file(&types, true).contains("fix_modify load_1 energy yes"));
 }
@@ -158,11 +164,18 @@ fn deck_runs_in_lj_units_with_the_plan_converted() {
     let relax = plan(&m, &[]);
     let text = lammps::deck(&m, &relax, &types).unwrap();
     assert!(!text.contains("{{"), "unfilled placeholder");
-    for line in ["units           lj", "atom_style      bond", "bond_style      harmonic"] {
+    for line in [
+        "units           lj",
+        "atom_style      bond",
+        "bond_style      harmonic",
+    ] {
         assert!(text.contains(line), "{line}");
     }
     let close = |a: f64, b: f64| (a - b).abs() <= 1e-15 * b.abs();
-    assert!(close(after(&text, "timestep") * u.time_s(), relax.dt_s.unwrap()));
+    assert!(close(
+        after(&text, "timestep") * u.time_s(),
+        relax.dt_s.unwrap()
+    ));
     let gamma = after(&text, "viscous") * u.mass_kg / u.time_s();
     assert!(close(gamma, relax.gamma_kg_per_s.unwrap()));
     // Ghosts reach past the longest bond, stretch and skin included (LAMMPS warns below
@@ -207,8 +220,7 @@ fn real_dumps_scaled_back_give_the_bond_law_and_equilibrium() {
         .into_iter()
         .map(|p| p.map(|v| v * u.length_m))
         .collect();
-    let forces =
-        family::parse_bond_forces(&fixture("tiny.bonds.dump"), &m, &types, &x).unwrap();
+    let forces = family::parse_bond_forces(&fixture("tiny.bonds.dump"), &m, &types, &x).unwrap();
     let fmax = forces
         .iter()
         .map(|f| law::dot(f.force_on_i_n, f.force_on_i_n).sqrt())
@@ -219,8 +231,8 @@ fn real_dumps_scaled_back_give_the_bond_law_and_equilibrium() {
         let rij = law::sub(x[b.j], x[b.i]);
         let len = law::dot(rij, rij).sqrt();
         let expected = law::scale(rij, b.stiffness.kn_n_per_m * (len - b.rest_length_m) / len);
-        for a in 0..3 {
-            assert!((f.force_on_i_n[a] - expected[a]).abs() < 1e-9 * fmax);
+        for (got, want) in f.force_on_i_n.iter().zip(expected) {
+            assert!((got - want).abs() < 1e-9 * fmax);
         }
     }
     // Statics: in SI the bond forces balance the loads on every free DOF.
@@ -260,7 +272,9 @@ fn fake_failure(name: &str, opts: &RunOptions) -> String {
 #[test]
 fn a_run_reads_back_in_si_and_agrees_with_the_static_solve() {
     let m = tiny();
-    let r = fake("fake_lmp_ok.sh").run(&m, &RunOptions::default()).unwrap();
+    let r = fake("fake_lmp_ok.sh")
+        .run(&m, &RunOptions::default())
+        .unwrap();
     assert_eq!(r.engine, "lammps");
     assert!(r.convergence.converged);
     assert_eq!(r.convergence.steps, Some(500));
@@ -322,7 +336,10 @@ fn the_time_limit_stops_the_run_and_says_how_far_it_got() {
         ..Default::default()
     };
     let e = fake_failure("fake_lmp_hang.sh", &limit);
-    assert!(e.contains("time limit of 0.5 s") && e.contains("step 100"), "{e}");
+    assert!(
+        e.contains("time limit of 0.5 s") && e.contains("step 100"),
+        "{e}"
+    );
     assert!(start.elapsed() < Duration::from_secs(10));
 }
 
@@ -370,7 +387,10 @@ fn settings_are_checked_before_anything_runs() {
         ..Default::default()
     };
     assert_eq!(
-        fake("fake_lmp_ok.sh").run(&tiny(), &zero).unwrap_err().field(),
+        fake("fake_lmp_ok.sh")
+            .run(&tiny(), &zero)
+            .unwrap_err()
+            .field(),
         Some("mpi")
     );
 }

@@ -190,7 +190,11 @@ fn listens_on_loopback_only(engine: &Capabilities) {
 fn every_mpi_run_listens_on_loopback_only() {
     let engines = mpi_engines();
     // LIGGGHTS and LAMMPS at least; engines not registered on this build are simply not here.
-    assert!(engines.len() >= 2, "{:?}", engines.iter().map(|c| c.name).collect::<Vec<_>>());
+    assert!(
+        engines.len() >= 2,
+        "{:?}",
+        engines.iter().map(|c| c.name).collect::<Vec<_>>()
+    );
     for engine in engines {
         listens_on_loopback_only(engine);
     }

@@ -21,7 +21,7 @@
 //! `mpirun -np N lmp` in a network namespace holding only loopback.
 //!
 //! Files: deck.rs (the units and the deck), run.rs (the command, the run, the result, the
-//! `Engine` impl); tests.rs.
+//! `Engine` impl). Tests: tests/lammps_engine.rs (no LAMMPS needed), tests/lammps_crosscheck.rs.
 
 use super::external::lammps_family::{
     self, check_screen, last_lines, num, parse_bond_forces, parse_chunk, parse_positions, Code,
@@ -58,6 +58,3 @@ mod deck;
 mod run;
 pub use deck::*;
 pub use run::*;
-
-#[cfg(test)]
-mod tests;

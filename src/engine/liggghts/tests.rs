@@ -1,7 +1,7 @@
 use super::*;
 use crate::model::law::BondForce;
-use std::collections::HashMap;
 use crate::model::spec::Scene;
+use std::collections::HashMap;
 use std::collections::{BTreeSet, HashSet};
 use std::os::unix::process::ExitStatusExt;
 use std::time::Instant;

@@ -27,52 +27,73 @@ pub fn check_screen(
         .iter()
         .find(|c| !c.deflection_m.is_finite() || !c.residual.is_finite())
     {
-        return Err(engine_error(code, format!(
+        return Err(engine_error(
+            code,
+            format!(
             "non-finite values at step {} (deflection {}, residual {}): the run blew up; lower \
              --set dt_factor",
             c.step, c.deflection_m, c.residual
-        )));
+        ),
+        ));
     }
     if let Some(e) = screen.errors.iter().find(|e| e.contains("Bond atoms")) {
-        return Err(engine_error(code, format!(
+        return Err(engine_error(
+            code,
+            format!(
             "\"{e}\": bonded atoms left the reach of their partner, either a blow-up (time step \
              too large: lower --set dt_factor) or bonds longer than the ghost cutoff \
              (`{}` in {DECK_FILE})",
             code.ghost_cutoff_command
-        )));
+        ),
+        ));
     }
     if let Some(e) = screen.errors.first() {
-        return Err(engine_error(code, format!("{} stopped with \"{e}\"", code.label)));
+        return Err(engine_error(
+            code,
+            format!("{} stopped with \"{e}\"", code.label),
+        ));
     }
     if !status.success() {
-        return Err(engine_error(code, format!(
-            "{} exited with {status} and no ERROR line; last lines of {SCREEN_FILE}: {}; \
+        return Err(engine_error(
+            code,
+            format!(
+                "{} exited with {status} and no ERROR line; last lines of {SCREEN_FILE}: {}; \
              of {STDERR_FILE}: {}",
-            code.label,
-            last_lines(&dir.join(SCREEN_FILE), 3),
-            last_lines(&dir.join(STDERR_FILE), 3)
-        )));
+                code.label,
+                last_lines(&dir.join(SCREEN_FILE), 3),
+                last_lines(&dir.join(STDERR_FILE), 3)
+            ),
+        ));
     }
     if let Some(n) = screen.atoms.filter(|&n| n != model.particles.len()) {
-        return Err(engine_error(code, format!(
-            "atom count differs: {} read {n} atoms, the model has {}",
-            code.label,
-            model.particles.len()
-        )));
+        return Err(engine_error(
+            code,
+            format!(
+                "atom count differs: {} read {n} atoms, the model has {}",
+                code.label,
+                model.particles.len()
+            ),
+        ));
     }
     if let Some(n) = screen.bonds.filter(|&n| n != model.bonds.len()) {
-        return Err(engine_error(code, format!(
-            "bond count differs: {} read {n} bonds, the model has {}",
-            code.label,
-            model.bonds.len()
-        )));
+        return Err(engine_error(
+            code,
+            format!(
+                "bond count differs: {} read {n} bonds, the model has {}",
+                code.label,
+                model.bonds.len()
+            ),
+        ));
     }
     match &screen.done {
-        None => Err(engine_error(code, format!(
+        None => Err(engine_error(
+            code,
+            format!(
             "the deck's loop did not finish (no BBR-DONE line in {SCREEN_FILE}: truncated output); \
              last lines: {}",
             last_lines(&dir.join(SCREEN_FILE), 3)
-        ))),
+        ),
+        )),
         Some((reason, step)) if reason != "converged" => {
             let last = screen
                 .chunks
@@ -89,17 +110,22 @@ pub fn check_screen(
             } else {
                 "max_steps reached (raise --set max_steps)"
             };
-            Err(engine_error(code, format!(
+            Err(engine_error(
+                code,
+                format!(
                 "not converged after {step} steps: {what}; {last}. The residual cannot fall much \
                  below ~{residual_floor:.1e} at this load (double-precision absolute coordinates): \
                  loosen --set residual or raise --load-scale if it is stuck there"
-            )))
+            ),
+            ))
         }
-        Some(_) if !screen.ended => Err(engine_error(code, format!(
-            "output is truncated: the deck converged but never reached its end (no BBR-END in \
+        Some(_) if !screen.ended => Err(engine_error(
+            code,
+            format!(
+                "output is truncated: the deck converged but never reached its end (no BBR-END in \
              {SCREEN_FILE})"
-        ))),
+            ),
+        )),
         Some(_) => Ok(()),
     }
 }
-

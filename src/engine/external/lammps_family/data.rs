@@ -165,7 +165,9 @@ pub fn data_file(model: &Model, types: &Types) -> String {
             .iter()
             .map(|p| p.position_m[a])
             .fold(f64::NEG_INFINITY, f64::max);
-        let _ = writeln!(out, "{} {} {name}lo {name}hi",
+        let _ = writeln!(
+            out,
+            "{} {} {name}lo {name}hi",
             num((lo - d) / u.length_m),
             num((hi + d) / u.length_m)
         );
@@ -176,7 +178,9 @@ pub fn data_file(model: &Model, types: &Types) -> String {
     }
     out += "\nBond Coeffs\n\n";
     for (t, (k, r0)) in types.bond_coeffs.iter().enumerate() {
-        let _ = writeln!(out, "{} {} {}",
+        let _ = writeln!(
+            out,
+            "{} {} {}",
             t + 1,
             num(*k / u.stiffness_n_per_m()),
             num(*r0 / u.length_m)
