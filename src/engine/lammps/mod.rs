@@ -37,7 +37,6 @@ use crate::model::{BondModel, Model};
 use crate::result::{Convergence, Kinematics, RunResult, Timer};
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::time::Duration;
 
 pub const ENGINE_NAME: &str = "lammps";
 /// Path of the `lmp` executable, overriding the search on PATH.

@@ -76,14 +76,7 @@ impl Lammps {
             STDERR_FILE,
             "install LAMMPS with `apt-get install lammps`",
         )?;
-        let bar = if opts.progress {
-            let bar = indicatif::ProgressBar::new_spinner();
-            bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
-            bar.enable_steady_tick(Duration::from_millis(200));
-            bar
-        } else {
-            indicatif::ProgressBar::hidden()
-        };
+        let bar = lammps_family::progress_line(opts.progress);
         let method = plan.settings.method.name();
         bar.set_message(format!(
             "LAMMPS {method} ({} ranks): reading the beam",
@@ -279,43 +272,16 @@ impl Engine for Lammps {
     }
 
     fn supports(&self, model: &Model) -> std::result::Result<(), String> {
-        if model.bond_model != BondModel::Central {
-            return Err(format!(
-                "the {} model needs rotational bonds (shear, bending and twisting springs), and \
-                 Debian's LAMMPS 20220106 (29 Sep 2021) predates the BPM package that has them: \
-                 its bond styles are central springs only (bond_style harmonic); run this scene \
-                 on native-implicit or yade, or use bond model \"central\"",
-                model.bond_model.name()
-            ));
-        }
-        match model.bonds.iter().position(|b| {
-            let s = b.stiffness;
-            s.ks_n_per_m != 0.0 || s.kb_nm_per_rad != 0.0 || s.kt_nm_per_rad != 0.0
-        }) {
-            Some(k) => Err(format!(
-                "bond {k} has shear, bending or twisting stiffness, which LAMMPS's bond_style \
-                 harmonic (a central spring) cannot carry"
-            )),
-            None => Ok(()),
-        }
+        lammps_family::supports_central(
+            model,
+            "Debian's LAMMPS 20220106 (29 Sep 2021) predates the BPM package that has them: its \
+             bond styles are central springs only (bond_style harmonic)",
+        )
     }
 
     fn run(&self, model: &Model, opts: &RunOptions) -> Result<RunResult> {
         let settings = Settings::for_engine(ENGINE_NAME, opts)?;
-        if !(opts.time_limit_s.is_finite() && opts.time_limit_s > 0.0) {
-            return Err(Error::input(
-                "--time-limit",
-                "time_limit",
-                format!("{} is out of range (accepted: > 0 s)", opts.time_limit_s),
-            ));
-        }
-        if opts.mpi_ranks == 0 {
-            return Err(Error::input(
-                "--mpi",
-                "mpi",
-                "0 is out of range (accepted: >= 1)",
-            ));
-        }
+        lammps_family::check_run_options(opts)?;
         // Nothing to run without lmp (and mpirun): say so before writing anything.
         let cmd = self.command(opts.mpi_ranks)?;
         units_of(model)?;

@@ -38,7 +38,6 @@ use crate::theory::{self, Theory};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus};
-use std::time::Duration;
 
 pub const ENGINE_NAME: &str = "liggghts";
 /// Path of the `liggghts` executable, overriding the search on PATH.

@@ -84,14 +84,7 @@ impl Liggghts {
             STDERR_FILE,
             "install LIGGGHTS with `apt-get install liggghts`",
         )?;
-        let bar = if opts.progress {
-            let bar = indicatif::ProgressBar::new_spinner();
-            bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
-            bar.enable_steady_tick(Duration::from_millis(200));
-            bar
-        } else {
-            indicatif::ProgressBar::hidden()
-        };
+        let bar = external::lammps_family::progress_line(opts.progress);
         bar.set_message(format!(
             "LIGGGHTS {} ({} rank{}): reading the beam",
             plan.settings.method.name(),
@@ -319,42 +312,15 @@ impl Engine for Liggghts {
     }
 
     fn supports(&self, model: &Model) -> std::result::Result<(), String> {
-        if model.bond_model != BondModel::Central {
-            return Err(format!(
-                "the {} model needs rotational bonds (shear, bending, twisting springs), and \
-                 LIGGGHTS-PUBLIC 3.8.0 has none (only bond_style harmonic, a central spring); \
-                 run this scene on native-implicit or yade, or use bond model \"central\"",
-                model.bond_model.name()
-            ));
-        }
-        if let Some((k, _)) = model.bonds.iter().enumerate().find(|(_, b)| {
-            let s = b.stiffness;
-            s.ks_n_per_m != 0.0 || s.kb_nm_per_rad != 0.0 || s.kt_nm_per_rad != 0.0
-        }) {
-            return Err(format!(
-                "bond {k} has shear, bending or twisting stiffness, which bond_style harmonic \
-                 cannot carry"
-            ));
-        }
-        Ok(())
+        external::lammps_family::supports_central(
+            model,
+            "LIGGGHTS-PUBLIC 3.8.0 has none (only bond_style harmonic, a central spring)",
+        )
     }
 
     fn run(&self, model: &Model, opts: &RunOptions) -> Result<RunResult> {
         let settings = Settings::from_options(opts)?;
-        if !opts.time_limit_s.is_finite() || opts.time_limit_s <= 0.0 {
-            return Err(Error::input(
-                "--time-limit",
-                "time_limit",
-                format!("{} is out of range (accepted: > 0 s)", opts.time_limit_s),
-            ));
-        }
-        if opts.mpi_ranks == 0 {
-            return Err(Error::input(
-                "--mpi",
-                "mpi",
-                "0 is out of range (accepted: >= 1)",
-            ));
-        }
+        external::lammps_family::check_run_options(opts)?;
         // Nothing to run without LIGGGHTS (and mpirun): say so before writing anything.
         let cmd = self.command(opts.mpi_ranks)?;
         let mut timer = Timer::start();

@@ -4,7 +4,7 @@ use crate::model::spec::Scene;
 use std::collections::HashMap;
 use std::collections::{BTreeSet, HashSet};
 use std::os::unix::process::ExitStatusExt;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/liggghts")

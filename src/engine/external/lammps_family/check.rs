@@ -129,3 +129,59 @@ pub fn check_screen(
         Some(_) => Ok(()),
     }
 }
+
+/// Ok for the central-force lattice with central springs only; otherwise why not: the bond
+/// model needs rotational bonds, and `no_rotational_bond` says why the code has none.
+pub fn supports_central(
+    model: &Model,
+    no_rotational_bond: &str,
+) -> std::result::Result<(), String> {
+    if model.bond_model != crate::model::BondModel::Central {
+        return Err(format!(
+            "the {} model needs rotational bonds (shear, bending, twisting springs), and \
+             {no_rotational_bond}; run this scene on native-implicit or yade, or use bond model \
+             \"central\"",
+            model.bond_model.name()
+        ));
+    }
+    match model.bonds.iter().position(|b| {
+        let s = b.stiffness;
+        s.ks_n_per_m != 0.0 || s.kb_nm_per_rad != 0.0 || s.kt_nm_per_rad != 0.0
+    }) {
+        Some(k) => Err(format!(
+            "bond {k} has shear, bending or twisting stiffness, which bond_style harmonic \
+             cannot carry"
+        )),
+        None => Ok(()),
+    }
+}
+
+/// The run options both codes check before anything runs: a time limit > 0 s, >= 1 MPI rank.
+pub fn check_run_options(opts: &RunOptions) -> Result<()> {
+    if !(opts.time_limit_s.is_finite() && opts.time_limit_s > 0.0) {
+        return Err(Error::input(
+            "--time-limit",
+            "time_limit",
+            format!("{} is out of range (accepted: > 0 s)", opts.time_limit_s),
+        ));
+    }
+    if opts.mpi_ranks == 0 {
+        return Err(Error::input(
+            "--mpi",
+            "mpi",
+            "0 is out of range (accepted: >= 1)",
+        ));
+    }
+    Ok(())
+}
+
+/// The progress line of a run: a spinner on stderr, or hidden.
+pub fn progress_line(show: bool) -> indicatif::ProgressBar {
+    if !show {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new_spinner();
+    bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    bar
+}

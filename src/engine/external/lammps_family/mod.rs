@@ -11,6 +11,7 @@
 //! Files: data.rs (units, types, the data and groups files, the template), output.rs (the screen
 //! and the dumps), check.rs (what a finished run's screen must show).
 
+use crate::engine::RunOptions;
 use crate::error::{Error, Result};
 use crate::model::law::{self, BondForce};
 use crate::model::Model;
