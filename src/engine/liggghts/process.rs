@@ -304,6 +304,7 @@ pub const CAPABILITIES: Capabilities = Capabilities {
     runs_failure_scenes: false,
     uses_mpi: true,
     external: true,
+    static_solve: false,
 };
 
 impl Engine for Liggghts {
