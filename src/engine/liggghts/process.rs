@@ -84,14 +84,7 @@ impl Liggghts {
             STDERR_FILE,
             "install LIGGGHTS with `apt-get install liggghts`",
         )?;
-        let bar = if opts.progress {
-            let bar = indicatif::ProgressBar::new_spinner();
-            bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
-            bar.enable_steady_tick(Duration::from_millis(200));
-            bar
-        } else {
-            indicatif::ProgressBar::hidden()
-        };
+        let bar = external::lammps_family::progress_line(opts.progress);
         bar.set_message(format!(
             "LIGGGHTS {} ({} rank{}): reading the beam",
             plan.settings.method.name(),
@@ -298,81 +291,7 @@ pub(super) fn check_screen(
     residual_floor: f64,
     dir: &Path,
 ) -> Result<()> {
-    if let Some(c) = screen
-        .chunks
-        .iter()
-        .find(|c| !c.deflection_m.is_finite() || !c.residual.is_finite())
-    {
-        return Err(engine_error(format!(
-            "non-finite values at step {} (deflection {}, residual {}): the run blew up; lower \
-             --set dt_factor",
-            c.step, c.deflection_m, c.residual
-        )));
-    }
-    if let Some(e) = screen.errors.iter().find(|e| e.contains("Bond atoms")) {
-        return Err(engine_error(format!(
-            "\"{e}\": bonded atoms left the reach of their partner, either a blow-up (time step \
-             too large: lower --set dt_factor) or bonds longer than the ghost cutoff \
-             (`communicate single cutoff` in {DECK_FILE})"
-        )));
-    }
-    if let Some(e) = screen.errors.first() {
-        return Err(engine_error(format!("LIGGGHTS stopped with \"{e}\"")));
-    }
-    if !status.success() {
-        return Err(engine_error(format!(
-            "LIGGGHTS exited with {status} and no ERROR line; last lines of {SCREEN_FILE}: {}; \
-             of {STDERR_FILE}: {}",
-            last_lines(&dir.join(SCREEN_FILE), 3),
-            last_lines(&dir.join(STDERR_FILE), 3)
-        )));
-    }
-    if let Some(n) = screen.atoms.filter(|&n| n != model.particles.len()) {
-        return Err(engine_error(format!(
-            "atom count differs: LIGGGHTS read {n} atoms, the model has {}",
-            model.particles.len()
-        )));
-    }
-    if let Some(n) = screen.bonds.filter(|&n| n != model.bonds.len()) {
-        return Err(engine_error(format!(
-            "bond count differs: LIGGGHTS read {n} bonds, the model has {}",
-            model.bonds.len()
-        )));
-    }
-    match &screen.done {
-        None => Err(engine_error(format!(
-            "the deck's loop did not finish (no BBR-DONE line in {SCREEN_FILE}: truncated output); \
-             last lines: {}",
-            last_lines(&dir.join(SCREEN_FILE), 3)
-        ))),
-        Some((reason, step)) if reason != "converged" => {
-            let last = screen
-                .chunks
-                .last()
-                .map(|c| {
-                    format!(
-                        "last relative change {:.3e}, fnorm/|load| {:.3e}",
-                        c.change, c.residual
-                    )
-                })
-                .unwrap_or_default();
-            let what = if reason == "stalled" {
-                "the minimizer stopped making progress (try a smaller --set dmax_m)"
-            } else {
-                "max_steps reached (raise --set max_steps)"
-            };
-            Err(engine_error(format!(
-                "not converged after {step} steps: {what}; {last}. The residual cannot fall much \
-                 below ~{residual_floor:.1e} at this load (double-precision absolute coordinates): \
-                 loosen --set residual or raise --load-scale if it is stuck there"
-            )))
-        }
-        Some(_) if !screen.ended => Err(engine_error(format!(
-            "output is truncated: the deck converged but never reached its end (no BBR-END in \
-             {SCREEN_FILE})"
-        ))),
-        Some(_) => Ok(()),
-    }
+    external::lammps_family::check_screen(CODE, screen, status, model, residual_floor, dir)
 }
 
 /// LIGGGHTS's registry row.
@@ -394,42 +313,15 @@ impl Engine for Liggghts {
     }
 
     fn supports(&self, model: &Model) -> std::result::Result<(), String> {
-        if model.bond_model != BondModel::Central {
-            return Err(format!(
-                "the {} model needs rotational bonds (shear, bending, twisting springs), and \
-                 LIGGGHTS-PUBLIC 3.8.0 has none (only bond_style harmonic, a central spring); \
-                 run this scene on native-implicit or yade, or use bond model \"central\"",
-                model.bond_model.name()
-            ));
-        }
-        if let Some((k, _)) = model.bonds.iter().enumerate().find(|(_, b)| {
-            let s = b.stiffness;
-            s.ks_n_per_m != 0.0 || s.kb_nm_per_rad != 0.0 || s.kt_nm_per_rad != 0.0
-        }) {
-            return Err(format!(
-                "bond {k} has shear, bending or twisting stiffness, which bond_style harmonic \
-                 cannot carry"
-            ));
-        }
-        Ok(())
+        external::lammps_family::supports_central(
+            model,
+            "LIGGGHTS-PUBLIC 3.8.0 has none (only bond_style harmonic, a central spring)",
+        )
     }
 
     fn run(&self, model: &Model, opts: &RunOptions) -> Result<RunResult> {
         let settings = Settings::from_options(opts)?;
-        if !opts.time_limit_s.is_finite() || opts.time_limit_s <= 0.0 {
-            return Err(Error::input(
-                "--time-limit",
-                "time_limit",
-                format!("{} is out of range (accepted: > 0 s)", opts.time_limit_s),
-            ));
-        }
-        if opts.mpi_ranks == 0 {
-            return Err(Error::input(
-                "--mpi",
-                "mpi",
-                "0 is out of range (accepted: >= 1)",
-            ));
-        }
+        external::lammps_family::check_run_options(opts)?;
         // Nothing to run without LIGGGHTS (and mpirun): say so before writing anything.
         let cmd = self.command(opts.mpi_ranks)?;
         let mut timer = Timer::start();
