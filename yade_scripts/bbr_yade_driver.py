@@ -97,8 +97,15 @@ def main(run_dir):
     # Placed between the force pass and the integrator, alive only for the final evaluation pass:
     # forces are then computed at the final positions and nothing moves afterwards.
     freezer = W.PyRunner(command="freeze_all()", iterPeriod=1, dead=True)
-    newton = W.NewtonIntegrator(damping=settings["damping"], gravity=(0, 0, 0))
-    O.engines = [W.ForceResetter(), loop, freezer, newton]
+    scheme = settings["scheme"]
+    if scheme not in SCHEMES:
+        raise ValueError("settings.json: scheme %r is not one of %s" % (scheme, SCHEMES))
+    kinetic = scheme == SCHEME_KINETIC
+    # Kinetic damping runs the undamped leapfrog; its restart test (kinetic_peak below) sits
+    # between the force pass and the integrator, where native-explicit makes the same decision.
+    restarter = W.PyRunner(command="kinetic_peak()", iterPeriod=1, dead=not kinetic)
+    newton = W.NewtonIntegrator(damping=0.0 if kinetic else settings["damping"], gravity=(0, 0, 0))
+    O.engines = [W.ForceResetter(), loop, restarter, freezer, newton]
     O.dt = settings["dt_s"]
 
     # ---- bonds -----------------------------------------------------------------------------
@@ -139,6 +146,7 @@ def main(run_dir):
         "interactions_created": created,
         "interactions_final": None,
         "dt_s": O.dt,
+        "scheme": scheme,
         "damping": settings["damping"],
         "tolerance": settings["tolerance"],
         "check_interval": settings["check_interval"],
@@ -185,6 +193,7 @@ def main(run_dir):
                     s += (t[a] * inv_r) ** 2
         return math.sqrt(s) / load_norm
 
+    KINETIC.update(utils=utils, free=free, dt=O.dt, dt_max=O.dt)
     deflection_ids = settings["deflection_ids"]
 
     def deflection():
@@ -207,7 +216,7 @@ def main(run_dir):
         status["history"].append([steps, finite_or_none(d)])
         status["residual_history"].append([steps, finite_or_none(res)])
         say("progress", step=steps, max_steps=max_steps, residual=fmt(res), deflection_m=fmt(d),
-            elapsed_s="%.3f" % (time.time() - START))
+            restarts=KINETIC["restarts"], elapsed_s="%.3f" % (time.time() - START))
         if not (math.isfinite(res) and math.isfinite(d)):
             run["outcome"] = OUTCOME_NON_FINITE
             O.pause()
@@ -230,11 +239,13 @@ def main(run_dir):
     outcome = run["outcome"]
     res = run["residual"]
     status["steps"] = steps
+    status["kinetic_restarts"] = KINETIC["restarts"]
 
     # ---- final evaluation pass: forces at the final positions, no motion --------------------
     # The checks above read forces of the step's start positions; this pass makes the written
     # positions, forces and residual one consistent state.
     if outcome != OUTCOME_NON_FINITE:
+        restarter.dead = True
         freezer.dead = False
         O.step()
         res = residual()
@@ -257,6 +268,63 @@ def main(run_dir):
 
 
 CHECK = None
+
+# Kinetic damping (M. R. Barnes, "Form finding and analysis of tension structures by dynamic
+# relaxation", Int. J. Space Structures 14 (1999) 89-104): the undamped run goes on while the
+# total kinetic energy rises; when it fell over the last step (a peak was passed) the run starts
+# again from rest at the current positions. Checked after the force pass and before the
+# integrator, on the half-step velocities the last integrator pass left. The restart sets each
+# free DOF's velocity to -(dt/2) F/m, so that the integrator's v += dt F/m leaves the leapfrog's
+# starting half step (dt/2) F/m (a plain zero would leave dt F/m, which gives the highest modes
+# energy at every restart; native-explicit diverged that way). The same decision at the same
+# point of the step as native-explicit's damping=kinetic (src/solver/explicit/kinetic.rs).
+SCHEME_LOCAL = "local"
+SCHEME_KINETIC = "kinetic"
+SCHEMES = (SCHEME_LOCAL, SCHEME_KINETIC)
+KINETIC = {"last": 0.0, "restarts": 0, "utils": None, "free": None, "dt": 0.0, "dt_max": 0.0,
+           "positive": 0}
+# The time step after a restart, as FIRE adapts it (Bitzek et al., Phys. Rev. Lett. 97, 170201,
+# 2006: N_min = 5, f_inc = 1.1, f_dec = 0.5, dt_min here 0.02 dt_max): halved at a restart,
+# grown by f_inc per step after N_MIN steps of rising energy, never above the stable step.
+KINETIC_N_MIN = 5
+KINETIC_F_INC = 1.1
+KINETIC_F_DEC = 0.5
+KINETIC_DT_MIN = 0.02
+
+
+def kinetic_peak():
+    """Called by the kinetic-damping PyRunner after every force pass."""
+    import yade
+
+    O = yade.Omega()
+    ke = KINETIC["utils"].kineticEnergy()
+    if ke >= KINETIC["last"]:
+        KINETIC["last"] = ke
+        KINETIC["positive"] += 1
+        if KINETIC["positive"] > KINETIC_N_MIN and KINETIC["dt"] < KINETIC["dt_max"]:
+            KINETIC["dt"] = min(KINETIC["dt"] * KINETIC_F_INC, KINETIC["dt_max"])
+            O.dt = KINETIC["dt"]
+        return
+    KINETIC["restarts"] += 1
+    KINETIC["last"] = 0.0
+    KINETIC["positive"] = 0
+    if KINETIC["dt"] * KINETIC_F_DEC >= KINETIC_DT_MIN * KINETIC["dt_max"]:
+        KINETIC["dt"] *= KINETIC_F_DEC
+        O.dt = KINETIC["dt"]
+    half = -0.5 * KINETIC["dt"]
+    for k, t_axes, r_axes, _ in KINETIC["free"]:
+        st = O.bodies[k].state
+        # sync: under OpenMP the force pass leaves per-thread parts until the integrator sums them.
+        f = O.forces.f(k, True)
+        v = [0.0, 0.0, 0.0]
+        for a in t_axes:
+            v[a] = half * f[a] / st.mass
+        st.vel = v
+        t = O.forces.t(k, True)
+        w = [0.0, 0.0, 0.0]
+        for a in r_axes:
+            w[a] = half * t[a] / st.inertia[a]
+        st.angVel = w
 
 
 def stalled(history, deflections):

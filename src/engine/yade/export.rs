@@ -11,6 +11,9 @@ pub struct DriverSettings {
     pub particles: usize,
     pub bonds: usize,
     pub dt_s: f64,
+    /// "local" or "kinetic".
+    pub scheme: String,
+    pub mass_scaling: bool,
     pub damping: f64,
     pub tolerance: f64,
     pub max_steps: u64,
@@ -21,7 +24,8 @@ pub struct DriverSettings {
 
 /// Writes the run directory: settings.json, balls.csv, bonds.csv, loads.csv and the driver.
 /// Numbers are written in Rust's shortest round-trip form, so python reads the same doubles.
-pub fn export(model: &Model, settings: &Settings, dt_s: f64, dir: &Path) -> Result<()> {
+/// The balls carry `step`'s masses and inertias (physical or scaled), settings.json its step.
+pub fn export(model: &Model, settings: &Settings, step: &Step, dir: &Path) -> Result<()> {
     // A named run directory may hold the output of an earlier run: never read that back.
     external::clear_outputs(dir, OUTPUT_FILES)?;
     let central = model.bond_model == BondModel::Central;
@@ -30,7 +34,9 @@ pub fn export(model: &Model, settings: &Settings, dt_s: f64, dir: &Path) -> Resu
         model: model.bond_model.name().into(),
         particles: model.particles.len(),
         bonds: model.bonds.len(),
-        dt_s,
+        dt_s: step.dt_s,
+        scheme: settings.scheme.name().into(),
+        mass_scaling: settings.mass_scaling,
         damping: settings.damping,
         tolerance: settings.tolerance,
         max_steps: settings.max_steps,
@@ -46,8 +52,8 @@ pub fn export(model: &Model, settings: &Settings, dt_s: f64, dir: &Path) -> Resu
         s += &format!(
             "{id},{x:?},{y:?},{z:?},{:?},{:?},{:?},{}\n",
             p.radius_m,
-            p.mass_kg,
-            p.inertia_kg_m2,
+            step.mass_kg[id],
+            step.inertia_kg_m2[id],
             blocked_dofs(model, id)
         );
     }

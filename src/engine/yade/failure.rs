@@ -93,11 +93,14 @@ pub fn first_break(
     for &p in &model.groups.load {
         driven.fixed[p][2] = true;
     }
+    // Local damping on the physical masses: the failure driver's own NewtonIntegrator.
     let settings = super::Settings {
         damping,
+        scheme: super::Scheme::Local,
+        mass_scaling: false,
         ..Default::default()
     };
-    super::export(&driven, &settings, dt_s, dir)?;
+    super::export(&driven, &settings, &super::Step::physical(&driven, dt_s), dir)?;
     let mut s = String::from("bond,normal_adhesion_n,shear_adhesion_n\n");
     let huge = 1e100;
     for (k, b) in model.bonds.iter().enumerate() {

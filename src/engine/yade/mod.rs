@@ -3,8 +3,8 @@
 //! The model is exported into a run directory (balls, bonds with their own kn, ks, kr, ktw,
 //! blocked DOFs, loads, solver settings), `yade_scripts/bbr_yade_driver.py` builds exactly those
 //! interactions in YADE's library imported into plain python3 (the `yade` launcher would open
-//! network ports), relaxes the beam with Cundall local damping until the residual of the free
-//! DOFs meets the tolerance, and writes displacements, rotations and the per-bond forces as YADE
+//! network ports), relaxes the beam (kinetic damping on native-explicit's scaled masses by
+//! default, or Cundall local damping) until the residual of the free DOFs meets the tolerance, and writes displacements, rotations and the per-bond forces as YADE
 //! holds them. This file converts those to the [`BondForce`] convention of `bond_law`; the
 //! measures are computed by the same Rust code as for every engine.
 //!
@@ -14,8 +14,8 @@
 //! -(normalForce + shearForce) to id1 and the opposite to id2; the bending and twisting spring
 //! moment on id1 is -(moment_bending + moment_twist) and the opposite on id2.
 //!
-//! Settings (`--set key=value`): tolerance, max_steps, damping, dt_safety, check_interval,
-//! threads (see [`Settings`]). The python and the library path can be overridden with the
+//! Settings (`--set key=value`): scheme (local | kinetic), mass_scaling, tolerance, max_steps,
+//! damping, dt_safety, check_interval, threads (see [`Settings`]). The python and the library path can be overridden with the
 //! environment variables [`PYTHON_ENV`] and [`LIB_ENV`].
 //!
 //! Files: this one (the engine, the driver's run through `engine::external`), settings.rs
@@ -61,6 +61,8 @@ pub const OUTPUT_FILES: &[&str] = &["status.json", "displacements.csv", "bond_fo
 
 /// Names accepted by `--set` for this engine.
 pub const SETTING_KEYS: &[&str] = &[
+    "scheme",
+    "mass_scaling",
     "tolerance",
     "max_steps",
     "damping",
@@ -251,8 +253,9 @@ impl Yade {
     ) -> Result<RunResult> {
         let mut timer = Timer::start();
         let omega = max_frequency_bound_rad_s(model);
-        let dt = stable_time_step_s(model, settings.damping, settings.dt_safety);
-        export(model, settings, dt, dir)?;
+        let step = Step::of(model, settings);
+        let dt = step.dt_s;
+        export(model, settings, &step, dir)?;
         timer.lap("export");
         let finished = self.run_driver(dir, settings, opts)?;
         for name in OUTPUT_FILES {
@@ -284,7 +287,12 @@ impl Yade {
         put("outcome", st.outcome.clone().into());
         put("dt_s", dt.into());
         put("omega_max_bound_rad_s", omega.into());
-        put("damping", settings.damping.into());
+        put("scheme", settings.scheme.name().into());
+        put("mass_scaling", settings.mass_scaling.into());
+        put("damping", settings.integrator_damping().into());
+        if let Some(r) = st.kinetic_restarts {
+            put("kinetic_restarts", r.into());
+        }
         put("dt_safety", settings.dt_safety.into());
         put("tolerance", settings.tolerance.into());
         put("max_steps", settings.max_steps.into());
@@ -315,10 +323,14 @@ impl Yade {
                     .filter_map(|&(s, d)| d.map(|d| (s, d)))
                     .collect(),
                 criterion: format!(
-                    "|unbalanced force on free DOFs| / |load| (moments over R) <= {:e}, checked every {} steps (YADE, local damping {}){}",
+                    "|unbalanced force on free DOFs| / |load| (moments over R) <= {:e}, checked every {} steps (YADE, {}{}){}",
                     settings.tolerance,
                     settings.check_interval,
-                    settings.damping,
+                    match settings.scheme {
+                        Scheme::Local => format!("local damping {}", settings.damping),
+                        Scheme::Kinetic => "kinetic damping".into(),
+                    },
+                    if settings.mass_scaling { ", scaled masses" } else { "" },
                     match st.outcome.as_str() {
                         "converged" => String::new(),
                         "stalled" => "; stopped NOT converged: the residual stalled (no new \

@@ -20,6 +20,10 @@ pub struct Status {
     pub dt_s: f64,
     #[serde(default)]
     pub yade_version: String,
+    /// Restarts of kinetic damping (velocities zeroed at a kinetic-energy peak); 0 under local
+    /// damping, absent when the run ended before relaxing.
+    #[serde(default)]
+    pub kinetic_restarts: Option<u64>,
     /// (step, midspan deflection in m); None where it was not finite.
     pub history: Vec<(u64, Option<f64>)>,
     #[serde(default)]

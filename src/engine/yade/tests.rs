@@ -8,6 +8,13 @@ fn beam(model: &str, nx: usize, ny: usize, nz: usize) -> Model {
 
 /// Largest eigenvalue of M^-1/2 K M^-1/2 on the free DOFs, by a dense symmetric solve.
 fn exact_max_omega_sq(m: &Model) -> f64 {
+    let mass: Vec<f64> = m.particles.iter().map(|p| p.mass_kg).collect();
+    let inertia: Vec<f64> = m.particles.iter().map(|p| p.inertia_kg_m2).collect();
+    exact_max_omega_sq_with(m, &mass, &inertia)
+}
+
+/// As `exact_max_omega_sq`, with the given masses and inertias.
+fn exact_max_omega_sq_with(m: &Model, mass_kg: &[f64], inertia_kg_m2: &[f64]) -> f64 {
     let ndof = m.dofs_per_particle();
     let mut index = vec![usize::MAX; m.particles.len() * ndof];
     let mut n = 0;
@@ -44,9 +51,9 @@ fn exact_max_omega_sq(m: &Model) -> f64 {
             let g = index[p * ndof + a];
             if g != usize::MAX {
                 let mass = if a < 3 {
-                    m.particles[p].mass_kg
+                    mass_kg[p]
                 } else {
-                    m.particles[p].inertia_kg_m2
+                    inertia_kg_m2[p]
                 };
                 inv_sqrt_m[g] = 1.0 / mass.sqrt();
             }
@@ -127,5 +134,80 @@ fn integer_settings_accept_whole_numbers_only() {
     assert_eq!(
         Settings::from_options(&RunOptions::default()).unwrap(),
         Settings::default()
+    );
+}
+
+fn settings_with(pairs: &[(&str, &str)]) -> Result<Settings> {
+    let mut opts = RunOptions::default();
+    for (k, v) in pairs {
+        opts.settings.insert((*k).into(), (*v).into());
+    }
+    Settings::from_options(&opts)
+}
+
+#[test]
+fn scaled_masses_keep_the_step_inside_the_exact_leapfrog_limit() {
+    for model in ["parallel-bond", "central"] {
+        let m = beam(model, 6, 2, 3);
+        let s = Settings {
+            dt_safety: 1.0,
+            ..Settings::default()
+        };
+        assert!(s.mass_scaling && s.scheme == Scheme::Kinetic);
+        let step = Step::of(&m, &s);
+        let exact = exact_max_omega_sq_with(&m, &step.mass_kg, &step.inertia_kg_m2).sqrt();
+        // Leapfrog (kinetic damping runs it undamped) is stable below 2 / omega_max.
+        assert!(step.dt_s <= 2.0 / exact, "{model}: {} > {}", step.dt_s, 2.0 / exact);
+        // The bound is not wildly low either (nodal blocks: at most a factor 2 in lambda).
+        assert!(step.dt_s > 0.5 * 2.0 / exact, "{model}: {} vs {}", step.dt_s, 2.0 / exact);
+        // The scaling changes the masses (the point of it) but never the count.
+        assert_eq!(step.mass_kg.len(), m.particles.len());
+        assert!(step
+            .mass_kg
+            .iter()
+            .zip(&m.particles)
+            .any(|(a, p)| (a / p.mass_kg - 1.0).abs() > 1e-3));
+        // Local damping shrinks the scaled step by sqrt(1 + D).
+        let local = Step::of(
+            &m,
+            &Settings {
+                scheme: Scheme::Local,
+                ..s
+            },
+        );
+        assert!((local.dt_s * 1.8f64.sqrt() / step.dt_s - 1.0).abs() < 1e-12);
+        assert_eq!(local.mass_kg, step.mass_kg);
+    }
+}
+
+#[test]
+fn physical_masses_are_the_model_s_and_kinetic_runs_undamped() {
+    let m = beam("parallel-bond", 4, 2, 2);
+    let s = settings_with(&[("mass_scaling", "false")]).unwrap();
+    let step = Step::of(&m, &s);
+    assert_eq!(step.dt_s, stable_time_step_s(&m, 0.0, s.dt_safety));
+    assert!(step
+        .mass_kg
+        .iter()
+        .zip(&m.particles)
+        .all(|(a, p)| *a == p.mass_kg));
+    let local = settings_with(&[("mass_scaling", "false"), ("scheme", "local")]).unwrap();
+    assert_eq!(local.integrator_damping(), 0.8);
+    assert_eq!(s.integrator_damping(), 0.0);
+    assert_eq!(
+        Step::of(&m, &local).dt_s,
+        stable_time_step_s(&m, 0.8, local.dt_safety)
+    );
+}
+
+#[test]
+fn scheme_and_mass_scaling_are_validated_naming_the_key() {
+    for (k, v) in [("scheme", "fire"), ("mass_scaling", "yes")] {
+        let e = settings_with(&[(k, v)]).unwrap_err();
+        assert_eq!(e.field(), Some(k), "{e}");
+    }
+    assert_eq!(
+        settings_with(&[("scheme", "local")]).unwrap().scheme,
+        Scheme::Local
     );
 }

@@ -14,6 +14,7 @@
 
 mod fire;
 mod forces;
+mod kinetic;
 pub(crate) mod integrate;
 pub(crate) mod kernel;
 mod lane;
@@ -37,6 +38,7 @@ use crate::model::{BondModel, Model};
 use crate::result::{Convergence, Kinematics, RunResult, Timer};
 use crate::solver::Control;
 use fire::Fire;
+use kinetic::Kinetic;
 use forces::{Advance, Forces, Wants};
 use integrate::Rule;
 use kernel::{bonded_slot, BondedConst, BondedIn};
@@ -226,6 +228,7 @@ fn solve_in_pool(
             s.fire_f_alpha,
         )
     });
+    let mut kinetic_damping = (s.damping == Damping::Kinetic).then(|| Kinetic::new(dt));
     let load_norm = statics.load_norm2.sqrt();
     // The residual is |unbalanced force| / |load|: a load whose square under- or overflows f64
     // would make it 0 ("converged after 0 steps") or NaN, so such a load is refused here.
@@ -376,11 +379,17 @@ fn solve_in_pool(
                 .expect("FIRE state")
                 // The velocities are those the last update left, whose m v^2 it summed.
                 .step(sums.fv, sums.f2m, mv2_half),
+            Damping::Kinetic => kinetic_damping
+                .as_mut()
+                .expect("kinetic damping state")
+                .step(mv2_half),
         };
         // The kinetic energy of the new velocities is read by FIRE, by the energy check of the
         // next pass and by an observer.
-        let kinetic =
-            observer.is_some() || fire.is_some() || (step + 1).is_multiple_of(s.energy_every);
+        let kinetic = observer.is_some()
+            || fire.is_some()
+            || kinetic_damping.is_some()
+            || (step + 1).is_multiple_of(s.energy_every);
         pending = Some(Advance {
             dt: h,
             rule,
@@ -440,6 +449,9 @@ fn solve_in_pool(
         info.insert("fire_restarts".into(), f.restarts.into());
         info.insert("fire_alpha_start".into(), f.alpha_start.into());
         info.insert("fire_f_alpha".into(), f.f_alpha.into());
+    }
+    if let Some(k) = &kinetic_damping {
+        info.insert("kinetic_restarts".into(), k.restarts.into());
     }
     info.insert("simulated_time_s".into(), time_s.into());
     info.insert("threads".into(), rayon::current_num_threads().into());

@@ -16,10 +16,12 @@ pub enum Damping {
     Fire,
     /// FIRE 2.0, Guenole et al., Comput. Mater. Sci. 175, 109584 (2020).
     Fire2,
+    /// Kinetic damping: undamped, velocities zeroed at each kinetic-energy peak (`kinetic.rs`).
+    Kinetic,
 }
 
 impl Damping {
-    pub const NAMES: [&'static str; 5] = ["none", "local", "viscous", "fire", "fire2"];
+    pub const NAMES: [&'static str; 6] = ["none", "local", "viscous", "fire", "fire2", "kinetic"];
     pub fn name(self) -> &'static str {
         match self {
             Damping::None => "none",
@@ -27,6 +29,7 @@ impl Damping {
             Damping::Viscous => "viscous",
             Damping::Fire => "fire",
             Damping::Fire2 => "fire2",
+            Damping::Kinetic => "kinetic",
         }
     }
     fn parse(s: &str) -> Damping {
@@ -35,6 +38,7 @@ impl Damping {
             "local" => Damping::Local,
             "viscous" => Damping::Viscous,
             "fire" => Damping::Fire,
+            "kinetic" => Damping::Kinetic,
             _ => Damping::Fire2,
         }
     }

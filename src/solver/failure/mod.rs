@@ -82,12 +82,15 @@ impl FailureSettings {
         if !given("damping") {
             base.damping = Damping::Local;
         }
-        if matches!(base.damping, Damping::Fire | Damping::Fire2) {
+        if matches!(
+            base.damping,
+            Damping::Fire | Damping::Fire2 | Damping::Kinetic
+        ) {
             return Err(Error::input(
                 "--set",
                 "damping",
-                "FIRE resets the velocities, which has no meaning under a loading history \
-                 (accepted for failure runs: local, viscous, none)",
+                "FIRE and kinetic damping reset the velocities, which has no meaning under a \
+                 loading history (accepted for failure runs: local, viscous, none)",
             ));
         }
         if !given("dt_safety") {
@@ -278,11 +281,11 @@ pub(super) fn damping_rule(s: &Settings, plan: &StepPlan, dt: f64) -> Result<Rul
                 back: 0.0,
             }
         }
-        Damping::Fire | Damping::Fire2 => {
+        Damping::Fire | Damping::Fire2 | Damping::Kinetic => {
             return Err(Error::input(
                 "--set",
                 "damping",
-                "FIRE is not available for failure runs (accepted: local, viscous, none)",
+                "FIRE and kinetic damping are not available for failure runs (accepted: local, viscous, none)",
             ))
         }
     })
