@@ -64,7 +64,12 @@ fn the_verdict_is_the_same_beside_busy_processes_only_slower() {
     let (idle, idle_verdicts) = run_case();
     let idle_s = t0.elapsed().as_secs_f64();
     for r in &idle {
-        assert!(r.steps.is_some(), "{}: did not run: {:?}", r.engine, r.reason);
+        assert!(
+            r.steps.is_some(),
+            "{}: did not run: {:?}",
+            r.engine,
+            r.reason
+        );
     }
     assert!(
         idle_verdicts

@@ -7,6 +7,7 @@ pub mod liggghts;
 pub mod native;
 pub mod newton;
 pub mod plane;
+pub mod work;
 pub mod yade;
 
 use crate::error::{Error, Result};

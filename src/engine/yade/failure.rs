@@ -100,7 +100,12 @@ pub fn first_break(
         mass_scaling: false,
         ..Default::default()
     };
-    super::export(&driven, &settings, &super::Step::physical(&driven, dt_s), dir)?;
+    super::export(
+        &driven,
+        &settings,
+        &super::Step::physical(&driven, dt_s),
+        dir,
+    )?;
     let mut s = String::from("bond,normal_adhesion_n,shear_adhesion_n\n");
     let huge = 1e100;
     for (k, b) in model.bonds.iter().enumerate() {

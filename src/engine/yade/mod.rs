@@ -23,7 +23,7 @@
 //! output.rs (reading the driver's output), failure.rs (the failure cross-check's run); tests.rs.
 
 use super::external::{self, Ended, Network, Process, RunDir, Tail};
-use super::{Capabilities, Engine, RunOptions};
+use super::{work, Capabilities, Engine, RunOptions};
 use crate::error::{Error, Result};
 use crate::model::law::BondForce;
 use crate::model::modes::bound::max_frequency_bound_rad_s;
@@ -148,7 +148,13 @@ struct Finished {
 
 impl Yade {
     /// Runs the driver in `dir`, enforcing the time limit and drawing progress.
-    fn run_driver(&self, dir: &Path, settings: &Settings, opts: &RunOptions) -> Result<Finished> {
+    fn run_driver(
+        &self,
+        dir: &Path,
+        settings: &Settings,
+        opts: &RunOptions,
+        time_limit_s: f64,
+    ) -> Result<Finished> {
         let stderr_path = dir.join("stderr.log");
         let mut cmd = Command::new(&self.python);
         cmd.arg(DRIVER_FILE)
@@ -184,7 +190,7 @@ impl Yade {
 
         let mut log = Tail::new(dir.join("stdout.log"));
         let mut last: Option<Progress> = None;
-        let ended = process.wait(opts.time_limit_s, || {
+        let ended = process.wait(time_limit_s, || {
             for p in log.new_lines().iter().filter_map(|l| parse_progress(l)) {
                 bar.set_position(p.step);
                 bar.set_message(format!(
@@ -201,7 +207,7 @@ impl Yade {
                 return Err(engine_error(
                     format!(
                         "time limit of {} s hit {}; raise --time-limit or loosen --set tolerance",
-                        opts.time_limit_s,
+                        time_limit_s,
                         match last {
                             Some(p) => format!(
                                 "after {} steps (residual {:.3e}, tolerance {:.0e})",
@@ -256,8 +262,18 @@ impl Yade {
         let step = Step::of(model, settings);
         let dt = step.dt_s;
         export(model, settings, &step, dir)?;
+        let work = work_estimate(model, settings, &step);
+        let time_limit_s = work.time_limit_s(opts.time_limit_s);
+        if opts.progress {
+            eprintln!(
+                "yade: {} interactions, estimated {} (time limit {:.0} s)",
+                model.bonds.len(),
+                work.describe(),
+                time_limit_s
+            );
+        }
         timer.lap("export");
-        let finished = self.run_driver(dir, settings, opts)?;
+        let finished = self.run_driver(dir, settings, opts, time_limit_s)?;
         for name in OUTPUT_FILES {
             if dir.join(name).exists() {
                 external::check_written(dir, name).map_err(|m| engine_error(m, None))?;
@@ -299,6 +315,9 @@ impl Yade {
         put("check_interval", settings.check_interval.into());
         put("threads", settings.threads.into());
         put("interactions", st.interactions_final.into());
+        put("estimated_steps", work.steps.into());
+        put("estimated_s", work.seconds().into());
+        put("time_limit_s", time_limit_s.into());
         if st.steps > 0 {
             let ns = st.relax_time_s * 1e9 / (st.steps as f64 * model.bonds.len().max(1) as f64);
             put("ns_per_interaction_step", ns.into());
@@ -352,6 +371,29 @@ impl Yade {
         }
         Ok(result)
     }
+}
+
+/// Time per interaction and step assumed by the estimate (s): above the 130-230 ns measured on
+/// an idle machine; `work::SLACK` covers a busy one (1.2 us measured beside four builders).
+pub const SECONDS_PER_INTERACTION_STEP: f64 = 5e-7;
+
+/// The run's work, estimated before it starts (`engine::work`): the steps of its scheme over
+/// omega_1 dt, with the first bending mode of the masses it runs (scaled or not).
+pub fn work_estimate(model: &Model, settings: &Settings, step: &Step) -> work::Work {
+    let omega1 =
+        crate::model::modes::first::lowest_bending_omega(model, &step.mass_kg, &step.inertia_kg_m2)
+            .unwrap_or(f64::NAN);
+    let per_radian = match settings.scheme {
+        Scheme::Kinetic => work::KINETIC_STEPS_PER_RADIAN,
+        Scheme::Local => work::LOCAL_STEPS_PER_RADIAN,
+    };
+    work::Work::relaxation(
+        per_radian,
+        omega1,
+        step.dt_s,
+        model.bonds.len(),
+        SECONDS_PER_INTERACTION_STEP,
+    )
 }
 
 /// YADE's registry row.

@@ -50,11 +50,7 @@ fn exact_max_omega_sq_with(m: &Model, mass_kg: &[f64], inertia_kg_m2: &[f64]) ->
         for a in 0..ndof {
             let g = index[p * ndof + a];
             if g != usize::MAX {
-                let mass = if a < 3 {
-                    mass_kg[p]
-                } else {
-                    inertia_kg_m2[p]
-                };
+                let mass = if a < 3 { mass_kg[p] } else { inertia_kg_m2[p] };
                 inv_sqrt_m[g] = 1.0 / mass.sqrt();
             }
         }
@@ -157,9 +153,19 @@ fn scaled_masses_keep_the_step_inside_the_exact_leapfrog_limit() {
         let step = Step::of(&m, &s);
         let exact = exact_max_omega_sq_with(&m, &step.mass_kg, &step.inertia_kg_m2).sqrt();
         // Leapfrog (kinetic damping runs it undamped) is stable below 2 / omega_max.
-        assert!(step.dt_s <= 2.0 / exact, "{model}: {} > {}", step.dt_s, 2.0 / exact);
+        assert!(
+            step.dt_s <= 2.0 / exact,
+            "{model}: {} > {}",
+            step.dt_s,
+            2.0 / exact
+        );
         // The bound is not wildly low either (nodal blocks: at most a factor 2 in lambda).
-        assert!(step.dt_s > 0.5 * 2.0 / exact, "{model}: {} vs {}", step.dt_s, 2.0 / exact);
+        assert!(
+            step.dt_s > 0.5 * 2.0 / exact,
+            "{model}: {} vs {}",
+            step.dt_s,
+            2.0 / exact
+        );
         // The scaling changes the masses (the point of it) but never the count.
         assert_eq!(step.mass_kg.len(), m.particles.len());
         assert!(step

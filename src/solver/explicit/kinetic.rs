@@ -120,7 +120,10 @@ mod tests {
         // A quarter period is pi / (2 w) / dt = 78.5 steps; the peak is seen one step after.
         let quarter = std::f64::consts::PI / (2.0 * w) / dt;
         let n = first_restart.expect("a restart") as f64;
-        assert!((n - quarter).abs() <= 2.0, "first restart at {n}, quarter period {quarter}");
+        assert!(
+            (n - quarter).abs() <= 2.0,
+            "first restart at {n}, quarter period {quarter}"
+        );
         assert!(k.restarts >= 1);
     }
 }

@@ -14,9 +14,9 @@
 
 mod fire;
 mod forces;
-mod kinetic;
 pub(crate) mod integrate;
 pub(crate) mod kernel;
+mod kinetic;
 mod lane;
 mod layout;
 mod settings;
@@ -38,10 +38,10 @@ use crate::model::{BondModel, Model};
 use crate::result::{Convergence, Kinematics, RunResult, Timer};
 use crate::solver::Control;
 use fire::Fire;
-use kinetic::Kinetic;
 use forces::{Advance, Forces, Wants};
 use integrate::Rule;
 use kernel::{bonded_slot, BondedConst, BondedIn};
+use kinetic::Kinetic;
 use layout::{Layout, GHOST};
 use state::{State, Statics};
 use std::time::Instant;
