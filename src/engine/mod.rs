@@ -2,6 +2,7 @@
 //! engine. Each receives the same Model and returns a RunResult
 //! that the shared `measure` code reads.
 
+pub mod esys;
 pub mod external;
 pub mod liggghts;
 pub mod native;
@@ -99,6 +100,7 @@ pub const ENGINES: &[&Capabilities] = &[
     &newton::CAPABILITIES,
     &yade::CAPABILITIES,
     &liggghts::CAPABILITIES,
+    &esys::CAPABILITIES,
 ];
 
 /// Names accepted by `--engine` (and by the suites), from [`ENGINES`].

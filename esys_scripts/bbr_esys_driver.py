@@ -1,0 +1,295 @@
+"""bbr-dem's ESyS-Particle driver: runs the exact bonded beam bbr-dem exported into a run directory.
+
+Usage: mpirun -np (W+1) esysparticle bbr_esys_driver.py   (in the run directory; rank 0 runs this
+script, ranks 1..W are ESyS's workers)
+
+Reads (written by src/engine/esys/export.rs, numbers as shortest round-trip decimals):
+  settings.json  model, counts, workers, time step, damping, tolerance, max_steps, check_interval,
+                 walls (supports, pins, load), load per ball, deflection ids
+  balls.csv      id,x_m,y_m,z_m,radius_m,mass_kg,tag   (tag bits: 1 z-support, 2 x-pin, 4 y-pin,
+                 8 loaded)
+  bonds.csv      bond,i,j,group        (group: row of groups.csv)
+  groups.csv     group,normal_k,shear_k,torsion_k,bending_k   (ESyS's own inputs, scaling off)
+Writes (repr floats), then status.json last:
+  displacements.csv  id,ux_m,uy_m,uz_m,rx_rad,ry_rad,rz_rad   (current - initial position; the
+                     rotation vector of the current orientation quaternion)
+  status.json        outcome, converged, steps, residual, wall force, times, history
+Prints "bbr-esys progress step=... residual=... deflection_m=..." lines on stdout.
+
+Why it is built this way (docs/ENGINES.md): ESyS has no per-component fixity and no per-particle
+force, so supports and pins are normal-only soft bonded walls, and the load is the same kind of
+spring to a wall moved far away (kept at its distance as the beam moves: the load is exact to the
+last check's motion); a Python exception would leave mpirun hanging, so every exception ends the
+whole job with a non-zero exit status after printing its traceback.
+"""
+
+import json
+import math
+import os
+import sys
+import time
+import traceback
+
+START = time.time()
+EXIT_EXCEPTION = 3
+EXIT_NO_ESYS = 4
+
+
+def say(kind, **fields):
+    parts = " ".join("%s=%s" % (k, v) for k, v in fields.items())
+    print("bbr-esys %s %s" % (kind, parts), flush=True)
+
+
+def fmt(x):
+    return repr(float(x))
+
+
+def read_csv(path):
+    with open(path) as f:
+        lines = [ln.strip() for ln in f if ln.strip()]
+    return lines[0].split(","), [ln.split(",") for ln in lines[1:]]
+
+
+def finite_or_none(x):
+    return float(x) if math.isfinite(x) else None
+
+
+def quat_rotation_vector(q):
+    """Rotation vector (axis * angle) of the unit quaternion q = (w, x, y, z)."""
+    w, x, y, z = q
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    s = math.sqrt(x * x + y * y + z * z)
+    if s == 0.0:
+        return (0.0, 0.0, 0.0)
+    angle = 2.0 * math.atan2(s, w)
+    return (x / s * angle, y / s * angle, z / s * angle)
+
+
+def main(run_dir):
+    settings = json.load(open(os.path.join(run_dir, "settings.json")))
+    try:
+        from esys.lsm import (LsmMpi, RotSphere, NRotSphere, RotBondPrms, NRotShortBondPrms,
+                              NRotSoftBondedWallPrms, LinDampingPrms, RotDampingPrms,
+                              InteractionVectorFieldSaverPrms)
+        from esys.lsm.util import Vec3, BoundingBox
+        from esys.lsm.geometry import TaggedIdConnection
+    except ImportError:
+        traceback.print_exc()
+        sys.stderr.flush()
+        os._exit(EXIT_NO_ESYS)
+
+    central = settings["model"] == "central"
+    workers = settings["workers"]
+    sim = LsmMpi(numWorkerProcesses=workers, mpiDimList=[workers, 1, 1])
+    sim.setVerbosity(False)
+    kind = "NRotSphere" if central else "RotSphere"
+    sim.initNeighbourSearch(particleType=kind, gridSpacing=settings["grid_spacing_m"],
+                            verletDist=settings["verlet_distance_m"])
+    lo, hi = settings["domain_min_m"], settings["domain_max_m"]
+    sim.setSpatialDomain(BoundingBox(Vec3(*lo), Vec3(*hi)))
+    sim.setTimeStepSize(settings["dt_s"])
+    sim.setNumTimeSteps(settings["max_steps"] + 2)
+
+    _, balls = read_csv(os.path.join(run_dir, "balls.csv"))
+    if len(balls) != settings["particles"]:
+        raise ValueError("balls.csv has %d rows, settings.json says %d"
+                         % (len(balls), settings["particles"]))
+    Sphere = NRotSphere if central else RotSphere
+    particles = []
+    for k, row in enumerate(balls):
+        pid = int(row[0])
+        if pid != k:
+            raise ValueError("balls.csv row %d has id %d" % (k + 1, pid))
+        x, y, z, r, m = (float(v) for v in row[1:6])
+        p = Sphere(id=pid, posn=Vec3(x, y, z), radius=r, mass=m)
+        p.setTag(int(row[6]))
+        particles.append(p)
+    sim.createParticles(particles)
+
+    _, bonds = read_csv(os.path.join(run_dir, "bonds.csv"))
+    if len(bonds) != settings["bonds"]:
+        raise ValueError("bonds.csv has %d rows, settings.json says %d"
+                         % (len(bonds), settings["bonds"]))
+    # The connections must exist before their interaction groups (a group made first bonds
+    # nothing, measured).
+    sim.createConnections([TaggedIdConnection(int(b[1]), int(b[2]), int(b[3])) for b in bonds])
+
+    _, groups = read_csv(os.path.join(run_dir, "groups.csv"))
+    for row in groups:
+        g = int(row[0])
+        kn, ks, kt, kb = (float(v) for v in row[1:5])
+        name = "bonds%d" % g
+        if central:
+            sim.createInteractionGroup(NRotShortBondPrms(
+                name=name, normalK=kn, breakDistance=1e100, tag=g))
+        else:
+            sim.createInteractionGroup(RotBondPrms(
+                name=name, normalK=kn, shearK=ks, torsionK=kt, bendingK=kb,
+                normalBrkForce=1e100, shearBrkForce=1e100, torsionBrkForce=1e100,
+                bendingBrkForce=1e100, tag=g, scaling=False))
+    # Walls: supports and pins (normal-only springs holding one component), and the load.
+    for w in settings["walls"]:
+        sim.createWall(name=w["name"], posn=Vec3(*w["point_m"]), normal=Vec3(*w["normal"]))
+        sim.createInteractionGroup(NRotSoftBondedWallPrms(
+            name=w["name"] + "_bond", wallName=w["name"], normalK=w["stiffness_n_per_m"],
+            shearK=0.0, particleTag=w["tag"], tagMask=w["tag"], scaling=False))
+
+    sim.createInteractionGroup(LinDampingPrms(
+        name="damping", viscosity=settings["viscosity_per_s"], maxIterations=100))
+    if not central:
+        sim.createInteractionGroup(RotDampingPrms(
+            name="rot_damping", viscosity=settings["viscosity_per_s"], maxIterations=100))
+
+    load = settings["load"]
+    say("phase", name="setup", particles=len(particles), bonds=len(bonds),
+        elapsed_s="%.3f" % (time.time() - START))
+    setup_s = time.time() - START
+
+    status = {
+        "format": 1,
+        "esys_version": str(sim.getLsmVersion()) if hasattr(sim, "getLsmVersion") else "",
+        "particles": len(particles),
+        "bonds": len(bonds),
+        "workers": workers,
+        "dt_s": settings["dt_s"],
+        "steps": 0,
+        "residual": None,
+        "history": [],
+        "residual_history": [],
+    }
+    tol = settings["tolerance"]
+    max_steps = settings["max_steps"]
+    check_interval = settings["check_interval"]
+    visc = settings["viscosity_per_s"]
+    decay_rate = settings["decay_rate_per_s"]
+    load_n = load["total_force_n"]
+    load_ids = load["ids"]
+    deflection_ids = settings["deflection_ids"]
+    # The wall goes below the balls for a downward load, above them for an upward one.
+    distance = math.copysign(load["wall_distance_m"], load_n)
+    wall_moved = 0.0
+
+    def state():
+        """Displacements and rotations of every ball, and the relative force residual (m a plus
+        the damping's share; measured to stall near 1e-4 at any dt: reported, not the stop)."""
+        plist = sim.getParticleList()
+        plist.sort(key=lambda p: p.getId())
+        s = 0.0
+        disp = []
+        for p in plist:
+            u = p.getPosn() - p.getInitialPosn()
+            if central:
+                # NRotSphere.getLinearAcceleration() segfaults in 2.3.5 (measured): no force
+                # residual for the central lattice.
+                rot = (0.0, 0.0, 0.0)
+            else:
+                m = p.getMass()
+                a = p.getLinearAcceleration()
+                v = p.getLinearVelocity()
+                s += sum((m * (a[c] + visc * v[c])) ** 2 for c in range(3))
+                r = p.getRadius()
+                inertia = 0.4 * m * r * r
+                al = p.getAngularAcceleration()
+                om = p.getAngularVelocity()
+                s += sum((inertia * (al[c] + visc * om[c]) / r) ** 2 for c in range(3))
+                rot = quat_rotation_vector(p.getOrientation().toTuple())
+            disp.append((p.getId(), u[0], u[1], u[2], rot[0], rot[1], rot[2]))
+        return disp, (float("nan") if central else math.sqrt(s) / abs(load_n))
+
+    # The window of the distance to rest: one e-folding time of the first mode's decay, so the
+    # noise of ESyS's acos-based angles (~2e-8 rad) is not amplified by a short interval.
+    window = max(1, int(math.ceil(1.0 / (decay_rate * settings["dt_s"]))))
+    snapshots = []
+
+    def distance_to_rest(disp, steps_now):
+        """Estimate of the remaining relative error of the displacements: their largest change
+        since the snapshot one window ago over the largest displacement, over the share of the
+        remaining error an exponential decay at the first mode's rate removes in that time."""
+        snapshots.append((steps_now, [row[1:4] for row in disp]))
+        while len(snapshots) > 1 and steps_now - snapshots[1][0] >= window:
+            snapshots.pop(0)
+        then, old = snapshots[0]
+        if steps_now - then < window:
+            return float("inf")
+        change = max(max(abs(a[c] - b[c - 1]) for c in (1, 2, 3)) for a, b in zip(disp, old))
+        size = max(max(abs(a[c]) for c in (1, 2, 3)) for a in disp)
+        if not (size > 0.0):
+            return float("inf")
+        gone = 1.0 - math.exp(-decay_rate * (steps_now - then) * settings["dt_s"])
+        return change / size / gone
+
+    def deflection(disp):
+        return -sum(disp[k][3] for k in deflection_ids) / len(deflection_ids)
+
+    def mean_load_uz(disp):
+        return sum(disp[k][3] for k in load_ids) / len(load_ids)
+
+    outcome = "not-converged"
+    run_start = time.time()
+    steps = 0
+    res = float("inf")
+    # Step 1 with the load wall in place (its group bonds the tagged balls), then pull it away.
+    sim.runTimeStep()
+    steps = 1
+    sim.moveWallBy("load", Vec3(0.0, 0.0, -distance))
+    wall_moved = -distance
+    force_res = float("inf")
+    while steps < max_steps:
+        n = min(check_interval, max_steps - steps)
+        for _ in range(n):
+            sim.runTimeStep()
+        steps += n
+        disp, force_res = state()
+        res = distance_to_rest(disp, steps)
+        d = deflection(disp)
+        # Keep the load wall at its distance from the loaded balls' mean position.
+        target = mean_load_uz(disp) - distance
+        sim.moveWallBy("load", Vec3(0.0, 0.0, target - wall_moved))
+        wall_moved = target
+        status["history"].append([steps, finite_or_none(d)])
+        status["residual_history"].append([steps, finite_or_none(res)])
+        say("progress", step=steps, max_steps=max_steps, residual=fmt(res), deflection_m=fmt(d),
+            force_residual=fmt(force_res),
+            elapsed_s="%.3f" % (time.time() - START))
+        if not (math.isfinite(d) and (central or math.isfinite(force_res))):
+            outcome = "non-finite"
+            break
+        if res <= tol:
+            outcome = "converged"
+            break
+    relax_s = time.time() - run_start
+
+    wall_force = sim.getWallForce("load")
+    with open(os.path.join(run_dir, "displacements.csv"), "w") as f:
+        f.write("id,ux_m,uy_m,uz_m,rx_rad,ry_rad,rz_rad\n")
+        for row in disp:
+            f.write("%d,%s\n" % (row[0], ",".join(fmt(v) for v in row[1:])))
+    status.update({
+        "outcome": outcome,
+        "converged": outcome == "converged",
+        "steps": steps,
+        "residual": finite_or_none(res),
+        "force_residual": finite_or_none(force_res),
+        "load_wall_force_n": [float(wall_force[0]), float(wall_force[1]), float(wall_force[2])],
+        "setup_time_s": setup_s,
+        "relax_time_s": relax_s,
+        "wall_time_s": time.time() - START,
+    })
+    sim.exit()
+    tmp = os.path.join(run_dir, "status.json.tmp")
+    with open(tmp, "w") as f:
+        json.dump(status, f)
+    os.replace(tmp, os.path.join(run_dir, "status.json"))
+
+
+if __name__ == "__main__":
+    try:
+        main(os.getcwd())
+    except BaseException:
+        # An exception left uncaught would leave the workers waiting and mpirun hanging
+        # (measured): print it and end the whole job now.
+        traceback.print_exc()
+        sys.stderr.flush()
+        sys.stdout.flush()
+        os._exit(EXIT_EXCEPTION)

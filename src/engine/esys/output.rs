@@ -1,0 +1,251 @@
+//! Reading what the driver wrote (status.json, displacements.csv) in bbr-dem's conventions, and
+//! its progress lines.
+
+use super::*;
+
+/// status.json, written last by the driver.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+pub struct Status {
+    pub format: u32,
+    /// converged | not-converged (max_steps reached) | non-finite
+    pub outcome: String,
+    pub converged: bool,
+    pub steps: u64,
+    /// Distance to rest: the relative change of the displacements over the last interval, over
+    /// the share of the error the first mode's decay removes in it.
+    pub residual: Option<f64>,
+    /// |m a + c m v| (moments over R) / |load|: ESyS's accelerations stall near 1e-4 (measured),
+    /// so this is reported, not the stop.
+    #[serde(default)]
+    pub force_residual: Option<f64>,
+    pub particles: usize,
+    pub bonds: usize,
+    pub workers: usize,
+    pub dt_s: f64,
+    #[serde(default)]
+    pub esys_version: String,
+    /// Force ESyS reports on the load wall (N), the load's own check.
+    pub load_wall_force_n: [f64; 3],
+    /// (step, midspan deflection in m); None where it was not finite.
+    pub history: Vec<(u64, Option<f64>)>,
+    pub setup_time_s: f64,
+    pub relax_time_s: f64,
+    pub wall_time_s: f64,
+}
+
+/// What a finished run directory holds, in bbr-dem's conventions.
+#[derive(Debug, Clone)]
+pub struct Output {
+    pub status: Status,
+    /// As ESyS left them: the soft supports' settlement included.
+    pub displacement_m: Vec<[f64; 3]>,
+    pub rotation_rad: Vec<[f64; 3]>,
+    /// |force on the load wall| / load - 1.
+    pub load_error: f64,
+}
+
+/// Largest relative error of the load the load wall may carry (it is u / distance).
+pub const LOAD_TOLERANCE: f64 = 1e-8;
+
+/// Reads a finished run directory, refusing missing or truncated files, a wrong count, any
+/// non-finite value and a load the wall did not carry, each with its own message.
+pub fn read_output(model: &Model, dir: &Path) -> Result<Output> {
+    let path = dir.join("status.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        engine_error(
+            format!(
+                "missing output: the driver wrote no {} ({e}); see stdout.log and stderr.log",
+                path.display()
+            ),
+            None,
+        )
+    })?;
+    let status: Status = serde_json::from_str(&text).map_err(|e| {
+        engine_error(
+            format!("truncated or malformed output: {}: {e}", path.display()),
+            None,
+        )
+    })?;
+    let (n, m) = (model.particles.len(), model.bonds.len());
+    if status.particles != n || status.bonds != m {
+        return Err(engine_error(
+            format!(
+                "status.json is for {} particles and {} bonds, the model has {n} and {m}",
+                status.particles, status.bonds
+            ),
+            None,
+        ));
+    }
+    if status.outcome == "non-finite" || !status.residual.is_some_and(f64::is_finite) {
+        return Err(engine_error(
+            format!(
+                "non-finite values: the run diverged by step {} (time step {:e} s); lower \
+                 --set dt_safety",
+                status.steps, status.dt_s
+            ),
+            None,
+        ));
+    }
+    let load: f64 = model.loads.iter().map(|(_, f)| -f[2]).sum();
+    let load_error = status.load_wall_force_n[2].abs() / load - 1.0;
+    if !(load_error.abs() <= LOAD_TOLERANCE) {
+        return Err(engine_error(
+            format!(
+                "the load wall carried {:?} N, the model's load is {load:e} N (relative error \
+                 {load_error:e}, allowed {LOAD_TOLERANCE:e})",
+                status.load_wall_force_n
+            ),
+            None,
+        ));
+    }
+    let rows = numbers(&dir.join("displacements.csv"), 7, n)?;
+    let mut displacement_m = Vec::with_capacity(n);
+    let mut rotation_rad = Vec::with_capacity(n);
+    for (k, r) in rows.iter().enumerate() {
+        if r[0] != k as f64 {
+            return Err(engine_error(
+                format!(
+                    "truncated or malformed output: displacements.csv row {} has id {} (expected {k})",
+                    k + 1,
+                    r[0]
+                ),
+                None,
+            ));
+        }
+        if r[1..].iter().any(|x| !x.is_finite()) {
+            return Err(engine_error(
+                format!(
+                    "non-finite values: displacement or rotation of {}",
+                    model.describe_particle(k)
+                ),
+                None,
+            ));
+        }
+        displacement_m.push([r[1], r[2], r[3]]);
+        rotation_rad.push([r[4], r[5], r[6]]);
+    }
+    Ok(Output {
+        status,
+        displacement_m,
+        rotation_rad,
+        load_error,
+    })
+}
+
+/// The numbers of a CSV file with a header line: exactly `rows` rows of `columns` fields.
+fn numbers(path: &Path, columns: usize, rows: usize) -> Result<Vec<Vec<f64>>> {
+    let name = path.file_name().unwrap_or_default().to_string_lossy();
+    let bad =
+        |msg: String| engine_error(format!("truncated or malformed output: {name} {msg}"), None);
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| engine_error(format!("missing output: {} ({e})", path.display()), None))?;
+    let mut out = Vec::with_capacity(rows);
+    for (k, line) in text
+        .lines()
+        .skip(1)
+        .filter(|l| !l.trim().is_empty())
+        .enumerate()
+    {
+        let row: Vec<f64> = line
+            .split(',')
+            .map(|f| f.trim().parse::<f64>())
+            .collect::<std::result::Result<_, _>>()
+            .map_err(|_| {
+                bad(format!(
+                    "row {}: \"{line}\" is not {columns} numbers",
+                    k + 1
+                ))
+            })?;
+        if row.len() != columns {
+            return Err(bad(format!(
+                "row {} has {} fields, expected {columns}",
+                k + 1,
+                row.len()
+            )));
+        }
+        out.push(row);
+    }
+    if out.len() != rows {
+        return Err(engine_error(
+            format!(
+                "truncated output: {name} has {} rows, expected {rows}",
+                out.len()
+            ),
+            None,
+        ));
+    }
+    Ok(out)
+}
+
+/// Removes the rigid motion of the soft supports: the mean settlement of the left and right
+/// support rows as a translation in z and a rotation about y (what rigid supports would not
+/// have let happen). Returns the (left, right) settlements (m, downward negative).
+pub fn remove_support_motion(
+    model: &Model,
+    disp: &mut [[f64; 3]],
+    rot: Option<&mut [[f64; 3]]>,
+) -> (f64, f64) {
+    let nx = model.lattice.nx;
+    let side = |ix: usize| {
+        let ids: Vec<usize> = model
+            .groups
+            .supports
+            .iter()
+            .copied()
+            .filter(|&p| model.particles[p].grid[0] == ix)
+            .collect();
+        let n = ids.len().max(1) as f64;
+        let s = ids.iter().map(|&p| disp[p][2]).sum::<f64>() / n;
+        let x = ids
+            .iter()
+            .map(|&p| model.particles[p].position_m[0])
+            .sum::<f64>()
+            / n;
+        let z = ids
+            .iter()
+            .map(|&p| model.particles[p].position_m[2])
+            .sum::<f64>()
+            / n;
+        (s, x, z)
+    };
+    let (sl, xl, zl) = side(0);
+    let (sr, xr, _) = side(nx - 1);
+    if model.groups.supports.is_empty() || xr <= xl {
+        return (0.0, 0.0);
+    }
+    // Rigid motion u = t + phi e_y x (p - p_left): uz = sl - phi (x - xl), ux = phi (z - zl).
+    let phi = -(sr - sl) / (xr - xl);
+    for (p, u) in disp.iter_mut().enumerate() {
+        let [x, _, z] = model.particles[p].position_m;
+        u[2] -= sl - phi * (x - xl);
+        u[0] -= phi * (z - zl);
+    }
+    if let Some(rot) = rot {
+        for r in rot.iter_mut() {
+            r[1] -= phi;
+        }
+    }
+    (sl, sr)
+}
+
+/// One progress line of the driver: `bbr-esys progress step=.. residual=.. deflection_m=..`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    pub step: u64,
+    pub residual: f64,
+    pub deflection_m: f64,
+}
+
+/// Parses a progress line; None for any other line.
+pub fn parse_progress(line: &str) -> Option<Progress> {
+    let rest = line.strip_prefix("bbr-esys progress ")?;
+    let field = |key: &str| {
+        rest.split_whitespace()
+            .find_map(|kv| kv.strip_prefix(key)?.strip_prefix('='))
+    };
+    Some(Progress {
+        step: field("step")?.parse().ok()?,
+        residual: field("residual")?.parse().ok()?,
+        deflection_m: field("deflection_m")?.parse().ok()?,
+    })
+}

@@ -1,0 +1,86 @@
+//! The numbers an ESyS run is set up with: time step, damping tuned to the first bending mode,
+//! wall springs, and the estimate of its steps and wall time that sets its limits.
+
+use super::*;
+
+/// Fixed cost of one ESyS step (s): its Python step loop and the master-worker round trip.
+/// Upper end of what was measured (1-3 ms, docs/ENGINES.md).
+pub const STEP_OVERHEAD_S: f64 = 3e-3;
+/// Cost of one bond in one step (s), upper end of what was measured (1-3 us).
+pub const BOND_STEP_S: f64 = 3e-6;
+/// A run gets this much more wall time than its estimate, plus [`START_S`].
+pub const TIME_MARGIN: f64 = 3.0;
+pub const START_S: f64 = 60.0;
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Plan {
+    /// Ritz estimate of the first bending mode (rad/s), `model::modes::first`.
+    pub first_mode_rad_s: f64,
+    /// Bound of the highest mode with the wall springs on (rad/s).
+    pub omega_max_rad_s: f64,
+    pub dt_s: f64,
+    /// Viscous damping c (1/s) of translations and rotations alike.
+    pub viscosity_per_s: f64,
+    /// Slowest decay rate of the first mode under that damping (1/s).
+    pub decay_rate_per_s: f64,
+    /// Spring of the support and pin walls (N/m).
+    pub wall_stiffness_n_per_m: f64,
+    /// Steps to bring the first mode's error down by the tolerance, at its decay rate.
+    pub estimated_steps: u64,
+    pub max_steps: u64,
+    /// Wall time estimate per step (s), from [`STEP_OVERHEAD_S`] and [`BOND_STEP_S`].
+    pub step_cost_s: f64,
+    /// The run's time limit (s): the smaller of `--time-limit` and the estimate with margin.
+    pub time_limit_s: f64,
+}
+
+impl Plan {
+    pub fn of(model: &Model, settings: &Settings, opts: &RunOptions) -> Result<Plan> {
+        let mass: Vec<f64> = model.particles.iter().map(|p| p.mass_kg).collect();
+        let inertia: Vec<f64> = model.particles.iter().map(|p| p.inertia_kg_m2).collect();
+        let omega1 = lowest_bending_omega(model, &mass, &inertia).ok_or_else(|| {
+            engine_error("cannot estimate the first bending mode (no supports)", None)
+        })?;
+        let kn_max = model
+            .bonds
+            .iter()
+            .map(|b| b.stiffness.kn_n_per_m)
+            .fold(0.0, f64::max);
+        let wall = settings.wall_stiffness_factor * kn_max;
+        let m_min = mass.iter().cloned().fold(f64::INFINITY, f64::min);
+        // Gershgorin: a wall spring adds to its ball's diagonal only.
+        let omega_max = (max_frequency_bound_rad_s(model).powi(2) + wall / m_min).sqrt();
+        let dt_s = settings.dt_safety * 2.0 / omega_max;
+        let zeta = settings.damping_ratio;
+        let viscosity_per_s = 2.0 * zeta * omega1;
+        // Slowest decay rate of the first mode under c = 2 zeta omega_1.
+        let rate = if zeta > 1.0 {
+            omega1 * (zeta - (zeta * zeta - 1.0).sqrt())
+        } else {
+            zeta * omega1
+        };
+        let estimated_steps = ((1.0 / settings.tolerance).ln() / (rate * dt_s)).ceil() as u64;
+        let max_steps = if settings.max_steps > 0 {
+            settings.max_steps
+        } else {
+            10 * estimated_steps
+        };
+        let step_cost_s = STEP_OVERHEAD_S + BOND_STEP_S * model.bonds.len() as f64;
+        let budget = (3 * estimated_steps).min(max_steps) as f64;
+        let time_limit_s = opts
+            .time_limit_s
+            .min(START_S + TIME_MARGIN * budget * step_cost_s);
+        Ok(Plan {
+            first_mode_rad_s: omega1,
+            omega_max_rad_s: omega_max,
+            dt_s,
+            viscosity_per_s,
+            decay_rate_per_s: rate,
+            wall_stiffness_n_per_m: wall,
+            estimated_steps,
+            max_steps,
+            step_cost_s,
+            time_limit_s,
+        })
+    }
+}

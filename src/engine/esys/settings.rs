@@ -1,0 +1,67 @@
+//! The `--set` settings of an ESyS run.
+
+use super::*;
+
+/// Solver settings of one ESyS run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Settings {
+    /// Stop when the distance to rest (module doc) falls to this. ESyS's bond law takes its angles
+    /// from acos, whose absolute error (~sqrt(2 eps) = 2e-8 rad) sets a noise floor on the forces
+    /// and displacements: 2.8e-7 on a 20 x 3 x 3 row at 0.01 N (measured), lower at larger loads.
+    pub tolerance: f64,
+    /// Give up (not converged) after this many time steps; 0: ten times the estimate of
+    /// [`Plan::estimated_steps`].
+    pub max_steps: u64,
+    /// Damping ratio of the first bending mode (viscous F = -c m v, M = -c I w, c = 2 zeta omega_1).
+    pub damping_ratio: f64,
+    /// Time step as a fraction of 2 / omega_max (walls included).
+    pub dt_safety: f64,
+    /// Steps between two residual checks (each reads every ball back to the master).
+    pub check_interval: u64,
+    /// Stiffness of the support and pin walls' springs over the largest bond kn.
+    pub wall_stiffness_factor: f64,
+    /// Distance (m) the load wall is kept from the loaded balls (its spring: load / distance).
+    pub load_wall_distance_m: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            tolerance: 1e-6,
+            max_steps: 0,
+            damping_ratio: 1.0,
+            dt_safety: 0.9,
+            check_interval: 500,
+            wall_stiffness_factor: 100.0,
+            load_wall_distance_m: 1000.0,
+        }
+    }
+}
+
+impl Settings {
+    /// Reads and validates `--set` values; every rejection names the key and the accepted range.
+    pub fn from_options(opts: &RunOptions) -> Result<Settings> {
+        let s = &opts.settings;
+        s.check_keys(ENGINE, SETTING_KEYS)?;
+        let d = Settings::default();
+        Ok(Settings {
+            tolerance: s.real("tolerance", d.tolerance, 1e-15, 1e-1)?,
+            max_steps: s.integer("max_steps", d.max_steps, 0, 1_000_000_000)?,
+            damping_ratio: s.real("damping_ratio", d.damping_ratio, 0.05, 10.0)?,
+            dt_safety: s.real("dt_safety", d.dt_safety, 1e-3, 1.0)?,
+            check_interval: s.integer("check_interval", d.check_interval, 1, 1_000_000)?,
+            wall_stiffness_factor: s.real(
+                "wall_stiffness_factor",
+                d.wall_stiffness_factor,
+                1.0,
+                1e6,
+            )?,
+            load_wall_distance_m: s.real(
+                "load_wall_distance_m",
+                d.load_wall_distance_m,
+                1.0,
+                1e6,
+            )?,
+        })
+    }
+}
