@@ -146,7 +146,7 @@ impl Esys {
                 .new_lines()
                 .iter()
                 .filter_map(|l| parse_progress(l))
-                .last()
+                .next_back()
             {
                 last = Some(p);
             }
