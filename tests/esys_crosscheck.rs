@@ -6,6 +6,8 @@
 
 use bbr_dem::engine::esys::Esys;
 use bbr_dem::engine::{Engine, RunOptions};
+use bbr_dem::measure::Measures;
+use bbr_dem::model::Model;
 use bbr_dem::testkit::Beam;
 use std::path::PathBuf;
 
@@ -42,4 +44,48 @@ fn a_script_exception_in_real_esys_ends_within_seconds() {
     assert!(e.contains("run directory kept"), "{e}");
     assert!(took < 30.0, "took {took} s");
     eprintln!("ended in {took:.1} s: {e}");
+}
+
+/// ESyS's answer with the load reversed, in the sign of the forward load: the mean of the two is
+/// its linear part (the geometric effect is odd in P).
+fn linear_part(model: &Model, opts: &RunOptions) -> (Measures, Measures, Measures) {
+    let forward = bbr_dem::engine::run(&Esys::default(), model, opts).unwrap();
+    let mut back_model = model.clone();
+    for (_, f) in &mut back_model.loads {
+        f[2] = -f[2];
+    }
+    let back = bbr_dem::engine::run(&Esys::default(), &back_model, opts).unwrap();
+    assert!(forward.convergence.converged && back.convergence.converged);
+    let mf = Measures::of(model, &forward);
+    let mb = Measures::of(&back_model, &back);
+    let mean = |a: f64, b: f64| 0.5 * (a - b);
+    let mut m = mf.clone();
+    m.deflection_m = mean(mf.deflection_m, mb.deflection_m);
+    m.sigma11_bottom_pa = mean(mf.sigma11_bottom_pa, mb.sigma11_bottom_pa);
+    m.sigma11_top_pa = mean(mf.sigma11_top_pa, mb.sigma11_top_pa);
+    (m, mf, mb)
+}
+
+#[test]
+fn parallel_bond_row_matches_the_exact_small_strain_solve_by_the_mean_of_plus_and_minus_p() {
+    let model = Beam::paper("parallel-bond", 20, 3, 3).force_n(0.01).model();
+    let exact = Measures::of(&model, &bbr_dem::solver::implicit::solve(&model).unwrap());
+    let opts = RunOptions {
+        time_limit_s: 600.0,
+        ..Default::default()
+    };
+    let (lin, plus, minus) = linear_part(&model, &opts);
+    let rel = |a: f64, b: f64| a / b - 1.0;
+    let errs = [
+        rel(lin.deflection_m, exact.deflection_m),
+        rel(lin.sigma11_bottom_pa, exact.sigma11_bottom_pa),
+        rel(lin.sigma11_top_pa, exact.sigma11_top_pa),
+    ];
+    eprintln!(
+        "+P {:e} m, -P {:e} m, exact {:e} m; mean vs exact (deflection, sigma11 bottom, top): {errs:?}",
+        plus.deflection_m, minus.deflection_m, exact.deflection_m
+    );
+    for e in errs {
+        assert!(e.abs() <= 1e-5, "{errs:?}");
+    }
 }

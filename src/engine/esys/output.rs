@@ -86,7 +86,7 @@ pub fn read_output(model: &Model, dir: &Path) -> Result<Output> {
             None,
         ));
     }
-    let load: f64 = model.loads.iter().map(|(_, f)| -f[2]).sum();
+    let load: f64 = model.loads.iter().map(|(_, f)| -f[2]).sum::<f64>().abs();
     let load_error = status.load_wall_force_n[2].abs() / load - 1.0;
     if load_error.is_nan() || load_error.abs() > LOAD_TOLERANCE {
         return Err(engine_error(
