@@ -33,6 +33,7 @@ import traceback
 START = time.time()
 EXIT_EXCEPTION = 3
 EXIT_NO_ESYS = 4
+WINDOW_E_FOLDS = 5.0
 
 
 def say(kind, **fields):
@@ -197,9 +198,11 @@ def main(run_dir):
             disp.append((p.getId(), u[0], u[1], u[2], rot[0], rot[1], rot[2]))
         return disp, (float("nan") if central else math.sqrt(s) / abs(load_n))
 
-    # The window of the distance to rest: one e-folding time of the first mode's decay, so the
-    # noise of ESyS's acos-based angles (~2e-8 rad) is not amplified by a short interval.
-    window = max(1, int(math.ceil(1.0 / (decay_rate * settings["dt_s"]))))
+    # The window of the distance to rest: WINDOW_E_FOLDS e-folding times of the first mode's
+    # estimated decay, so the noise of ESyS's acos-based angles (~2e-8 rad) is not amplified by a
+    # short interval, and a true decay slower than the estimate (measured: the 40 x 5 x 4 row
+    # stopped 2e-5 short with one e-folding) still shows in the change.
+    window = max(1, int(math.ceil(WINDOW_E_FOLDS / (decay_rate * settings["dt_s"]))))
     snapshots = []
 
     def distance_to_rest(disp, steps_now):

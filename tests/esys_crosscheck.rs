@@ -89,3 +89,66 @@ fn parallel_bond_row_matches_the_exact_small_strain_solve_by_the_mean_of_plus_an
         assert!(e.abs() <= 1e-5, "{errs:?}");
     }
 }
+
+/// The quick suite's 40 x 5 x 4 parallel-bond beam (its plane row), at `scale` of its 0.1 N.
+fn small_parallel(scale: f64) -> Model {
+    let scene =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("compare/scenes/small_parallel.toml");
+    let mut scene = bbr_dem::model::spec::Scene::load(&scene).unwrap();
+    scene.load.total_force_n *= scale;
+    Model::from_scene(&scene).unwrap()
+}
+
+fn relative(a: &Measures, b: &Measures) -> [f64; 3] {
+    let rel = |x: f64, y: f64| x / y - 1.0;
+    [
+        rel(a.deflection_m, b.deflection_m),
+        rel(a.sigma11_bottom_pa, b.sigma11_bottom_pa),
+        rel(a.sigma11_top_pa, b.sigma11_top_pa),
+    ]
+}
+
+#[test]
+fn parallel_bond_40x5x4_at_full_load_matches_the_geometrically_exact_static_solve() {
+    let model = small_parallel(1.0);
+    let opts = RunOptions {
+        time_limit_s: 1200.0,
+        ..Default::default()
+    };
+    let esys = Measures::of(
+        &model,
+        &bbr_dem::engine::run(&Esys::default(), &model, &opts).unwrap(),
+    );
+    let newton = bbr_dem::engine::by_name("native-newton").unwrap();
+    let exact = Measures::of(
+        &model,
+        &bbr_dem::engine::run(newton.as_ref(), &model, &RunOptions::default()).unwrap(),
+    );
+    let errs = relative(&esys, &exact);
+    eprintln!("40x5x4 at 0.1 N vs native-newton (deflection, sigma11 bottom, top): {errs:?}");
+    for e in errs {
+        assert!(e.abs() <= 1e-5, "{errs:?}");
+    }
+}
+
+#[test]
+fn parallel_bond_40x5x4_linear_part_matches_the_exact_small_strain_solve() {
+    // 0.03 N: the mean of +P and -P leaves the geometric effect's even part (the load on the top
+    // face, the supports on the bottom one), measured 1.3e-5 at 0.1 N and growing as P^2; at 0.03 N
+    // it is ~1e-6, and the rotations stay large enough for ESyS's acos angles.
+    let model = small_parallel(0.3);
+    let exact = Measures::of(&model, &bbr_dem::solver::implicit::solve(&model).unwrap());
+    let opts = RunOptions {
+        time_limit_s: 1200.0,
+        ..Default::default()
+    };
+    let (lin, plus, minus) = linear_part(&model, &opts);
+    let errs = relative(&lin, &exact);
+    eprintln!(
+        "40x5x4 at 0.03 N: +P {:e} m, -P {:e} m, exact {:e} m; mean vs exact (deflection, sigma11 bottom, top): {errs:?}",
+        plus.deflection_m, minus.deflection_m, exact.deflection_m
+    );
+    for e in errs {
+        assert!(e.abs() <= 1e-5, "{errs:?}");
+    }
+}

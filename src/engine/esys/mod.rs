@@ -8,8 +8,9 @@
 //! It relaxes the beam with viscous damping tuned to the first bending mode until the distance
 //! to rest meets the tolerance, and writes every ball's displacement and rotation. ESyS's own
 //! accelerations do not make a force residual that falls (it stalls near 1e-4 at any time step,
-//! measured), so the stop is the largest change of a displacement over one e-folding time of the
-//! first mode's decay, over the share of the error that decay removes in it (1 - 1/e).
+//! measured), so the stop is the largest change of a displacement over five e-folding times of
+//! the first mode's estimated decay, over the largest displacement and over the share of the
+//! error that decay removes in it.
 //!
 //! The mapping (docs/ENGINES.md, measured): the parallel bond is ESyS's rotational bond
 //! (`RotBondPrms`, scaling off) with normalK = KN, shearK = KS, torsionK = KT, bendingK = 2 KB;
@@ -19,8 +20,10 @@
 //! wall_stiffness_factor`] times the largest kn, whose settlement is removed afterwards as a
 //! rigid motion ([`remove_support_motion`]); the load is the same kind of spring to a wall kept
 //! [`Settings::load_wall_distance_m`] below the loaded balls (checked on the wall's force to
-//! [`LOAD_TOLERANCE`]). ESyS writes bond forces with 6 digits only, so the bond forces are the
-//! model's law (`model::law::bond_forces`) on ESyS's displacements and rotations.
+//! [`LOAD_TOLERANCE`]). ESyS writes bond forces with 6 digits only, so they are recomputed here:
+//! the central bonds' exactly as ESyS's law has them ([`central_forces`]), the parallel bonds'
+//! by the model's small-strain law (`model::law::bond_forces`) on ESyS's displacements and
+//! rotations (at midspan, where sigma11 is read, the bonds barely turn).
 //!
 //! Files: this one (the engine and its run through `engine::external`), settings.rs (`--set`),
 //! carry.rs (what ESyS can carry), plan.rs (time step, damping, estimates), export.rs (the run
@@ -29,6 +32,7 @@
 use super::external::{self, Ended, Network, Process, RunDir, Tail};
 use super::{Capabilities, Engine, RunOptions};
 use crate::error::{Error, Result};
+use crate::model::law::BondForce;
 use crate::model::modes::bound::max_frequency_bound_rad_s;
 use crate::model::modes::first::lowest_bending_omega;
 use crate::model::{Bond, BondModel, Model};
@@ -225,8 +229,11 @@ impl Esys {
             (!central).then_some(rotation_rad.as_mut_slice()),
         );
         let rotation = (!central).then_some(rotation_rad);
-        let bond_forces =
-            crate::model::law::bond_forces(model, &displacement_m, rotation.as_deref());
+        let bond_forces = if central {
+            central_forces(model, &displacement_m)
+        } else {
+            crate::model::law::bond_forces(model, &displacement_m, rotation.as_deref())
+        };
         after.lap("read output");
         let st = &out.status;
 
@@ -258,9 +265,13 @@ impl Esys {
         );
         put(
             "bond_forces",
-            "the model's small-strain law on ESyS's displacements and rotations (ESyS's field \
-             savers write 6 digits)"
-                .into(),
+            if central {
+                "ESyS's central law kn (|r| - r0) on the current positions"
+            } else {
+                "the model's small-strain law on ESyS's displacements and rotations (ESyS's field \
+                 savers write 6 digits)"
+            }
+            .into(),
         );
         if carry.rotations_by_symmetry {
             put(
@@ -290,8 +301,8 @@ impl Esys {
                     .filter_map(|&(s, d)| d.map(|d| (s, d)))
                     .collect(),
                 criterion: format!(
-                    "distance to rest <= {:e}: largest change of a displacement over one e-folding \
-                     time of the first mode's decay / largest displacement / (1 - 1/e), checked \
+                    "distance to rest <= {:e}: largest change of a displacement over five e-folding \
+                     times of the first mode's estimated decay / largest displacement, checked \
                      every {} steps, under viscous damping {:.3e} 1/s = {} x critical (ESyS; its force \
                      residual {}){}",
                     settings.tolerance,
@@ -316,6 +327,30 @@ impl Esys {
         }
         Ok(result)
     }
+}
+
+/// The central bonds' forces as ESyS's `NRotShortBond` computes them: kn (|r| - r0) along the
+/// current bond direction r (geometrically exact; tension pulls ball i towards j).
+pub fn central_forces(model: &Model, disp: &[[f64; 3]]) -> Vec<BondForce> {
+    model
+        .bonds
+        .iter()
+        .map(|b| {
+            let (pi, pj) = (
+                model.particles[b.i].position_m,
+                model.particles[b.j].position_m,
+            );
+            let r: Vec<f64> = (0..3)
+                .map(|a| (pj[a] + disp[b.j][a]) - (pi[a] + disp[b.i][a]))
+                .collect();
+            let len = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
+            let f = b.stiffness.kn_n_per_m * (len - b.rest_length_m) / len;
+            BondForce {
+                force_on_i_n: [f * r[0], f * r[1], f * r[2]],
+                moment_on_i_nm: [0.0; 3],
+            }
+        })
+        .collect()
 }
 
 /// ESyS's registry row.

@@ -12,7 +12,11 @@ pub struct Settings {
     /// Give up (not converged) after this many time steps; 0: ten times the estimate of
     /// [`Plan::estimated_steps`].
     pub max_steps: u64,
-    /// Damping ratio of the first bending mode (viscous F = -c m v, M = -c I w, c = 2 zeta omega_1).
+    /// Damping ratio of the first bending mode (viscous F = -c m v, M = -c I w, c = 2 zeta omega_1)
+    /// with omega_1 the Ritz estimate, an upper bound: short lattice beams' true first mode is
+    /// lower, so 0.4 of the estimate's critical damping came closest to critical (20 x 3 x 3 row,
+    /// 0.01 N, steps to a distance to rest of 1e-6: 16,501 at 1.0, 9,501 at 0.6, 6,001 at 0.4,
+    /// 6,501 at 0.3, 10,001 at 0.2; measured).
     pub damping_ratio: f64,
     /// Time step as a fraction of 2 / omega_max (walls included).
     pub dt_safety: f64,
@@ -29,7 +33,7 @@ impl Default for Settings {
         Settings {
             tolerance: 1e-6,
             max_steps: 0,
-            damping_ratio: 1.0,
+            damping_ratio: 0.4,
             dt_safety: 0.9,
             check_interval: 500,
             wall_stiffness_factor: 100.0,
