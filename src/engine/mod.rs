@@ -2,6 +2,7 @@
 //! engine. Each receives the same Model and returns a RunResult
 //! that the shared `measure` code reads.
 
+pub mod esys;
 pub mod external;
 pub mod lammps;
 pub mod liggghts;
@@ -105,6 +106,7 @@ pub const ENGINES: &[&Capabilities] = &[
     &yade::CAPABILITIES,
     &liggghts::CAPABILITIES,
     &lammps::CAPABILITIES,
+    &esys::CAPABILITIES,
 ];
 
 /// Names accepted by `--engine` (and by the suites), from [`ENGINES`].

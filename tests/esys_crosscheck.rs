@@ -1,0 +1,154 @@
+//! Real ESyS-Particle: a Python exception inside `esysparticle` under `mpirun` (which would leave
+//! mpirun hanging, measured) ends within seconds as a named error with the traceback and the run
+//! directory kept. Needs `esysparticle` and `mpirun`:
+//! `cargo test --features crosscheck --test esys_crosscheck`.
+#![cfg(feature = "crosscheck")]
+
+use bbr_dem::engine::esys::Esys;
+use bbr_dem::engine::{Engine, RunOptions};
+use bbr_dem::measure::Measures;
+use bbr_dem::model::Model;
+use bbr_dem::testkit::Beam;
+use std::path::PathBuf;
+
+#[test]
+fn a_script_exception_in_real_esys_ends_within_seconds() {
+    let tmp = tempfile::tempdir().unwrap();
+    // The real esysparticle, on a groups.csv whose stiffness is not a number: the driver's
+    // float() raises ValueError inside ESyS, under the real mpirun.
+    let wrapper: PathBuf = tmp.path().join("esysparticle");
+    std::fs::write(
+        &wrapper,
+        "#!/bin/sh\nsed -i '2s/^0,[^,]*/0,not-a-number/' groups.csv\nexec /usr/bin/esysparticle \"$@\"\n",
+    )
+    .unwrap();
+    std::process::Command::new("chmod")
+        .arg("+x")
+        .arg(&wrapper)
+        .status()
+        .unwrap();
+    let engine = Esys {
+        executable: Some(wrapper),
+        mpirun: None,
+    };
+    let model = Beam::paper("parallel-bond", 8, 2, 2).model();
+    let opts = RunOptions {
+        time_limit_s: 120.0,
+        ..Default::default()
+    };
+    let start = std::time::Instant::now();
+    let e = engine.run(&model, &opts).unwrap_err().to_string();
+    let took = start.elapsed().as_secs_f64();
+    assert!(e.contains("Python exception"), "{e}");
+    assert!(e.contains("ValueError"), "{e}");
+    assert!(e.contains("run directory kept"), "{e}");
+    assert!(took < 30.0, "took {took} s");
+    eprintln!("ended in {took:.1} s: {e}");
+}
+
+/// ESyS's answer with the load reversed, in the sign of the forward load: the mean of the two is
+/// its linear part (the geometric effect is odd in P).
+fn linear_part(model: &Model, opts: &RunOptions) -> (Measures, Measures, Measures) {
+    let forward = bbr_dem::engine::run(&Esys::default(), model, opts).unwrap();
+    let mut back_model = model.clone();
+    for (_, f) in &mut back_model.loads {
+        f[2] = -f[2];
+    }
+    let back = bbr_dem::engine::run(&Esys::default(), &back_model, opts).unwrap();
+    assert!(forward.convergence.converged && back.convergence.converged);
+    let mf = Measures::of(model, &forward);
+    let mb = Measures::of(&back_model, &back);
+    let mean = |a: f64, b: f64| 0.5 * (a - b);
+    let mut m = mf.clone();
+    m.deflection_m = mean(mf.deflection_m, mb.deflection_m);
+    m.sigma11_bottom_pa = mean(mf.sigma11_bottom_pa, mb.sigma11_bottom_pa);
+    m.sigma11_top_pa = mean(mf.sigma11_top_pa, mb.sigma11_top_pa);
+    (m, mf, mb)
+}
+
+#[test]
+fn parallel_bond_row_matches_the_exact_small_strain_solve_by_the_mean_of_plus_and_minus_p() {
+    let model = Beam::paper("parallel-bond", 20, 3, 3).force_n(0.01).model();
+    let exact = Measures::of(&model, &bbr_dem::solver::implicit::solve(&model).unwrap());
+    let opts = RunOptions {
+        time_limit_s: 600.0,
+        ..Default::default()
+    };
+    let (lin, plus, minus) = linear_part(&model, &opts);
+    let rel = |a: f64, b: f64| a / b - 1.0;
+    let errs = [
+        rel(lin.deflection_m, exact.deflection_m),
+        rel(lin.sigma11_bottom_pa, exact.sigma11_bottom_pa),
+        rel(lin.sigma11_top_pa, exact.sigma11_top_pa),
+    ];
+    eprintln!(
+        "+P {:e} m, -P {:e} m, exact {:e} m; mean vs exact (deflection, sigma11 bottom, top): {errs:?}",
+        plus.deflection_m, minus.deflection_m, exact.deflection_m
+    );
+    for e in errs {
+        assert!(e.abs() <= 1e-5, "{errs:?}");
+    }
+}
+
+/// The quick suite's 40 x 5 x 4 parallel-bond beam (its plane row), at `scale` of its 0.1 N.
+fn small_parallel(scale: f64) -> Model {
+    let scene =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("compare/scenes/small_parallel.toml");
+    let mut scene = bbr_dem::model::spec::Scene::load(&scene).unwrap();
+    scene.load.total_force_n *= scale;
+    Model::from_scene(&scene).unwrap()
+}
+
+fn relative(a: &Measures, b: &Measures) -> [f64; 3] {
+    let rel = |x: f64, y: f64| x / y - 1.0;
+    [
+        rel(a.deflection_m, b.deflection_m),
+        rel(a.sigma11_bottom_pa, b.sigma11_bottom_pa),
+        rel(a.sigma11_top_pa, b.sigma11_top_pa),
+    ]
+}
+
+#[test]
+fn parallel_bond_40x5x4_at_full_load_matches_the_geometrically_exact_static_solve() {
+    let model = small_parallel(1.0);
+    let opts = RunOptions {
+        time_limit_s: 1200.0,
+        ..Default::default()
+    };
+    let esys = Measures::of(
+        &model,
+        &bbr_dem::engine::run(&Esys::default(), &model, &opts).unwrap(),
+    );
+    let newton = bbr_dem::engine::by_name("native-newton").unwrap();
+    let exact = Measures::of(
+        &model,
+        &bbr_dem::engine::run(newton.as_ref(), &model, &RunOptions::default()).unwrap(),
+    );
+    let errs = relative(&esys, &exact);
+    eprintln!("40x5x4 at 0.1 N vs native-newton (deflection, sigma11 bottom, top): {errs:?}");
+    for e in errs {
+        assert!(e.abs() <= 1e-5, "{errs:?}");
+    }
+}
+
+#[test]
+fn parallel_bond_40x5x4_linear_part_matches_the_exact_small_strain_solve() {
+    // 0.03 N: the mean of +P and -P leaves the geometric effect's even part (the load on the top
+    // face, the supports on the bottom one), measured 1.3e-5 at 0.1 N and growing as P^2; at 0.03 N
+    // it is ~1e-6, and the rotations stay large enough for ESyS's acos angles.
+    let model = small_parallel(0.3);
+    let exact = Measures::of(&model, &bbr_dem::solver::implicit::solve(&model).unwrap());
+    let opts = RunOptions {
+        time_limit_s: 1200.0,
+        ..Default::default()
+    };
+    let (lin, plus, minus) = linear_part(&model, &opts);
+    let errs = relative(&lin, &exact);
+    eprintln!(
+        "40x5x4 at 0.03 N: +P {:e} m, -P {:e} m, exact {:e} m; mean vs exact (deflection, sigma11 bottom, top): {errs:?}",
+        plus.deflection_m, minus.deflection_m, exact.deflection_m
+    );
+    for e in errs {
+        assert!(e.abs() <= 1e-5, "{errs:?}");
+    }
+}
