@@ -347,8 +347,11 @@ fn settings_are_validated_before_anything_runs() {
     };
     let e = run("tolerence", "1e-8");
     assert_eq!(e.field(), Some("tolerence"));
-    assert!(e.to_string().contains("accepted: tolerance"), "{e}");
+    assert!(e.to_string().contains("accepted: "), "{e}");
+    assert!(e.to_string().contains(" tolerance,"), "{e}");
     for (k, v) in [
+        ("scheme", "fire"),
+        ("mass_scaling", "maybe"),
         ("tolerance", "0"),
         ("damping", "1.5"),
         ("dt_safety", "-1"),
