@@ -50,8 +50,8 @@ fn run_yade(model: &Model, settings: &[(&str, &str)]) -> RunResult {
     assert_eq!(r.engine, "yade");
     assert!(
         r.convergence.converged,
-        "YADE did not converge: residual {:?} after {:?} steps",
-        r.convergence.residual, r.convergence.steps
+        "YADE did not converge: residual {:?} after {:?} steps ({})",
+        r.convergence.residual, r.convergence.steps, r.convergence.criterion
     );
     r
 }
@@ -239,7 +239,11 @@ fn a_diverging_run_is_reported_as_non_finite() {
     let opts = RunOptions {
         full_model: true,
         time_limit_s: 120.0,
+        // Local damping on the physical masses: kinetic damping halves the step at every restart
+        // and would tame the blow-up this test needs.
         ..options(&[
+            ("scheme", "local"),
+            ("mass_scaling", "false"),
             ("dt_safety", "4"),
             ("damping", "0"),
             ("check_interval", "20"),

@@ -55,6 +55,8 @@ STALL_GAIN = 0.5
 STALL_MIN_CHECKS = 50
 STALL_WINDOW_FRACTION = 0.25
 STALL_DEFLECTION_CHANGE = 1e-6
+# How often a run whose check met the tolerance but whose consistent final state did not goes on.
+FINAL_PASS_RESUMES = 10
 
 # Large enough never to be reached, small enough that YADE may square it without overflow.
 HUGE_ADHESION = 1e100
@@ -231,31 +233,52 @@ def main(run_dir):
     CHECK = check
     checker = W.PyRunner(command="run_check()", iterPeriod=settings["check_interval"])
     O.engines = O.engines + [checker]
+    blocked_dofs = {b.id: b.state.blockedDOFs for b in O.bodies}
     run_start = time.time()
-    O.run(max_steps, True)
-    run_s = time.time() - run_start
-    steps = O.iter
-    checker.dead = True
-    outcome = run["outcome"]
-    res = run["residual"]
-    status["steps"] = steps
-    status["kinetic_restarts"] = KINETIC["restarts"]
-
-    # ---- final evaluation pass: forces at the final positions, no motion --------------------
-    # The checks above read forces of the step's start positions; this pass makes the written
-    # positions, forces and residual one consistent state.
-    if outcome != OUTCOME_NON_FINITE:
+    resumed = 0
+    while True:
+        O.run(max(max_steps - O.iter, 1), True)
+        steps = O.iter
+        checker.dead = True
+        outcome = run["outcome"]
+        res = run["residual"]
+        if outcome == OUTCOME_NON_FINITE:
+            break
+        # ---- final evaluation pass: forces at the final positions, no motion ----------------
+        # The checks above read forces of the step's start positions; this pass makes the
+        # written positions, forces and residual one consistent state.
         restarter.dead = True
         freezer.dead = False
         O.step()
         res = residual()
         if not math.isfinite(res):
             outcome = OUTCOME_NON_FINITE
-        elif res <= tol:
+            break
+        if res <= tol:
             # Converged means: the consistent final state meets the tolerance.
             outcome = OUTCOME_CONVERGED
-        elif outcome != OUTCOME_STALLED:
+            break
+        if outcome == OUTCOME_CONVERGED and resumed < FINAL_PASS_RESUMES and O.iter < max_steps:
+            # The check's state met the tolerance and the consistent one did not (kinetic
+            # damping stops with the balls moving, and near the round-off floor one step of
+            # motion can cross it): relax on from rest.
+            resumed += 1
+            freezer.dead = True
+            for b in O.bodies:
+                b.state.blockedDOFs = blocked_dofs[b.id]
+            restarter.dead = not kinetic
+            KINETIC["last"] = 0.0
+            KINETIC["positive"] = 0
+            checker.dead = False
+            run["outcome"] = OUTCOME_NOT_CONVERGED
+            continue
+        if outcome != OUTCOME_STALLED:
             outcome = OUTCOME_NOT_CONVERGED
+        break
+    run_s = time.time() - run_start
+    status["steps"] = steps
+    status["kinetic_restarts"] = KINETIC["restarts"]
+    status["final_pass_resumes"] = resumed
     status["residual"] = finite_or_none(res)
     status["converged"] = outcome == OUTCOME_CONVERGED
 
