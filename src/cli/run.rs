@@ -31,7 +31,8 @@ pub struct RunArgs {
     /// Wall-clock limit for the engine (s).
     #[arg(long, default_value_t = 3600.0, allow_negative_numbers = true)]
     pub time_limit: f64,
-    /// MPI ranks for LIGGGHTS or LAMMPS (runs under mpirun when > 1).
+    /// MPI ranks for LIGGGHTS or LAMMPS (under mpirun when > 1), or ESyS workers (ESyS always runs
+    /// under mpirun, with one master rank besides them).
     #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = super::mpi_ranks)]
     pub mpi: usize,
     /// Engine setting, repeatable: --set key=value (each engine lists the keys it accepts).

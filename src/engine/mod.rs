@@ -29,7 +29,8 @@ pub struct RunOptions {
     pub time_limit_s: f64,
     /// Show a progress bar on long runs.
     pub progress: bool,
-    /// MPI ranks for engines that can use them (LIGGGHTS); 1 runs without mpirun.
+    /// MPI ranks for engines that can use them (capability `uses_mpi`: LIGGGHTS, LAMMPS; ESyS
+    /// workers); 1 runs LIGGGHTS and LAMMPS without mpirun.
     pub mpi_ranks: usize,
     /// Solve the full model even where a symmetry-reduced one gives the same answer.
     pub full_model: bool,
