@@ -34,6 +34,8 @@ START = time.time()
 EXIT_EXCEPTION = 3
 EXIT_NO_ESYS = 4
 WINDOW_E_FOLDS = 5.0
+# A run stops (outcome "verlet-exceeded") when a ball has moved this share of the Verlet distance.
+VERLET_SHARE = 0.45
 
 
 def say(kind, **fields):
@@ -257,6 +259,13 @@ def main(run_dir):
             elapsed_s="%.3f" % (time.time() - START))
         if not (math.isfinite(d) and (central or math.isfinite(force_res))):
             outcome = "non-finite"
+            break
+        moved = max(math.sqrt(row[1] ** 2 + row[2] ** 2 + row[3] ** 2) for row in disp)
+        if moved > VERLET_SHARE * settings["verlet_distance_m"]:
+            # ESyS would rebuild its neighbour table at half the Verlet distance, dropping the
+            # bonded wall interactions (supports and load): stop before it does.
+            status["largest_displacement_m"] = moved
+            outcome = "verlet-exceeded"
             break
         if res <= tol:
             outcome = "converged"

@@ -152,3 +152,47 @@ fn parallel_bond_40x5x4_linear_part_matches_the_exact_small_strain_solve() {
         assert!(e.abs() <= 1e-5, "{errs:?}");
     }
 }
+
+/// ESyS rebuilds its neighbour table when a ball has moved half the Verlet distance, and drops
+/// the bonded walls (supports, load) when it does: measured on the R = 1 mm paper row, whose load
+/// wall carried 0 N after the midspan passed 0.2 mm (Verlet distance then 0.4 mm). With the
+/// Verlet distance at 5 % of the beam's extent the row carries its load to the end and meets the
+/// geometrically exact static solve in deflection (measured -1.4e-7; its sigma11, from the
+/// small-strain law on ESyS's rotations, is 1.2e-4 off there: docs/ENGINES.md).
+#[test]
+fn the_r1mm_paper_row_keeps_its_load_wall_past_the_old_verlet_distance() {
+    let scene =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("compare/scenes/paper_r1mm.toml");
+    let model = Model::from_scene(&bbr_dem::model::spec::Scene::load(&scene).unwrap()).unwrap();
+    let opts = RunOptions {
+        time_limit_s: 900.0,
+        ..Default::default()
+    };
+    let r = bbr_dem::engine::run(&Esys::default(), &model, &opts).unwrap();
+    let esys = Measures::of(&model, &r);
+    let newton = bbr_dem::engine::by_name("native-newton").unwrap();
+    let exact = Measures::of(
+        &model,
+        &bbr_dem::engine::run(newton.as_ref(), &model, &RunOptions::default()).unwrap(),
+    );
+    // Past the old rebuild point (0.2 mm) by far.
+    assert!(exact.deflection_m > 3e-4, "{}", exact.deflection_m);
+    let d = esys.deflection_m / exact.deflection_m - 1.0;
+    assert!(d.abs() <= 1e-5, "deflection vs native-newton {d:e}");
+}
+
+/// A scene that moves too far for that Verlet distance ends named, not with a wrong answer: the
+/// 40 x 5 x 4 row at 20 times its load bends about 0.8 mm, past 0.45 of 5 % of its 20 mm.
+#[test]
+fn a_ball_near_half_the_verlet_distance_stops_the_run_named() {
+    let model = small_parallel(20.0);
+    let opts = RunOptions {
+        time_limit_s: 300.0,
+        ..Default::default()
+    };
+    let e = bbr_dem::engine::run(&Esys::default(), &model, &opts)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("Verlet distance"), "{e}");
+    assert!(e.contains("run directory kept"), "{e}");
+}

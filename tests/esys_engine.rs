@@ -141,6 +141,20 @@ fn parser_reads_displacements_and_checks_the_load() {
         e.contains("truncated output") && e.contains("2 rows, expected 3"),
         "{e}"
     );
+    // A ball near half the Verlet distance: named, whatever the load wall says.
+    write_output(dir.path(), &m, -1.0, ROWS);
+    let path = dir.path().join("status.json");
+    let mut st: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    st["outcome"] = "verlet-exceeded".into();
+    st["converged"] = false.into();
+    st["largest_displacement_m"] = 2.5e-3.into();
+    std::fs::write(&path, st.to_string()).unwrap();
+    let e = esys::read_output(&m, dir.path()).unwrap_err().to_string();
+    assert!(
+        e.contains("2.5e-3 m") && e.contains("Verlet distance"),
+        "{e}"
+    );
     // A non-finite value names the ball.
     write_output(dir.path(), &m, -1.0, &ROWS.replace("-2e-6", "nan"));
     let e = esys::read_output(&m, dir.path()).unwrap_err().to_string();

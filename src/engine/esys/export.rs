@@ -22,6 +22,14 @@ pub struct LoadWall {
     pub wall_distance_m: f64,
 }
 
+/// ESyS rebuilds its neighbour table when a ball has moved half the Verlet distance, and the
+/// rebuild drops the bonded wall interactions (measured: on the R = 1 mm paper row the load
+/// wall's force fell to 0 once the midspan deflection passed 0.2 mm, half of a 0.4 mm Verlet
+/// distance). Bonds between balls survive it, walls do not; so the Verlet distance is this
+/// share of the beam's largest extent, far above any small-strain displacement, and the driver
+/// stops the run, named, before a ball reaches half of it.
+pub const VERLET_EXTENT_FRACTION: f64 = 0.05;
+
 /// What the driver reads from settings.json.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct DriverSettings {
@@ -72,6 +80,10 @@ pub fn driver_settings(
             hi[a] = hi[a].max(p.position_m[a] + 10.0 * reach);
         }
     }
+    let extent = (0..3)
+        .map(|a| hi[a] - lo[a] - 20.0 * reach)
+        .fold(0.0, f64::max);
+    let verlet = (0.2 * reach).max(VERLET_EXTENT_FRACTION * extent);
     let mut walls = Vec::new();
     let axes = [
         (TAG_X, "pin_x", 0),
@@ -115,8 +127,8 @@ pub fn driver_settings(
         tolerance: settings.tolerance,
         max_steps: plan.max_steps,
         check_interval: settings.check_interval,
-        grid_spacing_m: 2.5 * reach,
-        verlet_distance_m: 0.2 * reach,
+        grid_spacing_m: 2.3 * reach + verlet,
+        verlet_distance_m: verlet,
         domain_min_m: lo,
         domain_max_m: hi,
         walls,

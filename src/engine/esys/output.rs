@@ -7,7 +7,8 @@ use super::*;
 #[derive(Debug, Clone, Deserialize, Serialize)]
 pub struct Status {
     pub format: u32,
-    /// converged | not-converged (max_steps reached) | non-finite
+    /// converged | not-converged (max_steps reached) | non-finite | verlet-exceeded (a ball
+    /// moved near half the Verlet distance, where ESyS's rebuild would drop the wall bonds)
     pub outcome: String,
     pub converged: bool,
     pub steps: u64,
@@ -31,6 +32,9 @@ pub struct Status {
     pub setup_time_s: f64,
     pub relax_time_s: f64,
     pub wall_time_s: f64,
+    /// Set with outcome verlet-exceeded (m).
+    #[serde(default)]
+    pub largest_displacement_m: Option<f64>,
 }
 
 /// What a finished run directory holds, in bbr-dem's conventions.
@@ -72,6 +76,22 @@ pub fn read_output(model: &Model, dir: &Path) -> Result<Output> {
             format!(
                 "status.json is for {} particles and {} bonds, the model has {n} and {m}",
                 status.particles, status.bonds
+            ),
+            None,
+        ));
+    }
+    if status.outcome == "verlet-exceeded" {
+        return Err(engine_error(
+            format!(
+                "a ball moved {} m by step {}, near half of ESyS's Verlet distance \
+                 ({:e} of the beam's extent, src/engine/esys/export.rs), where ESyS rebuilds its \
+                 neighbour table and drops the wall bonds that carry the supports and the load: \
+                 this scene moves too far for the ESyS engine",
+                status
+                    .largest_displacement_m
+                    .map_or("?".to_string(), |u| format!("{u:e}")),
+                status.steps,
+                super::export::VERLET_EXTENT_FRACTION
             ),
             None,
         ));
