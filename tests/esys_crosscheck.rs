@@ -194,5 +194,14 @@ fn a_ball_near_half_the_verlet_distance_stops_the_run_named() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("Verlet distance"), "{e}");
-    assert!(e.contains("run directory kept"), "{e}");
+    let kept = e
+        .split("run directory kept: ")
+        .nth(1)
+        .and_then(|rest| rest.split(')').next())
+        .unwrap_or_else(|| panic!("no kept run directory named: {e}"));
+    assert!(
+        std::path::Path::new(kept).join("status.json").is_file(),
+        "{e}"
+    );
+    std::fs::remove_dir_all(kept).unwrap();
 }
