@@ -44,6 +44,8 @@ fn a_script_exception_in_real_esys_ends_within_seconds() {
     assert!(e.contains("run directory kept"), "{e}");
     assert!(took < 30.0, "took {took} s");
     eprintln!("ended in {took:.1} s: {e}");
+    assert!(kept_dir(&e).join("stderr.log").is_file(), "{e}");
+    std::fs::remove_dir_all(kept_dir(&e)).unwrap();
 }
 
 /// ESyS's answer with the load reversed, in the sign of the forward load: the mean of the two is
@@ -194,14 +196,15 @@ fn a_ball_near_half_the_verlet_distance_stops_the_run_named() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("Verlet distance"), "{e}");
-    let kept = e
-        .split("run directory kept: ")
+    assert!(kept_dir(&e).join("status.json").is_file(), "{e}");
+    std::fs::remove_dir_all(kept_dir(&e)).unwrap();
+}
+
+/// The run directory an engine error says it kept.
+fn kept_dir(e: &str) -> PathBuf {
+    e.split("run directory kept: ")
         .nth(1)
         .and_then(|rest| rest.split(')').next())
-        .unwrap_or_else(|| panic!("no kept run directory named: {e}"));
-    assert!(
-        std::path::Path::new(kept).join("status.json").is_file(),
-        "{e}"
-    );
-    std::fs::remove_dir_all(kept).unwrap();
+        .map(PathBuf::from)
+        .unwrap_or_else(|| panic!("no kept run directory named: {e}"))
 }
