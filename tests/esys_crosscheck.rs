@@ -131,6 +131,7 @@ fn parallel_bond_40x5x4_at_full_load_matches_the_geometrically_exact_static_solv
     for e in errs {
         assert!(e.abs() <= 1e-5, "{errs:?}");
     }
+    assert_reactions(&model, &esys);
 }
 
 #[test]
@@ -159,8 +160,10 @@ fn parallel_bond_40x5x4_linear_part_matches_the_exact_small_strain_solve() {
 /// the bonded walls (supports, load) when it does: measured on the R = 1 mm paper row, whose load
 /// wall carried 0 N after the midspan passed 0.2 mm (Verlet distance then 0.4 mm). With the
 /// Verlet distance at 5 % of the beam's extent the row carries its load to the end and meets the
-/// geometrically exact static solve in deflection (measured -1.4e-7; its sigma11, from the
-/// small-strain law on ESyS's rotations, is 1.2e-4 off there: docs/ENGINES.md).
+/// geometrically exact static solve (measured: deflection -1.4e-7, sigma11 +2.9e-6 / -2.4e-6,
+/// reactions -3.7e-5 / +4.8e-5 of P/2). Its nx is odd, so the bonds read for sigma11 turn
+/// (kappa d/2): the small-strain law on ESyS's motion, used before, put sigma11 1.2e-4 and the
+/// reactions 90 % off; the total law has no such error (docs/ENGINES.md).
 #[test]
 fn the_r1mm_paper_row_keeps_its_load_wall_past_the_old_verlet_distance() {
     let scene =
@@ -179,8 +182,27 @@ fn the_r1mm_paper_row_keeps_its_load_wall_past_the_old_verlet_distance() {
     );
     // Past the old rebuild point (0.2 mm) by far.
     assert!(exact.deflection_m > 3e-4, "{}", exact.deflection_m);
-    let d = esys.deflection_m / exact.deflection_m - 1.0;
-    assert!(d.abs() <= 1e-5, "deflection vs native-newton {d:e}");
+    let errs = relative(&esys, &exact);
+    eprintln!("r1mm vs native-newton (deflection, sigma11 bottom, top): {errs:?}");
+    for e in errs {
+        assert!(e.abs() <= 1e-5, "{errs:?}");
+    }
+    assert_reactions(&model, &esys);
+}
+
+/// Each support carries half the load: the reactions from the bond forces on ESyS's motion, to
+/// 1e-4 of P/2 (measured up to 4.8e-5, the difference between ESyS's rotational bond and the
+/// total law the forces are read with; 11 % and 90 % with the small-strain law).
+fn assert_reactions(model: &Model, m: &Measures) {
+    let half: f64 = 0.5 * model.loads.iter().map(|(_, f)| -f[2]).sum::<f64>();
+    let errs = [
+        m.reaction_left_n / half - 1.0,
+        m.reaction_right_n / half - 1.0,
+    ];
+    eprintln!("reactions vs P/2 (left, right): {errs:?}");
+    for e in errs {
+        assert!(e.abs() <= 1e-4, "{errs:?}");
+    }
 }
 
 /// A scene that moves too far for that Verlet distance ends named, not with a wrong answer: the

@@ -20,10 +20,13 @@
 //! wall_stiffness_factor`] times the largest kn, whose settlement is removed afterwards as a
 //! rigid motion ([`remove_support_motion`]); the load is the same kind of spring to a wall kept
 //! [`Settings::load_wall_distance_m`] below the loaded balls (checked on the wall's force to
-//! [`LOAD_TOLERANCE`]). ESyS writes bond forces with 6 digits only, so they are recomputed here:
-//! the central bonds' exactly as ESyS's law has them ([`central_forces`]), the parallel bonds'
-//! by the model's small-strain law (`model::law::bond_forces`) on ESyS's displacements and
-//! rotations (at midspan, where sigma11 is read, the bonds barely turn).
+//! [`LOAD_TOLERANCE`]). ESyS writes bond forces with 6 digits only, so they are recomputed here
+//! on ESyS's displacements and rotations by the total laws native-newton solves
+//! (`solver::newton::forces`): the central bonds' exactly as ESyS's `NRotShortBond` has them,
+//! kn (|r| - r0) along the current direction; the parallel bonds' by the total parallel-bond law,
+//! which gives no force at a rigid motion of a pair, as ESyS's rotational bond does. (The
+//! small-strain law read the supports' rotations as a compression: reactions +90 % and sigma11
+//! 1.2e-4 off on the R = 1 mm paper row, docs/ENGINES.md.)
 //!
 //! Files: this one (the engine and its run through `engine::external`), settings.rs (`--set`),
 //! carry.rs (what ESyS can carry), plan.rs (time step, damping, estimates), export.rs (the run
@@ -32,11 +35,11 @@
 use super::external::{self, Ended, Network, Process, RunDir, Tail};
 use super::{Capabilities, Engine, RunOptions};
 use crate::error::{Error, Result};
-use crate::model::law::BondForce;
 use crate::model::modes::bound::max_frequency_bound_rad_s;
 use crate::model::modes::first::lowest_bending_omega;
 use crate::model::{Bond, BondModel, Model};
 use crate::result::{Convergence, Kinematics, RunResult, Timer};
+use crate::solver::newton::forces::total_bond_forces;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -229,11 +232,7 @@ impl Esys {
             (!central).then_some(rotation_rad.as_mut_slice()),
         );
         let rotation = (!central).then_some(rotation_rad);
-        let bond_forces = if central {
-            central_forces(model, &displacement_m)
-        } else {
-            crate::model::law::bond_forces(model, &displacement_m, rotation.as_deref())
-        };
+        let bond_forces = total_bond_forces(model, &displacement_m, rotation.as_deref());
         after.lap("read output");
         let st = &out.status;
 
@@ -327,30 +326,6 @@ impl Esys {
         }
         Ok(result)
     }
-}
-
-/// The central bonds' forces as ESyS's `NRotShortBond` computes them: kn (|r| - r0) along the
-/// current bond direction r (geometrically exact; tension pulls ball i towards j).
-pub fn central_forces(model: &Model, disp: &[[f64; 3]]) -> Vec<BondForce> {
-    model
-        .bonds
-        .iter()
-        .map(|b| {
-            let (pi, pj) = (
-                model.particles[b.i].position_m,
-                model.particles[b.j].position_m,
-            );
-            let r: Vec<f64> = (0..3)
-                .map(|a| (pj[a] + disp[b.j][a]) - (pi[a] + disp[b.i][a]))
-                .collect();
-            let len = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
-            let f = b.stiffness.kn_n_per_m * (len - b.rest_length_m) / len;
-            BondForce {
-                force_on_i_n: [f * r[0], f * r[1], f * r[2]],
-                moment_on_i_nm: [0.0; 3],
-            }
-        })
-        .collect()
 }
 
 /// ESyS's registry row.
