@@ -160,8 +160,8 @@ fn parallel_bond_40x5x4_linear_part_matches_the_exact_small_strain_solve() {
 /// the bonded walls (supports, load) when it does: measured on the R = 1 mm paper row, whose load
 /// wall carried 0 N after the midspan passed 0.2 mm (Verlet distance then 0.4 mm). With the
 /// Verlet distance at 5 % of the beam's extent the row carries its load to the end and meets the
-/// geometrically exact static solve (measured: deflection -1.4e-7, sigma11 +2.9e-6 / -2.4e-6,
-/// reactions -3.7e-5 / +4.8e-5 of P/2). Its nx is odd, so the bonds read for sigma11 turn
+/// geometrically exact static solve (measured: deflection 2e-8, sigma11 +3.3e-6 / -4.2e-6,
+/// reactions +1.1e-4 of P/2). Its nx is odd, so the bonds read for sigma11 turn
 /// (kappa d/2): the small-strain law on ESyS's motion, used before, put sigma11 1.2e-4 and the
 /// reactions 90 % off; the total law has no such error (docs/ENGINES.md).
 #[test]
@@ -191,8 +191,10 @@ fn the_r1mm_paper_row_keeps_its_load_wall_past_the_old_verlet_distance() {
 }
 
 /// Each support carries half the load: the reactions from the bond forces on ESyS's motion, to
-/// 1e-4 of P/2 (measured up to 4.8e-5, the difference between ESyS's rotational bond and the
-/// total law the forces are read with; 11 % and 90 % with the small-strain law).
+/// 3e-4 of P/2. ESyS's rotational bond is another total law than the one the forces are read
+/// with, and the supports turn by ~1e-2 rad: measured on the R = 1 mm row from -1.1e-4 to
+/// +1.1e-4 over wall springs of 10 and 100 kn and stops at 1e-6 and 1e-8 (the same with both),
+/// on the 40 x 5 x 4 row -2.7e-5; the small-strain law had them 11 % and 90 % off.
 fn assert_reactions(model: &Model, m: &Measures) {
     let half: f64 = 0.5 * model.loads.iter().map(|(_, f)| -f[2]).sum::<f64>();
     let errs = [
@@ -201,7 +203,7 @@ fn assert_reactions(model: &Model, m: &Measures) {
     ];
     eprintln!("reactions vs P/2 (left, right): {errs:?}");
     for e in errs {
-        assert!(e.abs() <= 1e-4, "{errs:?}");
+        assert!(e.abs() <= 3e-4, "{errs:?}");
     }
 }
 

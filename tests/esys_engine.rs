@@ -51,16 +51,58 @@ fn three_balls_are_tagged_walled_and_grouped_as_derived_by_hand() {
     // 1 N on one ball from a spring 1000 m long: 1e-3 N/m.
     assert_eq!(load.stiffness_n_per_m, 1.0 / 1000.0);
     assert_eq!(load.normal, [0.0, 0.0, 1.0]);
-    // Support and pin springs: 100 x kn.
-    assert_eq!(d.walls[0].stiffness_n_per_m, 100.0 * st.kn_n_per_m);
+    // Support and pin springs: 10 x kn by default.
+    assert_eq!(settings.wall_stiffness_factor, 10.0);
+    assert_eq!(d.walls[0].stiffness_n_per_m, 10.0 * st.kn_n_per_m);
     // Critical damping of the first mode: c = 2 omega_1, the decay rate omega_1.
     assert!(
         (plan.viscosity_per_s - 2.0 * plan.decay_rate_per_s).abs() <= 1e-12 * plan.viscosity_per_s
     );
     // The time step leaves the wall spring inside the stability bound: 2 / omega_max >= dt.
     let m0 = m.particles[0].mass_kg;
-    assert!(plan.dt_s <= 0.9 * 2.0 / (100.0 * st.kn_n_per_m / m0).sqrt());
+    assert!(plan.dt_s <= 0.9 * 2.0 / (10.0 * st.kn_n_per_m / m0).sqrt());
     assert_eq!(d.workers, 2);
+}
+
+#[test]
+fn damping_is_critical_on_the_first_mode_found_by_inverse_iteration() {
+    // The R = 1 mm paper row (51 x 6 x 3): Timoshenko with the section's EI_d, GA_d and the balls'
+    // masses gives 1,137.8 rad/s (solver::modes's test); the Ritz bound is far above it.
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("compare/scenes/paper_r1mm.toml");
+    let full = Model::from_scene(&Scene::load(&scene).unwrap()).unwrap();
+    let row = engines::plane::RowModel::of(&full).unwrap();
+    let plan = esys::Plan::of(
+        &row.model,
+        &esys::Settings::default(),
+        &RunOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(plan.first_mode_method, "inverse iteration");
+    assert!(
+        (plan.first_mode_rad_s / 1137.8 - 1.0).abs() < 3e-3,
+        "{plan:?}"
+    );
+    assert!(
+        plan.ritz_first_mode_rad_s > 1.5 * plan.first_mode_rad_s,
+        "{plan:?}"
+    );
+    // Critical: c = 2 omega_1, and the decay rate is omega_1.
+    assert!((plan.viscosity_per_s / (2.0 * plan.first_mode_rad_s) - 1.0).abs() < 1e-12);
+    assert!((plan.decay_rate_per_s / plan.first_mode_rad_s - 1.0).abs() < 1e-12);
+}
+
+#[test]
+fn a_model_the_exact_solver_cannot_factor_is_planned_on_the_ritz_bound_and_says_so() {
+    // Three balls in a chain are free to twist about their axis: no factorization.
+    let m = three_balls();
+    let plan = esys::Plan::of(&m, &esys::Settings::default(), &RunOptions::default()).unwrap();
+    assert!(
+        plan.first_mode_method
+            .starts_with("Ritz bound (inverse iteration failed: "),
+        "{}",
+        plan.first_mode_method
+    );
+    assert_eq!(plan.first_mode_rad_s, plan.ritz_first_mode_rad_s);
 }
 
 #[test]

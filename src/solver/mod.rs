@@ -7,6 +7,7 @@ pub mod constraints;
 pub mod explicit;
 pub mod failure;
 pub mod implicit;
+pub mod modes;
 pub mod newton;
 pub mod ordering;
 

@@ -1,4 +1,5 @@
-//! The numbers an ESyS run is set up with: time step, damping tuned to the first bending mode,
+//! The numbers an ESyS run is set up with: time step, damping tuned to the first bending mode
+//! (found by inverse iteration, `solver::modes`),
 //! wall springs, and the estimate of its steps and wall time that sets its limits.
 
 use super::*;
@@ -14,8 +15,14 @@ pub const START_S: f64 = 60.0;
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Plan {
-    /// Ritz estimate of the first bending mode (rad/s), `model::modes::first`.
+    /// The first vertical bending mode (rad/s) by inverse iteration with the exact solver's
+    /// factorization (`solver::modes`), and the iterations it took.
     pub first_mode_rad_s: f64,
+    pub first_mode_iterations: usize,
+    /// "inverse iteration", or the Ritz bound with the reason inverse iteration failed.
+    pub first_mode_method: String,
+    /// The two-shape Ritz estimate of it (`model::modes::first`), an upper bound, for comparison.
+    pub ritz_first_mode_rad_s: f64,
     /// Bound of the highest mode with the wall springs on (rad/s).
     pub omega_max_rad_s: f64,
     pub dt_s: f64,
@@ -38,9 +45,20 @@ impl Plan {
     pub fn of(model: &Model, settings: &Settings, opts: &RunOptions) -> Result<Plan> {
         let mass: Vec<f64> = model.particles.iter().map(|p| p.mass_kg).collect();
         let inertia: Vec<f64> = model.particles.iter().map(|p| p.inertia_kg_m2).collect();
-        let omega1 = lowest_bending_omega(model, &mass, &inertia).ok_or_else(|| {
+        let ritz = lowest_bending_omega(model, &mass, &inertia).ok_or_else(|| {
             engine_error("cannot estimate the first bending mode (no supports)", None)
         })?;
+        // A model the exact solver cannot factor (a mechanism it refuses, such as a bare chain
+        // free to twist) still runs: on the Ritz bound, said in the plan.
+        let (omega1, first_mode_iterations, first_mode_method) =
+            match crate::solver::modes::lowest_symmetric_omega(model, &mass, &inertia) {
+                Ok((w, it)) => (w, it, "inverse iteration".to_string()),
+                Err(e) => (
+                    ritz,
+                    0,
+                    format!("Ritz bound (inverse iteration failed: {e})"),
+                ),
+            };
         let kn_max = model
             .bonds
             .iter()
@@ -72,6 +90,9 @@ impl Plan {
             .min(START_S + TIME_MARGIN * budget * step_cost_s);
         Ok(Plan {
             first_mode_rad_s: omega1,
+            first_mode_iterations,
+            first_mode_method,
+            ritz_first_mode_rad_s: ritz,
             omega_max_rad_s: omega_max,
             dt_s,
             viscosity_per_s,

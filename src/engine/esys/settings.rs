@@ -13,16 +13,20 @@ pub struct Settings {
     /// [`Plan::estimated_steps`].
     pub max_steps: u64,
     /// Damping ratio of the first bending mode (viscous F = -c m v, M = -c I w, c = 2 zeta omega_1)
-    /// with omega_1 the Ritz estimate, an upper bound: short lattice beams' true first mode is
-    /// lower, so 0.4 of the estimate's critical damping came closest to critical (20 x 3 x 3 row,
-    /// 0.01 N, steps to a distance to rest of 1e-6: 16,501 at 1.0, 9,501 at 0.6, 6,001 at 0.4,
-    /// 6,501 at 0.3, 10,001 at 0.2; measured).
+    /// with omega_1 found by inverse iteration ([`Plan::first_mode_rad_s`]): critical by default.
+    /// (Before, omega_1 was the Ritz estimate, 3.2 times too high on the R = 1 mm row, and 0.4 of
+    /// its critical value had been found best: about critical on the true mode. R = 1 mm row,
+    /// walls at 10 kn, steps to a distance to rest of 1e-6: 24,501 at 1.0, 23,001 at 0.8, on the
+    /// true omega_1; measured.)
     pub damping_ratio: f64,
     /// Time step as a fraction of 2 / omega_max (walls included).
     pub dt_safety: f64,
     /// Steps between two residual checks (each reads every ball back to the master).
     pub check_interval: u64,
-    /// Stiffness of the support and pin walls' springs over the largest bond kn.
+    /// Stiffness of the support and pin walls' springs over the largest bond kn. The walls' springs
+    /// bound the time step (they add K / m to omega_max^2): at 10 the R = 1 mm row takes a time
+    /// step 1.8 times that at 100 and its answer moved by 6e-9 in deflection, 1e-6 in sigma11
+    /// (measured; the settlement is removed as a rigid motion either way).
     pub wall_stiffness_factor: f64,
     /// Distance (m) the load wall is kept from the loaded balls (its spring: load / distance).
     pub load_wall_distance_m: f64,
@@ -33,10 +37,10 @@ impl Default for Settings {
         Settings {
             tolerance: 1e-6,
             max_steps: 0,
-            damping_ratio: 0.4,
+            damping_ratio: 1.0,
             dt_safety: 0.9,
             check_interval: 500,
-            wall_stiffness_factor: 100.0,
+            wall_stiffness_factor: 10.0,
             load_wall_distance_m: 1000.0,
         }
     }

@@ -5,6 +5,15 @@
 //! goes with it, u_x = -(z - z_c) w', theta_y = -w'. Their best combination lets the section shear
 //! (Timoshenko), and the lowest Ritz value bounds omega_1^2 from above with the model's own small
 //! strain stiffness (`law`) and the masses in use, scaled or not.
+//!
+//! A loose bound on these lattices: measured 1.8 to 3.9 times the first mode found by inverse
+//! iteration (`solver::modes`, which meets Timoshenko's closed form to 2e-3). The cause, found
+//! and not yet changed: the x-pin's ball has its u_x of shape b zeroed, a kink whose local strain
+//! carries ~20 times the bending energy; translating shape b rigidly to meet the pin instead
+//! brought the Ritz value to within 1e-3 of inverse iteration on parallel-bond beams (9 % on a
+//! central one). Its users are calibrated to it as it is: the explicit viscous scheme retunes
+//! from the Rayleigh quotient of its motion, YADE's work estimate has steps per radian measured
+//! with it; ESyS's damping uses inverse iteration.
 
 use crate::model::law::{bond_forces, particle_loads};
 use crate::model::Model;
