@@ -51,8 +51,9 @@ fn three_balls_are_tagged_walled_and_grouped_as_derived_by_hand() {
     // 1 N on one ball from a spring 1000 m long: 1e-3 N/m.
     assert_eq!(load.stiffness_n_per_m, 1.0 / 1000.0);
     assert_eq!(load.normal, [0.0, 0.0, 1.0]);
-    // Support and pin springs: 10 x kn by default.
-    assert_eq!(settings.wall_stiffness_factor, 10.0);
+    // Support and pin springs: 10 x kn by default where each support is one ball (here).
+    assert_eq!(settings.wall_stiffness_factor, None);
+    assert_eq!(plan.wall_stiffness_factor, 10.0);
     assert_eq!(d.walls[0].stiffness_n_per_m, 10.0 * st.kn_n_per_m);
     // Critical damping of the first mode: c = 2 omega_1, the decay rate omega_1.
     assert!(
@@ -89,6 +90,43 @@ fn damping_is_critical_on_the_first_mode_found_by_inverse_iteration() {
     // Critical: c = 2 omega_1, and the decay rate is omega_1.
     assert!((plan.viscosity_per_s / (2.0 * plan.first_mode_rad_s) - 1.0).abs() < 1e-12);
     assert!((plan.decay_rate_per_s / plan.first_mode_rad_s - 1.0).abs() < 1e-12);
+}
+
+#[test]
+fn wall_springs_are_stiff_where_a_support_holds_several_balls() {
+    // The 3-D 20 x 3 x 3 central beam: three balls per support, whose uneven settlement the
+    // rigid-motion correction cannot remove: 100 kn. Its plane-row counterpart has one: 10 kn.
+    let full = Beam::paper("central", 20, 3, 3).model();
+    let plan = esys::Plan::of(&full, &esys::Settings::default(), &RunOptions::default()).unwrap();
+    assert_eq!(plan.wall_stiffness_factor, esys::WALL_FACTOR);
+    let kn = full
+        .bonds
+        .iter()
+        .map(|b| b.stiffness.kn_n_per_m)
+        .fold(0.0, f64::max);
+    assert_eq!(plan.wall_stiffness_n_per_m, 100.0 * kn);
+    let row =
+        engines::plane::RowModel::of(&Beam::paper("parallel-bond", 20, 3, 3).model()).unwrap();
+    let plan = esys::Plan::of(
+        &row.model,
+        &esys::Settings::default(),
+        &RunOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(plan.wall_stiffness_factor, esys::SINGLE_BALL_WALL_FACTOR);
+    // A value set is taken as set.
+    let mut opts = RunOptions::default();
+    opts.settings
+        .insert("wall_stiffness_factor".into(), "37".into());
+    let s = esys::Settings::from_options(&opts).unwrap();
+    let plan = esys::Plan::of(&row.model, &s, &opts).unwrap();
+    assert_eq!(
+        (
+            plan.wall_stiffness_factor,
+            plan.wall_stiffness_choice.as_str()
+        ),
+        (37.0, "set")
+    );
 }
 
 #[test]

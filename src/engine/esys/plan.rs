@@ -13,6 +13,25 @@ pub const BOND_STEP_S: f64 = 3e-6;
 pub const TIME_MARGIN: f64 = 3.0;
 pub const START_S: f64 = 60.0;
 
+/// Wall springs over the largest kn where a support holds several balls, and where it holds one
+/// ([`Settings::wall_stiffness_factor`] says what each costs, measured).
+pub const WALL_FACTOR: f64 = 100.0;
+pub const SINGLE_BALL_WALL_FACTOR: f64 = 10.0;
+
+/// True when each end's support is one ball (the plane problem's row of a width-uniform beam).
+pub fn one_ball_per_support(model: &Model) -> bool {
+    let nx = model.lattice.nx;
+    let count = |ix: usize| {
+        model
+            .groups
+            .supports
+            .iter()
+            .filter(|&&p| model.particles[p].grid[0] == ix)
+            .count()
+    };
+    count(0) == 1 && count(nx - 1) == 1
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Plan {
     /// The first vertical bending mode (rad/s) by inverse iteration with the exact solver's
@@ -30,8 +49,10 @@ pub struct Plan {
     pub viscosity_per_s: f64,
     /// Slowest decay rate of the first mode under that damping (1/s).
     pub decay_rate_per_s: f64,
-    /// Spring of the support and pin walls (N/m).
+    /// Spring of the support and pin walls (N/m): this factor times the largest bond kn, and why.
     pub wall_stiffness_n_per_m: f64,
+    pub wall_stiffness_factor: f64,
+    pub wall_stiffness_choice: String,
     /// Steps to bring the first mode's error down by the tolerance, at its decay rate.
     pub estimated_steps: u64,
     pub max_steps: u64,
@@ -64,7 +85,19 @@ impl Plan {
             .iter()
             .map(|b| b.stiffness.kn_n_per_m)
             .fold(0.0, f64::max);
-        let wall = settings.wall_stiffness_factor * kn_max;
+        let (wall_stiffness_factor, wall_stiffness_choice) = match settings.wall_stiffness_factor {
+            Some(f) => (f, "set".to_string()),
+            None if one_ball_per_support(model) => (
+                SINGLE_BALL_WALL_FACTOR,
+                "each support is one ball: its settlement is a rigid motion, removed exactly"
+                    .to_string(),
+            ),
+            None => (
+                WALL_FACTOR,
+                "a support of several balls settles unevenly (~1/K): the stiff default".to_string(),
+            ),
+        };
+        let wall = wall_stiffness_factor * kn_max;
         let m_min = mass.iter().cloned().fold(f64::INFINITY, f64::min);
         // Gershgorin: a wall spring adds to its ball's diagonal only.
         let omega_max = (max_frequency_bound_rad_s(model).powi(2) + wall / m_min).sqrt();
@@ -98,6 +131,8 @@ impl Plan {
             viscosity_per_s,
             decay_rate_per_s: rate,
             wall_stiffness_n_per_m: wall,
+            wall_stiffness_factor,
+            wall_stiffness_choice,
             estimated_steps,
             max_steps,
             step_cost_s,

@@ -23,11 +23,16 @@ pub struct Settings {
     pub dt_safety: f64,
     /// Steps between two residual checks (each reads every ball back to the master).
     pub check_interval: u64,
-    /// Stiffness of the support and pin walls' springs over the largest bond kn. The walls' springs
-    /// bound the time step (they add K / m to omega_max^2): at 10 the R = 1 mm row takes a time
-    /// step 1.8 times that at 100 and its answer moved by 6e-9 in deflection, 1e-6 in sigma11
-    /// (measured; the settlement is removed as a rigid motion either way).
-    pub wall_stiffness_factor: f64,
+    /// Stiffness of the support and pin walls' springs over the largest bond kn; None: chosen by
+    /// the scene ([`Plan::wall_stiffness_factor`]). The walls' springs bound the time step (they
+    /// add K / m to omega_max^2), and their settlement is removed afterwards as a rigid motion,
+    /// which is exact only where each support is one ball (the plane problem's row). Measured:
+    /// on the R = 1 mm row (one ball per support) 10 instead of 100 gives a time step 1.8 times
+    /// longer and moved the answer by 6e-9 in deflection, 1e-6 in sigma11; on the 3-D 20 x 3 x 3
+    /// central beam (three balls per support) 10 put the deflection 1.0e-6 off native-newton,
+    /// 100 1.2e-7 (the reaction's spread across the width, ~1/K).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wall_stiffness_factor: Option<f64>,
     /// Distance (m) the load wall is kept from the loaded balls (its spring: load / distance).
     pub load_wall_distance_m: f64,
 }
@@ -40,7 +45,7 @@ impl Default for Settings {
             damping_ratio: 1.0,
             dt_safety: 0.9,
             check_interval: 500,
-            wall_stiffness_factor: 10.0,
+            wall_stiffness_factor: None,
             load_wall_distance_m: 1000.0,
         }
     }
@@ -58,12 +63,10 @@ impl Settings {
             damping_ratio: s.real("damping_ratio", d.damping_ratio, 0.05, 10.0)?,
             dt_safety: s.real("dt_safety", d.dt_safety, 1e-3, 1.0)?,
             check_interval: s.integer("check_interval", d.check_interval, 1, 1_000_000)?,
-            wall_stiffness_factor: s.real(
-                "wall_stiffness_factor",
-                d.wall_stiffness_factor,
-                1.0,
-                1e6,
-            )?,
+            wall_stiffness_factor: match s.get("wall_stiffness_factor") {
+                Some(_) => Some(s.real("wall_stiffness_factor", 100.0, 1.0, 1e6)?),
+                None => None,
+            },
             load_wall_distance_m: s.real(
                 "load_wall_distance_m",
                 d.load_wall_distance_m,
