@@ -267,8 +267,8 @@ impl Esys {
             if central {
                 "ESyS's central law kn (|r| - r0) on the current positions"
             } else {
-                "the model's small-strain law on ESyS's displacements and rotations (ESyS's field \
-                 savers write 6 digits)"
+                "the total parallel-bond law (native-newton's, solver::newton::forces) on ESyS's \
+                 displacements and rotations (ESyS's field savers write 6 digits)"
             }
             .into(),
         );
