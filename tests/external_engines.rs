@@ -32,15 +32,18 @@ fn script(dir: &Path, name: &str, body: &str) -> PathBuf {
 }
 
 /// A fake engine that starts a child ignoring SIGTERM, which inherits stdout and sleeps 60 s;
-/// both write their pids into the run directory (the working directory). With `wait` the
-/// wrapper (ignoring SIGTERM too) waits for the child; without it, the wrapper exits at once.
+/// the wrapper writes its own pid and the child's (`$!`, before it goes on) into the run
+/// directory (the working directory). With `wait` the wrapper (ignoring SIGTERM too) waits for
+/// the child; without it, the wrapper exits at once. (The child once wrote its own pid: a
+/// wrapper that exited at once could be killed with its group before the child had written it.)
 fn hanging_engine(dir: &Path, wait: bool) -> PathBuf {
     script(
         dir,
         "fake-engine",
         &format!(
             "trap '' TERM\necho $$ > wrapper.pid\n\
-             sh -c 'echo $$ > child.pid; exec sleep 60' &\n\
+             sh -c 'exec sleep 60' &\n\
+             echo $! > child.pid\n\
              echo started\n{}",
             if wait { "wait\n" } else { "exit 0\n" }
         ),
