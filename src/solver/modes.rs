@@ -17,22 +17,53 @@ const MAX_ITERATIONS: usize = 60;
 /// Stop when omega^2 changes by less than this, relatively.
 const TOLERANCE: f64 = 1e-10;
 
+/// What inverse iteration found: omega (rad/s), the iterations it took, and the relative change of
+/// omega^2 in the last one (at most [`TOLERANCE`] if it converged).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FirstMode {
+    pub omega_rad_s: f64,
+    pub iterations: usize,
+    pub last_relative_change: f64,
+}
+
+impl FirstMode {
+    /// Whether omega^2 settled to [`TOLERANCE`] within [`MAX_ITERATIONS`]; if not, omega is the
+    /// last iterate's estimate, not the mode itself.
+    pub fn converged(&self) -> bool {
+        self.last_relative_change <= TOLERANCE
+    }
+}
+
 /// The lowest omega (rad/s) of K q = omega^2 M q among the modes with the model's symmetry (those
 /// a symmetric load excites: the first vertical bending mode of a supported beam), with masses
 /// `mass_kg` on translations and `inertia_kg_m2` on rotations. Inverse iteration q <- K^-1 M q from
 /// the static deflection under the model's load, on the symmetry-reduced factorization; omega^2
-/// is the Rayleigh quotient q.M x / q.M q, an upper bound that falls to omega_1^2. Returns the value
-/// and the iterations it took.
+/// is the quotient q_new.M q / q_new.M q_new, which settles on omega_1^2. It is not an upper bound
+/// on the way: the solve restores the pins it drops by a rigid motion, so K^-1 M is not exactly
+/// M-symmetric (measured on the R = 1 mm row: the first iterate 1.2e-4 below the converged omega;
+/// without the restoring motion 1.2e-6 above it, and the same converged omega to 1e-12). Returns the value, the iterations it took and whether it converged ([`FirstMode`]).
 pub fn lowest_symmetric_omega(
     model: &Model,
     mass_kg: &[f64],
     inertia_kg_m2: &[f64],
-) -> Result<(f64, usize)> {
+) -> Result<FirstMode> {
+    iterate(model, mass_kg, inertia_kg_m2, MAX_ITERATIONS)
+}
+
+/// [`lowest_symmetric_omega`] with at most `max_iterations` iterations.
+fn iterate(
+    model: &Model,
+    mass_kg: &[f64],
+    inertia_kg_m2: &[f64],
+    max_iterations: usize,
+) -> Result<FirstMode> {
     let k = Factored::new(model)?;
     let (mut u, mut th) = k.solve(model, 1.0, 1.0);
     let rot = model.dofs_per_particle() == 6;
     let mut lambda = f64::INFINITY;
-    for it in 1..=MAX_ITERATIONS {
+    let mut it = 0;
+    loop {
+        it += 1;
         let mu: Vec<[f64; 3]> = u
             .iter()
             .zip(mass_kg)
@@ -74,13 +105,16 @@ pub fn lowest_symmetric_omega(
         let norm = den.sqrt();
         u = v.iter().map(|p| p.map(|c| c / norm)).collect();
         th = vth.map(|t| t.iter().map(|p| p.map(|c| c / norm)).collect());
-        let done = (lambda - next).abs() <= TOLERANCE * next;
+        let change = (lambda - next).abs() / next;
         lambda = next;
-        if done {
-            return Ok((lambda.sqrt(), it));
+        if change <= TOLERANCE || it >= max_iterations {
+            return Ok(FirstMode {
+                omega_rad_s: lambda.sqrt(),
+                iterations: it,
+                last_relative_change: change,
+            });
         }
     }
-    Ok((lambda.sqrt(), MAX_ITERATIONS))
 }
 
 #[cfg(test)]
@@ -120,7 +154,9 @@ mod tests {
             let m = Beam::paper(model, nx, ny, nz).spacing_m(0.002).model();
             let (ms, is) = masses(&m);
             let ritz = lowest_bending_omega(&m, &ms, &is).unwrap();
-            let (inv, it) = lowest_symmetric_omega(&m, &ms, &is).unwrap();
+            let mode = lowest_symmetric_omega(&m, &ms, &is).unwrap();
+            let (inv, it) = (mode.omega_rad_s, mode.iterations);
+            assert!(mode.converged(), "{mode:?}");
             let theory = timoshenko_omega(&m);
             eprintln!(
                 "{model} {nx}x{ny}x{nz}: inverse {inv} rad/s ({it} iterations), Timoshenko {theory}, \
@@ -130,5 +166,26 @@ mod tests {
             assert!(inv <= ritz * (1.0 + 1e-9), "{inv} > Ritz {ritz}");
             assert!(it < MAX_ITERATIONS, "{it}");
         }
+    }
+
+    #[test]
+    fn cut_short_it_says_so() {
+        // One iteration from the static deflection: flagged as not converged, and near the mode
+        // (the static deflection is close to its shape): measured 1.2e-4 below it.
+        let m = Beam::paper("parallel-bond", 51, 6, 3)
+            .spacing_m(0.002)
+            .model();
+        let (ms, is) = masses(&m);
+        let full = lowest_symmetric_omega(&m, &ms, &is).unwrap();
+        let short = iterate(&m, &ms, &is, 1).unwrap();
+        assert_eq!(short.iterations, 1);
+        assert!(!short.converged(), "{short:?}");
+        assert!(full.converged(), "{full:?}");
+        assert!(
+            (short.omega_rad_s / full.omega_rad_s - 1.0).abs() <= 1e-3,
+            "{short:?} vs {full:?}"
+        );
+        let theory = timoshenko_omega(&m);
+        assert!((full.omega_rad_s / theory - 1.0).abs() <= 3e-3);
     }
 }

@@ -38,7 +38,8 @@ pub struct Plan {
     /// factorization (`solver::modes`), and the iterations it took.
     pub first_mode_rad_s: f64,
     pub first_mode_iterations: usize,
-    /// "inverse iteration", or the Ritz bound with the reason inverse iteration failed.
+    /// "inverse iteration"; or, if it did not converge, that and its last change; or the Ritz
+    /// bound with the reason inverse iteration failed.
     pub first_mode_method: String,
     /// The two-shape Ritz estimate of it (`model::modes::first`), an upper bound, for comparison.
     pub ritz_first_mode_rad_s: f64,
@@ -73,7 +74,18 @@ impl Plan {
         // free to twist) still runs: on the Ritz bound, said in the plan.
         let (omega1, first_mode_iterations, first_mode_method) =
             match crate::solver::modes::lowest_symmetric_omega(model, &mass, &inertia) {
-                Ok((w, it)) => (w, it, "inverse iteration".to_string()),
+                Ok(m) if m.converged() => {
+                    (m.omega_rad_s, m.iterations, "inverse iteration".to_string())
+                }
+                Ok(m) => (
+                    m.omega_rad_s,
+                    m.iterations,
+                    format!(
+                        "inverse iteration, not converged in {} iterations (last relative change \
+                         of omega^2 {:.1e}): the last iterate's estimate",
+                        m.iterations, m.last_relative_change
+                    ),
+                ),
                 Err(e) => (
                     ritz,
                     0,
