@@ -550,3 +550,18 @@ fn every_accepted_fit_model_fits_and_long_records_are_thinned() {
         assert!(b >= a - 1e-4, "{large}: R^2 = {b} below {small}'s {a}");
     }
 }
+
+#[test]
+fn an_unknown_engine_is_refused_with_the_registered_names() {
+    let o = run(&["run", "compare/scenes/paper.toml", "--engine", "pfc"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(e.contains("'--engine <ENGINE>'"), "{e}");
+    for name in bbr_dem::engine::ENGINE_NAMES {
+        assert!(e.contains(name), "{name} missing from: {e}");
+    }
+    let help = String::from_utf8_lossy(&run(&["run", "--help"]).stdout).into_owned();
+    for name in bbr_dem::engine::ENGINE_NAMES {
+        assert!(help.contains(name), "{name} missing from run --help: {help}");
+    }
+}

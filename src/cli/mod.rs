@@ -16,13 +16,13 @@ use clap::{Parser, Subcommand};
 #[command(
     name = "bbr-dem",
     version,
-    about = "Bonded-particle DEM of the Bending Beam Rheometer test, cross-checked against YADE and LIGGGHTS",
+    about = "Bonded-particle DEM of the Bending Beam Rheometer test, cross-checked against YADE, LIGGGHTS, ESyS-Particle and LAMMPS",
     long_about = "Builds the paper's bonded-particle beam from a scene file (TOML), solves it with the native \
-                  engines or runs it on YADE / LIGGGHTS, and measures midspan deflection, sigma11 and S (Eq. 14) \
+                  engines or runs it on YADE, LIGGGHTS, ESyS-Particle or LAMMPS, and measures midspan deflection, sigma11 and S (Eq. 14) \
                   against beam theory."
 )]
 pub struct Cli {
-    /// Worker threads (default: all cores; at most 8 per core, at least 64).
+    /// Worker threads (default: all cores; accepted: 1 to 8 per core, or to 64 if that is more).
     #[arg(long, global = true, allow_negative_numbers = true, value_parser = threads)]
     pub threads: Option<usize>,
     #[command(subcommand)]

@@ -16,8 +16,9 @@ pub struct RunArgs {
     /// Scene file (TOML), e.g. compare/scenes/paper.toml.
     pub scene: PathBuf,
     /// Engine: native-implicit (exact small-strain solve), native-explicit, native-newton
-    /// (geometrically exact static solve), yade, liggghts, lammps.
-    #[arg(long, default_value = "native-implicit")]
+    /// (geometrically exact static solve), or an outside code.
+    #[arg(long, default_value = "native-implicit",
+          value_parser = clap::builder::PossibleValuesParser::new(crate::engine::ENGINE_NAMES))]
     pub engine: String,
     /// Output directory (created).
     #[arg(long, default_value = "out/run")]
