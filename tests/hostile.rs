@@ -562,6 +562,9 @@ fn an_unknown_engine_is_refused_with_the_registered_names() {
     }
     let help = String::from_utf8_lossy(&run(&["run", "--help"]).stdout).into_owned();
     for name in bbr_dem::engine::ENGINE_NAMES {
-        assert!(help.contains(name), "{name} missing from run --help: {help}");
+        assert!(
+            help.contains(name),
+            "{name} missing from run --help: {help}"
+        );
     }
 }

@@ -41,7 +41,8 @@ impl FirstMode {
 /// is the quotient q_new.M q / q_new.M q_new, which settles on omega_1^2. It is not an upper bound
 /// on the way: the solve restores the pins it drops by a rigid motion, so K^-1 M is not exactly
 /// M-symmetric (measured on the R = 1 mm row: the first iterate 1.2e-4 below the converged omega;
-/// without the restoring motion 1.2e-6 above it, and the same converged omega to 1e-12). Returns the value, the iterations it took and whether it converged ([`FirstMode`]).
+/// without the restoring motion 1.2e-6 above it, and the same converged omega to 1e-12). Returns
+/// the value, the iterations it took and whether it converged ([`FirstMode`]).
 pub fn lowest_symmetric_omega(
     model: &Model,
     mass_kg: &[f64],
