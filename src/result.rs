@@ -71,6 +71,28 @@ pub struct RunResult {
     pub timings_s: Vec<(String, f64)>,
     /// Engine settings and statistics worth reporting (time step, damping, factor size, ...).
     pub info: serde_json::Map<String, serde_json::Value>,
+    /// What produced the answer: the outside code's own version, its executable, threads and
+    /// ranks (None for the native engines, whose provenance is bbr-dem's own).
+    #[serde(default)]
+    pub provenance: Option<Provenance>,
+}
+
+/// The code behind one run, as it reports itself: what a nightly report records per engine so
+/// that two runs can be told apart by what produced them.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Provenance {
+    /// The code's own name for itself ("YADE", "LIGGGHTS", "LAMMPS", "ESyS-Particle").
+    pub code: String,
+    /// The version the code printed (its banner or version call); empty when it printed none.
+    pub version: String,
+    /// The Debian package version of the code, when it came from a package (`dpkg-query`).
+    pub package_version: Option<String>,
+    /// The absolute path of the executable (or interpreter) that ran.
+    pub executable: String,
+    /// Threads per process the code was given.
+    pub threads: usize,
+    /// MPI ranks (1 without mpirun).
+    pub mpi_ranks: usize,
 }
 
 impl RunResult {

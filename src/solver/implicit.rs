@@ -626,6 +626,7 @@ pub fn solve_with(model: &Model, reduce: bool) -> Result<RunResult> {
         },
         timings_s: timings,
         info,
+        provenance: None,
     };
     if let Some(what) = result.first_non_finite() {
         return Err(Error::Numerical(format!(

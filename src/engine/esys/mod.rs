@@ -320,6 +320,7 @@ impl Esys {
             },
             timings_s: timings,
             info,
+            provenance: None,
         };
         if let Some(what) = result.first_non_finite() {
             return Err(engine_error(format!("non-finite values: {what}"), None));

@@ -247,6 +247,7 @@ pub fn read_result(
         },
         timings_s: Vec::new(),
         info,
+        provenance: None,
     };
     match result.first_non_finite() {
         Some(what) => Err(engine_error(format!("LAMMPS produced a non-finite {what}"))),

@@ -273,6 +273,7 @@ impl Liggghts {
             },
             timings_s: Vec::new(),
             info,
+            provenance: None,
         };
         if let Some(what) = result.first_non_finite() {
             return Err(engine_error(format!(

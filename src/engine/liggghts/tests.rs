@@ -437,6 +437,7 @@ fn real_dumps_give_an_equilibrium_with_the_bond_law_convention() {
         convergence: Convergence::default(),
         timings_s: Vec::new(),
         info: Default::default(),
+        provenance: None,
     };
     let me = crate::measure::Measures::of(&m, &result);
     assert!((me.reaction_left_n + me.reaction_right_n - m.total_load_n).abs() < 1e-8);

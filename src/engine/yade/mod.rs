@@ -365,6 +365,7 @@ impl Yade {
             },
             timings_s: timings,
             info,
+            provenance: None,
         };
         if let Some(what) = result.first_non_finite() {
             return Err(engine_error(format!("non-finite values: {what}"), None));

@@ -478,6 +478,7 @@ fn solve_in_pool(
         },
         timings_s: timer.into_phases(),
         info,
+        provenance: None,
     };
     if let Some(what) = result.first_non_finite() {
         return Err(diverged(

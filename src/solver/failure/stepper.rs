@@ -607,6 +607,7 @@ impl<'a> Stepper<'a> {
             },
             timings_s: timer.into_phases(),
             info,
+            provenance: None,
         };
         if let Some(what) = result.first_non_finite() {
             return Err(Error::Numerical(format!(

@@ -224,6 +224,7 @@ pub fn solve_detailed(model: &Model, settings: &Settings) -> Result<Solution> {
         },
         timings_s: timings,
         info,
+        provenance: None,
     };
     if let Some(what) = result.first_non_finite() {
         return Err(Error::Numerical(format!(
