@@ -14,6 +14,32 @@ pub enum Kinematics {
     GeometricallyExact,
 }
 
+/// Which parallel-bond law an engine runs: at full load each has its own static answer (they
+/// agree in small strain), so each engine is held to the exact answer of its own law.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ParallelLaw {
+    /// Hyperelastic: shear on the rotated initial contact points, bending and twist on the
+    /// relative rotation (`solver::newton::law`; native-newton).
+    Total,
+    /// The shear force carried incrementally with the bond (YADE's CohFrict, PFC's parallel
+    /// bond, native-explicit): path dependent; its reference is the quasi-static path
+    /// (`solver::newton::incremental`; native-incremental).
+    Incremental,
+    /// ESyS-Particle's rotational bond.
+    EsysRotational,
+}
+
+impl ParallelLaw {
+    pub fn name(self) -> &'static str {
+        match self {
+            ParallelLaw::Total => "total",
+            ParallelLaw::Incremental => "incremental",
+            ParallelLaw::EsysRotational => "esys-rotational",
+        }
+    }
+}
+
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Convergence {
     /// Whether the engine's own criterion was met.

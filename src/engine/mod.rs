@@ -4,6 +4,7 @@
 
 pub mod esys;
 pub mod external;
+pub mod incremental;
 pub mod lammps;
 pub mod liggghts;
 pub mod native;
@@ -14,7 +15,7 @@ pub mod yade;
 
 use crate::error::{Error, Result};
 use crate::model::{BondModel, Model};
-use crate::result::{Kinematics, RunResult};
+use crate::result::{Kinematics, ParallelLaw, RunResult};
 use crate::settings::SettingMap;
 use std::path::PathBuf;
 
@@ -97,6 +98,9 @@ pub struct Capabilities {
     /// It solves the static equilibrium directly (a factorization, Newton's method), not by
     /// stepping in time: a native one is the reference of its kinematics ([`static_reference`]).
     pub static_solve: bool,
+    /// The parallel-bond law it runs (None where it runs no parallel bond, or in small strain
+    /// where the laws agree): at full load its answer is that law's.
+    pub parallel_law: Option<ParallelLaw>,
 }
 
 /// Every engine, in the order `--engine` lists them. Adding an engine is one line here.
@@ -104,6 +108,7 @@ pub const ENGINES: &[&Capabilities] = &[
     &native::IMPLICIT,
     &native::EXPLICIT,
     &newton::CAPABILITIES,
+    &incremental::CAPABILITIES,
     &yade::CAPABILITIES,
     &liggghts::CAPABILITIES,
     &lammps::CAPABILITIES,

@@ -3,7 +3,7 @@
 use super::{Capabilities, Engine, RunOptions};
 use crate::error::Result;
 use crate::model::{BondModel, Model};
-use crate::result::{Kinematics, RunResult};
+use crate::result::{Kinematics, ParallelLaw, RunResult};
 use crate::solver::{explicit, failure};
 
 /// The exact solve's registry row.
@@ -17,6 +17,7 @@ pub const IMPLICIT: Capabilities = Capabilities {
     uses_mpi: false,
     external: false,
     static_solve: true,
+    parallel_law: None,
 };
 
 /// The explicit solver's registry row.
@@ -30,6 +31,7 @@ pub const EXPLICIT: Capabilities = Capabilities {
     uses_mpi: false,
     external: false,
     static_solve: false,
+    parallel_law: Some(ParallelLaw::Incremental),
 };
 
 /// Exact static solve with a sparse Cholesky factorization (small strain).

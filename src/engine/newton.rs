@@ -3,7 +3,7 @@
 use super::{Capabilities, Engine, RunOptions};
 use crate::error::Result;
 use crate::model::{BondModel, Model};
-use crate::result::{Kinematics, RunResult};
+use crate::result::{Kinematics, ParallelLaw, RunResult};
 use crate::solver::newton::{self, Settings};
 
 /// Newton-Raphson on the total bond laws, kinematics "geometrically-exact".
@@ -20,6 +20,7 @@ pub const CAPABILITIES: Capabilities = Capabilities {
     uses_mpi: false,
     external: false,
     static_solve: true,
+    parallel_law: Some(ParallelLaw::Total),
 };
 
 /// `--set` keys native-newton reads.

@@ -38,7 +38,7 @@ use crate::error::{Error, Result};
 use crate::model::modes::bound::max_frequency_bound_rad_s;
 use crate::model::modes::first::lowest_bending_omega;
 use crate::model::{Bond, BondModel, Model};
-use crate::result::{Convergence, Kinematics, RunResult, Timer};
+use crate::result::{Convergence, Kinematics, ParallelLaw, RunResult, Timer};
 use crate::solver::newton::forces::total_bond_forces;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -340,6 +340,7 @@ pub const CAPABILITIES: Capabilities = Capabilities {
     uses_mpi: true,
     external: true,
     static_solve: false,
+    parallel_law: Some(ParallelLaw::EsysRotational),
 };
 
 impl Engine for Esys {

@@ -266,6 +266,7 @@ pub const CAPABILITIES: Capabilities = Capabilities {
     uses_mpi: true,
     external: true,
     static_solve: false,
+    parallel_law: None,
 };
 
 impl Engine for Lammps {

@@ -28,7 +28,7 @@ use crate::error::{Error, Result};
 use crate::model::law::BondForce;
 use crate::model::modes::bound::max_frequency_bound_rad_s;
 use crate::model::{BondModel, Model};
-use crate::result::{Convergence, Kinematics, RunResult, Timer};
+use crate::result::{Convergence, Kinematics, ParallelLaw, RunResult, Timer};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -409,6 +409,7 @@ pub const CAPABILITIES: Capabilities = Capabilities {
     uses_mpi: false,
     external: true,
     static_solve: false,
+    parallel_law: Some(ParallelLaw::Incremental),
 };
 
 impl Engine for Yade {

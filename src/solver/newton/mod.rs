@@ -30,6 +30,8 @@
 //! ball radius), per load increment.
 
 pub mod forces;
+pub mod incremental;
+pub mod incremental_law;
 pub mod jet;
 pub mod law;
 

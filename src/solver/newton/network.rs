@@ -158,6 +158,52 @@ impl Network {
         })
     }
 
+    /// How many classes of bonds the network evaluates.
+    pub fn class_count(&self) -> usize {
+        self.classes.len()
+    }
+
+    /// The model's bond that stands for class `c`.
+    pub fn class_bond(&self, c: usize) -> usize {
+        self.classes[c].bond
+    }
+
+    /// The class of the model's bond `k` (None for a bond that carries nothing at any state).
+    pub fn class_of(&self, k: usize) -> Option<usize> {
+        (self.class_of[k] != INERT).then_some(self.class_of[k])
+    }
+
+    /// Displacement and rotation vector of end `e` (0: i, 1: j) of class `c` at the reduced
+    /// unknowns `x`, in the full model's coordinates (zero rotations for the central model).
+    pub fn end_state(&self, c: usize, e: usize, x: &[f64]) -> ([f64; 3], [f64; 3]) {
+        let cl = &self.classes[c];
+        let value = |a: usize| -> f64 {
+            if a >= self.ndof {
+                return 0.0;
+            }
+            let (idx, s) = cl.dofs[e][a];
+            idx.map(|k| s * x[k]).unwrap_or(0.0)
+        };
+        ([0, 1, 2].map(value), [3, 4, 5].map(value))
+    }
+
+    /// The reduced gradient of per-class generalized forces `g` (dPi/dq of each class's bond in
+    /// (u_i, theta_i, u_j, theta_j), the full model's coordinates; (u_i, u_j) first for the
+    /// central model).
+    pub fn assemble(&self, g: &[[f64; 12]], n: usize) -> Vec<f64> {
+        let mut gradient = vec![0.0; n];
+        for (c, g) in self.classes.iter().zip(g) {
+            for e in 0..2 {
+                for a in 0..self.ndof {
+                    if let (Some(k), s) = c.dofs[e][a] {
+                        gradient[k] += c.count * s * g[e * self.ndof + a];
+                    }
+                }
+            }
+        }
+        gradient
+    }
+
     /// The class counts, for the report.
     pub fn summary(&self) -> serde_json::Value {
         serde_json::json!({
