@@ -62,10 +62,11 @@ impl Engine for Explicit {
         Ok(())
     }
     fn run(&self, model: &Model, opts: &RunOptions) -> Result<RunResult> {
-        let s = explicit::Settings::from_settings(&opts.settings, explicit::NAME)?;
         if model.is_failure_scene() {
+            let s = explicit::Settings::from_settings(&opts.settings, explicit::NAME)?;
             return failure::solve_as_engine(model, &s, &opts.settings, &opts.control());
         }
+        let s = explicit::Settings::for_model(&opts.settings, explicit::NAME, model.bond_model)?;
         explicit::solve(model, &s, &opts.control())
     }
 }

@@ -194,7 +194,8 @@ fn solve_in_pool(
     let plan = plan(model, s)?;
     let layout = Layout::of(model)?;
     let n = model.particles.len();
-    let statics = Statics::of(model, plan.mass.clone(), plan.inertia.clone());
+    let mut statics = Statics::of(model, plan.mass.clone(), plan.inertia.clone());
+    let ramp_s = ramp_duration_s(model, s, &plan)?;
     let threads = rayon::current_num_threads();
     let mut forces = Forces::new(layout, n, rotations, threads);
     let mut st = State::at_rest(n, rotations);
@@ -268,6 +269,7 @@ fn solve_in_pool(
     let mut pending: Option<Advance> = None;
     loop {
         let energy = step.is_multiple_of(s.energy_every);
+        statics.load_factor = ramp_factor(time_s, ramp_s);
         let sums = forces.compute(&mut st, &statics, energy, wants, pending.take());
         if step > 0 {
             mv2_half = sums.mv2;
@@ -325,7 +327,7 @@ fn solve_in_pool(
                 ));
             }
         }
-        if residual <= s.tolerance && s.damping != Damping::None {
+        if residual <= s.tolerance && s.damping != Damping::None && time_s >= ramp_s {
             stop = "converged";
             break;
         }
@@ -454,6 +456,10 @@ fn solve_in_pool(
         info.insert("kinetic_restarts".into(), k.restarts.into());
     }
     info.insert("simulated_time_s".into(), time_s.into());
+    if ramp_s > 0.0 {
+        info.insert("ramp_s".into(), ramp_s.into());
+        info.insert("ramp_periods".into(), s.ramp_periods.into());
+    }
     info.insert("threads".into(), rayon::current_num_threads().into());
     info.insert("simd".into(), forces.simd.into());
     info.insert("bond_families".into(), forces.layout.families.len().into());
@@ -490,6 +496,26 @@ fn solve_in_pool(
         ));
     }
     Ok(result)
+}
+
+/// The load's ramp duration (s): `ramp_periods` periods of the first symmetric bending mode
+/// with the run's masses (by inverse iteration, `solver::modes`), 0 without a ramp.
+fn ramp_duration_s(model: &Model, s: &Settings, plan: &StepPlan) -> Result<f64> {
+    if s.ramp_periods == 0.0 {
+        return Ok(0.0);
+    }
+    let mode = crate::solver::modes::lowest_symmetric_omega(model, &plan.mass, &plan.inertia)?;
+    Ok(s.ramp_periods * 2.0 * std::f64::consts::PI / mode.omega_rad_s)
+}
+
+/// The smooth ramp t/T - sin(2 pi t/T)/(2 pi) from 0 to 1 over T = `ramp_s` (rate zero at both
+/// ends); 1 from T on.
+pub fn ramp_factor(time_s: f64, ramp_s: f64) -> f64 {
+    if time_s >= ramp_s {
+        return 1.0;
+    }
+    let f = time_s / ramp_s;
+    f - (2.0 * std::f64::consts::PI * f).sin() / (2.0 * std::f64::consts::PI)
 }
 
 /// The error of a run that blew up, with the step and the likely cause.

@@ -49,6 +49,12 @@ impl Damping {
 pub const FIRE2_ALPHA_START: f64 = 0.1;
 pub const FIRE2_F_ALPHA: f64 = 0.995;
 
+/// The parallel bond's default load ramp (periods of the first mode).
+pub const PARALLEL_RAMP_PERIODS: f64 = 0.5;
+/// The parallel bond's default stop (|R| / |f|): at 1e-7 the deflection of the paper row was
+/// 2.6e-6 short of the static answer (the slowest mode's share of the residual).
+pub const PARALLEL_TOLERANCE: f64 = 1e-8;
+
 /// Validated settings of one explicit run.
 #[derive(Debug, Clone)]
 pub struct Settings {
@@ -75,10 +81,14 @@ pub struct Settings {
     /// FIRE's alpha_start and f_alpha (None: the method's default).
     pub fire_alpha_start: Option<f64>,
     pub fire_f_alpha: Option<f64>,
+    /// Duration of the load's ramp from zero, in periods of the first bending mode with the
+    /// run's masses (0: the whole load from the first step). The ramp is smooth,
+    /// t/T - sin(2 pi t/T)/(2 pi), and no convergence is declared before it ends.
+    pub ramp_periods: f64,
 }
 
 impl Settings {
-    pub const KEYS: [&'static str; 13] = [
+    pub const KEYS: [&'static str; 14] = [
         "damping",
         "local_coefficient",
         "damping_ratio",
@@ -92,7 +102,31 @@ impl Settings {
         "energy_every",
         "fire_alpha_start",
         "fire_f_alpha",
+        "ramp_periods",
     ];
+
+    /// The settings a run of `bond_model` gets: as [`Settings::from_settings`], except that the
+    /// parallel bond's defaults keep the quasi-static path of its incremental law: the load
+    /// ramped over half a period of the first mode ([`PARALLEL_RAMP_PERIODS`]) and a stop at
+    /// [`PARALLEL_TOLERANCE`] (a sudden load sends FIRE's path 1e-4 to 6e-4 off it in sigma11 on
+    /// beams at deflection/span 2e-3 to 1e-2; docs/SOLVERS.md has the measurements). The central
+    /// lattice is hyperelastic: its path does not matter.
+    pub fn for_model(
+        settings: &SettingMap,
+        engine: &str,
+        bond_model: crate::model::BondModel,
+    ) -> Result<Settings> {
+        let mut s = Settings::from_settings(settings, engine)?;
+        if bond_model == crate::model::BondModel::ParallelBond {
+            if !settings.contains_key("ramp_periods") {
+                s.ramp_periods = PARALLEL_RAMP_PERIODS;
+            }
+            if !settings.contains_key("tolerance") {
+                s.tolerance = PARALLEL_TOLERANCE;
+            }
+        }
+        Ok(s)
+    }
 
     /// Reads and validates `settings` for the engine called `engine`.
     pub fn from_settings(settings: &SettingMap, engine: &str) -> Result<Settings> {
@@ -133,6 +167,7 @@ impl Settings {
                 (false, Damping::Fire2) => Some(FIRE2_F_ALPHA),
                 _ => None,
             },
+            ramp_periods: settings.real("ramp_periods", 0.0, 0.0, 1000.0)?,
         })
     }
 }

@@ -90,6 +90,8 @@ pub struct Statics {
     pub inv_radius2: Vec<f64>,
     /// |load|^2 (N^2), the residual's denominator.
     pub load_norm2: f64,
+    /// The fraction of `load` applied now (1 unless the load is ramped).
+    pub load_factor: f64,
 }
 
 impl Statics {
@@ -131,6 +133,7 @@ impl Statics {
             load,
             special: Vec::new(),
             load_norm2,
+            load_factor: 1.0,
         };
         s.find_special();
         s

@@ -361,7 +361,13 @@ fn path(
         let lambda = inc as f64 / n_inc as f64;
         // Linear predictor from the last two equilibria (equal increments).
         let mut x: Vec<f64> = (0..n)
-            .map(|k| if inc > 1 { 2.0 * x0[k] - x_prev[k] } else { 0.0 })
+            .map(|k| {
+                if inc > 1 {
+                    2.0 * x0[k] - x_prev[k]
+                } else {
+                    0.0
+                }
+            })
             .collect();
         let scale = lambda * load_norm;
         let mut converged = false;
@@ -435,7 +441,12 @@ fn richardson(p: f64, q: f64, r: f64) -> f64 {
 /// the largest bond force and moment.
 fn extrapolate(levels: &[Level]) -> (Vec<f64>, Vec<BondForce>, f64, Option<f64>) {
     let k = levels.len();
-    let [a0, a1, a2, a3] = [&levels[k - 4], &levels[k - 3], &levels[k - 2], &levels[k - 1]];
+    let [a0, a1, a2, a3] = [
+        &levels[k - 4],
+        &levels[k - 3],
+        &levels[k - 2],
+        &levels[k - 1],
+    ];
     let x: Vec<f64> = (0..a3.x.len())
         .map(|i| richardson(a1.x[i], a2.x[i], a3.x[i]))
         .collect();

@@ -110,7 +110,7 @@ pub(super) fn gather<'a>(c: &Ctx<'a>, ch: &mut Chunk, p0: usize, p1: usize) -> S
     for &p in sx.special[first..].iter().take_while(|&&p| p < p1) {
         let d = p - p0;
         for a in 0..3 {
-            af[a][d] = (af[a][d] + sx.load[a][p]) * sx.free_t[a][p];
+            af[a][d] = (af[a][d] + sx.load_factor * sx.load[a][p]) * sx.free_t[a][p];
             if rot {
                 at[a][d] *= sx.free_r[a][p];
             }
