@@ -52,6 +52,25 @@ pub struct Convergence {
     pub history: Vec<(u64, f64)>,
     /// What the criterion was, in words.
     pub criterion: String,
+    /// What `residual` measures.
+    #[serde(default)]
+    pub residual_kind: ResidualKind,
+    /// The engine's own estimate of its answer's relative error where it has one beyond the
+    /// residual (a path extrapolation's), None otherwise.
+    #[serde(default)]
+    pub error_estimate: Option<f64>,
+}
+
+/// What an engine's reported residual is: the unbalanced force (the norm a derived tolerance
+/// reads through `measure::sensitivity`), or another stop measure.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ResidualKind {
+    /// |unbalanced force on the free DOFs| / |load|, moments over the ball radius.
+    #[default]
+    Force,
+    /// A relative change of the displacements (ESyS's distance to rest): no force bound.
+    DisplacementChange,
 }
 
 /// Exit status of a command whose answer was written but did not meet its engine's convergence

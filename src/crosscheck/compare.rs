@@ -2,7 +2,10 @@
 //! theory, each PASS, FAIL or INFO with the tolerance it was held to.
 
 use super::record::{theory_value, RunRecord, RunStatus};
+use super::reference::Reference;
 use super::suite::{Case, Regime, MEASURES, THEORY};
+use super::tolerance;
+use crate::measure::sensitivity::Sensitivity;
 use crate::result::Kinematics;
 use crate::theory::Theory;
 use serde::{Deserialize, Serialize};
@@ -29,39 +32,13 @@ pub struct Row {
     /// (a - b) / b.
     pub relative_difference: Option<f64>,
     pub tolerance: Option<f64>,
+    /// The tolerance derived from the two runs' residuals (`tolerance`), where it could be; the
+    /// row is held to it unless the case types one.
+    #[serde(default)]
+    pub derived_tolerance: Option<f64>,
     pub verdict: Verdict,
     /// What the comparison holds (which regime, which kinematics), or why it failed.
     pub note: String,
-}
-
-/// The engine pairs a case compares: every engine against the exact solve in the linear regime;
-/// geometrically exact engines against each other in the full regime.
-pub fn pairs(case: &Case) -> Vec<(String, String)> {
-    let mut out = Vec::new();
-    let kinematics = |e: &str| crate::engine::capabilities(e).map(|c| c.kinematics);
-    match case.regime {
-        Regime::Linear => {
-            let reference = crate::engine::small_strain_reference().name;
-            for e in &case.engines {
-                if e != reference {
-                    out.push((e.clone(), reference.to_string()));
-                }
-            }
-        }
-        Regime::Full => {
-            let exact: Vec<&String> = case
-                .engines
-                .iter()
-                .filter(|e| kinematics(e) == Some(Kinematics::GeometricallyExact))
-                .collect();
-            for (k, a) in exact.iter().enumerate() {
-                for b in &exact[k + 1..] {
-                    out.push(((*a).clone(), (*b).clone()));
-                }
-            }
-        }
-    }
-    out
 }
 
 /// The run a case's engines are shown against in the report's summary and plots: in the linear
@@ -87,18 +64,44 @@ pub fn reference_record<'a>(case: &Case, records: &'a [RunRecord]) -> Option<&'a
     }
 }
 
+/// How a pair of runs is compared.
+pub enum Hold<'a> {
+    /// `a` is held to its reference `b`: typed tolerances where the case gives them, derived
+    /// ones (`tolerance`) elsewhere.
+    Reference {
+        sensitivity: Option<&'a Sensitivity>,
+        reference: Reference,
+        /// Where `a` steps a path-dependent law: the runs of the total law's solve and of the
+        /// quasi-static path, whose gap is the law's path-dependent part (`tolerance`).
+        path: Option<(Option<&'a RunRecord>, Option<&'a RunRecord>)>,
+    },
+    /// Shown for reading only (engines of different laws, two engines of one reference).
+    Shown,
+}
+
 /// Rows comparing engines `a` and `b` on `case`.
-pub fn engine_rows(case: &Case, a: &RunRecord, b: &RunRecord) -> Vec<Row> {
-    let note = match case.regime {
-        Regime::Linear => format!(
+pub fn engine_rows(case: &Case, a: &RunRecord, b: &RunRecord, hold: &Hold) -> Vec<Row> {
+    let note = match (case.regime, hold) {
+        (Regime::Linear, _) => format!(
             "linear regime (load x {:e}): {} against the exact small-strain solve",
             case.load_scale, a.engine
         ),
-        Regime::Full => "full load: geometrically exact engines against each other".to_string(),
+        (Regime::Full, Hold::Reference { reference, .. }) if reference.own_law => format!(
+            "full load: {} held to the exact answer of its own law ({})",
+            a.engine, b.engine
+        ),
+        (Regime::Full, Hold::Reference { .. }) => format!(
+            "full load: {} held to {} (the total law's answer: no native solve of its own law \
+             yet, so the law gap is inside the tolerance)",
+            a.engine, b.engine
+        ),
+        (Regime::Full, Hold::Shown) => "full load: shown, not held (the gap between two laws, or \
+             two engines of one reference)"
+            .to_string(),
     };
     let not_ran = [a, b].into_iter().find(|r| r.status != RunStatus::Ran);
     if let Some(r) = not_ran {
-        let verdict = if r.status == RunStatus::NotApplicable {
+        let verdict = if r.status == RunStatus::NotApplicable || matches!(hold, Hold::Shown) {
             Verdict::Info
         } else {
             Verdict::Fail
@@ -113,6 +116,7 @@ pub fn engine_rows(case: &Case, a: &RunRecord, b: &RunRecord) -> Vec<Row> {
             value_b: None,
             relative_difference: None,
             tolerance: None,
+            derived_tolerance: None,
             verdict,
             note: format!(
                 "{} did not run: {}",
@@ -124,28 +128,48 @@ pub fn engine_rows(case: &Case, a: &RunRecord, b: &RunRecord) -> Vec<Row> {
         }];
     }
     let mut rows = Vec::new();
-    let mut geometry_note = None;
-    if case.regime == Regime::Full
+    let small_strain_at_full_load = case.regime == Regime::Full
         && (a.kinematics != Some(Kinematics::GeometricallyExact)
-            || b.kinematics != Some(Kinematics::GeometricallyExact))
-    {
-        geometry_note =
-            Some("one engine is small-strain: held to no tolerance at full load".to_string());
-    }
+            || b.kinematics != Some(Kinematics::GeometricallyExact));
     for m in MEASURES {
         let (va, vb) = (a.measure(m), b.measure(m));
         let rel = match (va, vb) {
             (Some(x), Some(y)) if y != 0.0 => Some((x - y) / y),
             _ => None,
         };
-        let tol = case
-            .tolerance
-            .get(*m)
-            .copied()
-            .filter(|_| geometry_note.is_none());
+        let (tol, derived, row_note) = match hold {
+            Hold::Shown => (None, None, note.clone()),
+            Hold::Reference { .. } if small_strain_at_full_load => (
+                None,
+                None,
+                "one engine is small-strain: held to no tolerance at full load".to_string(),
+            ),
+            Hold::Reference {
+                sensitivity, path, ..
+            } => {
+                let typed = case.tolerance.get(*m).copied();
+                let path_part = path.map(|(total, quasi)| path_part(total, quasi, m));
+                let derived = tolerance::derived(case, *sensitivity, a, b, m, path_part);
+                let d = derived.as_ref().ok().map(|d| d.value);
+                let extra = match (typed, &derived) {
+                    (Some(t), Ok(d)) if t > tolerance::LOOSE_FACTOR * d.value => format!(
+                        "; typed tolerance {t:.1e} is {:.0} x the derived {:.1e} ({})",
+                        t / d.value,
+                        d.value,
+                        d.describe()
+                    ),
+                    (Some(_), _) => "; typed tolerance".to_string(),
+                    (None, Ok(d)) => format!("; derived tolerance: {}", d.describe()),
+                    (None, Err(why)) => format!("; no tolerance: {why}, and the case types none"),
+                };
+                (typed.or(d), d, format!("{note}{extra}"))
+            }
+        };
+        let held = matches!(hold, Hold::Reference { .. }) && !small_strain_at_full_load;
         let verdict = match (tol, rel) {
             (Some(t), Some(r)) if r.abs() <= t && r.is_finite() => Verdict::Pass,
             (Some(_), _) => Verdict::Fail,
+            (None, _) if held => Verdict::Fail,
             (None, _) => Verdict::Info,
         };
         rows.push(Row {
@@ -158,11 +182,28 @@ pub fn engine_rows(case: &Case, a: &RunRecord, b: &RunRecord) -> Vec<Row> {
             value_b: vb,
             relative_difference: rel,
             tolerance: tol,
+            derived_tolerance: derived,
             verdict,
-            note: geometry_note.clone().unwrap_or_else(|| note.clone()),
+            note: row_note,
         });
     }
     rows
+}
+
+/// The law's path-dependent part of measure `m`: (total - quasi-static) / quasi-static.
+fn path_part(total: Option<&RunRecord>, quasi: Option<&RunRecord>, m: &str) -> Result<f64, String> {
+    let value = |r: Option<&RunRecord>| {
+        r.filter(|r| r.status == RunStatus::Ran && r.converged == Some(true))
+            .and_then(|r| r.measure(m))
+    };
+    match (value(total), value(quasi)) {
+        (Some(t), Some(q)) if q != 0.0 => Ok((t - q) / q),
+        _ => Err(
+            "the path term needs the total law's solve and the quasi-static path, and \
+                  one of them did not run or converge"
+                .into(),
+        ),
+    }
 }
 
 /// Rows holding one engine's measures against the closed forms.
@@ -197,6 +238,7 @@ pub fn theory_rows(case: &Case, r: &RunRecord, theory: &Theory) -> Vec<Row> {
                 value_b: Some(expected),
                 relative_difference: Some(rel),
                 tolerance: tol,
+                derived_tolerance: None,
                 verdict,
                 note,
             })
@@ -252,6 +294,7 @@ pub fn failure_row(case: &Case, r: &RunRecord) -> Option<Row> {
         value_b: None,
         relative_difference: None,
         tolerance: None,
+        derived_tolerance: None,
         verdict: Verdict::Fail,
         note,
     })

@@ -4,13 +4,16 @@
 pub mod compare;
 pub mod plots;
 pub mod record;
+pub mod reference;
 pub mod report;
 pub mod suite;
+pub mod tolerance;
 
 use crate::engine::{self, RunOptions};
 use crate::error::{Error, Result};
+use crate::measure::sensitivity::Sensitivity;
 use crate::model::spec::Scene;
-use crate::model::Model;
+use crate::model::{BondModel, Model};
 use crate::theory::Theory;
 use compare::{Row, Verdict};
 use record::{RunRecord, RunStatus};
@@ -29,6 +32,12 @@ pub struct CaseReport {
     pub bonds: usize,
     pub load_n: f64,
     pub theory: Option<Theory>,
+    /// How far an unbalanced force can move each measure: what derived tolerances are made of.
+    #[serde(default)]
+    pub sensitivity: Option<Sensitivity>,
+    /// References the case's engines are held to that it does not name (run all the same).
+    #[serde(default)]
+    pub added_engines: Vec<String>,
     pub records: Vec<RunRecord>,
     pub rows: Vec<Row>,
     /// Whether every engine of the case has finished (rows are final).
@@ -281,19 +290,51 @@ pub fn run_engine(
     }
 }
 
-/// The engines a case runs, then those it marks not applicable.
-pub fn all_engines(case: &Case) -> Vec<String> {
-    let mut v = case.engines.clone();
+/// The bond model a case report is of (None when its scene could not be read).
+pub fn bond_model_of(cr: &CaseReport) -> Option<BondModel> {
+    match cr.bond_model.as_str() {
+        "parallel-bond" => Some(BondModel::ParallelBond),
+        "central" => Some(BondModel::Central),
+        _ => None,
+    }
+}
+
+/// The engines a case runs (its own, then the references they need), then those it marks not
+/// applicable.
+pub fn all_engines(case: &Case, bond_model: BondModel) -> Vec<String> {
+    let mut v = reference::engines_to_run(case, bond_model);
     v.extend(
         case.not_applicable
             .keys()
-            .filter(|e| !case.engines.contains(e))
-            .cloned(),
+            .filter(|e| !v.contains(e))
+            .cloned()
+            .collect::<Vec<_>>(),
     );
     v
 }
 
-/// Rows of a case from the records it has so far.
+/// A case's report before any engine has run: its model's figures, the theory and the
+/// sensitivities its derived tolerances are made of.
+pub fn case_report(case: &Case, model: &Model) -> CaseReport {
+    CaseReport {
+        case: case.clone(),
+        scene_name: model.name.clone(),
+        bond_model: model.bond_model.name().into(),
+        particles: model.particles.len(),
+        bonds: model.bonds.len(),
+        load_n: model.total_load_n,
+        theory: Some(Theory::of(model)),
+        sensitivity: Sensitivity::of(model).ok(),
+        added_engines: reference::added_references(case, model.bond_model),
+        records: Vec::new(),
+        rows: Vec::new(),
+        complete: false,
+    }
+}
+
+/// Rows of a case from the records it has so far: each run that failed or did not converge,
+/// each engine against its reference (`reference`), the other pairs as information, and the
+/// theory rows.
 pub fn case_rows(cr: &CaseReport) -> Vec<Row> {
     let find = |e: &str| cr.records.iter().find(|r| r.engine == e);
     let mut rows = Vec::new();
@@ -302,9 +343,29 @@ pub fn case_rows(cr: &CaseReport) -> Vec<Row> {
             rows.push(f);
         }
     }
-    for (a, b) in compare::pairs(&cr.case) {
-        if let (Some(ra), Some(rb)) = (find(&a), find(&b)) {
-            rows.extend(compare::engine_rows(&cr.case, ra, rb));
+    if let Some(bond_model) = bond_model_of(cr) {
+        let (held, shown) = reference::pairs(&cr.case, bond_model);
+        for (e, reference) in held {
+            if let (Some(ra), Some(rb)) = (find(&e), find(reference.engine)) {
+                let path = reference::steps_a_path(&cr.case, bond_model, &e)
+                    .then(|| (reference::path_free_reference().and_then(find), Some(rb)));
+                let hold = compare::Hold::Reference {
+                    sensitivity: cr.sensitivity.as_ref(),
+                    reference,
+                    path,
+                };
+                rows.extend(compare::engine_rows(&cr.case, ra, rb, &hold));
+            }
+        }
+        for (a, b) in shown {
+            if let (Some(ra), Some(rb)) = (find(&a), find(&b)) {
+                rows.extend(compare::engine_rows(
+                    &cr.case,
+                    ra,
+                    rb,
+                    &compare::Hold::Shown,
+                ));
+            }
         }
     }
     if let Some(t) = &cr.theory {
@@ -327,18 +388,7 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
     for c in &cases {
         match case_model(c) {
             Ok(m) => {
-                case_reports.push(CaseReport {
-                    case: (*c).clone(),
-                    scene_name: m.name.clone(),
-                    bond_model: m.bond_model.name().into(),
-                    particles: m.particles.len(),
-                    bonds: m.bonds.len(),
-                    load_n: m.total_load_n,
-                    theory: Some(Theory::of(&m)),
-                    records: Vec::new(),
-                    rows: Vec::new(),
-                    complete: false,
-                });
+                case_reports.push(case_report(c, &m));
                 models.push(Some(m));
             }
             Err(e) => {
@@ -363,6 +413,8 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
                     bonds: 0,
                     load_n: 0.0,
                     theory: None,
+                    sensitivity: None,
+                    added_engines: Vec::new(),
                     records,
                     rows: Vec::new(),
                     complete: true,
@@ -378,7 +430,14 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
         .iter()
         .enumerate()
         .filter(|(k, _)| models[*k].is_some())
-        .flat_map(|(k, c)| all_engines(c).into_iter().map(move |e| (k, e)))
+        .flat_map(|(k, c)| {
+            let bond_model = models[k].as_ref().map(|m| m.bond_model);
+            bond_model
+                .map(|b| all_engines(c, b))
+                .unwrap_or_default()
+                .into_iter()
+                .map(move |e| (k, e))
+        })
         .collect();
     let state = Mutex::new(Report {
         suite: suite.name.clone(),
@@ -426,7 +485,7 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
                 let cr = &mut rep.cases[*ci];
                 cr.records.push(record);
                 // Keep the suite's engine order whatever order the runs finish in.
-                let all = all_engines(&cr.case);
+                let all = all_engines(&cr.case, model.bond_model);
                 let order = |e: &str| all.iter().position(|x| x == e).unwrap_or(usize::MAX);
                 cr.records.sort_by_key(|r| order(&r.engine));
                 cr.complete = cr.records.len() == all.len();

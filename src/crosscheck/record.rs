@@ -2,7 +2,7 @@
 
 use crate::measure::Measures;
 use crate::model::Model;
-use crate::result::{Kinematics, RunResult};
+use crate::result::{Kinematics, ResidualKind, RunResult};
 use crate::theory::Theory;
 use serde::{Deserialize, Serialize};
 
@@ -35,6 +35,13 @@ pub struct RunRecord {
     pub converged: Option<bool>,
     pub steps: Option<u64>,
     pub residual: Option<f64>,
+    /// What `residual` measures (an unbalanced force, or ESyS's distance to rest).
+    #[serde(default)]
+    pub residual_kind: ResidualKind,
+    /// The run's own estimate of its relative error beyond the residual (native-incremental's
+    /// extrapolation), if it has one.
+    #[serde(default)]
+    pub error_estimate: Option<f64>,
     pub wall_time_s: Option<f64>,
     /// Wall time per bond and per step (ns), for time-stepping engines.
     pub ns_per_bond_step: Option<f64>,
@@ -71,6 +78,8 @@ impl RunRecord {
             converged: None,
             steps: None,
             residual: None,
+            residual_kind: ResidualKind::Force,
+            error_estimate: None,
             wall_time_s: None,
             ns_per_bond_step: None,
             history: Vec::new(),
@@ -107,6 +116,8 @@ impl RunRecord {
             converged: Some(result.convergence.converged),
             steps,
             residual: result.convergence.residual,
+            residual_kind: result.convergence.residual_kind,
+            error_estimate: result.convergence.error_estimate,
             wall_time_s: Some(wall_time_s),
             ns_per_bond_step: steps
                 .filter(|&s| s > 0)

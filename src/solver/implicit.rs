@@ -623,6 +623,8 @@ pub fn solve_with(model: &Model, reduce: bool) -> Result<RunResult> {
             residual: Some(residual),
             history: Vec::new(),
             criterion: "direct sparse Cholesky solve with one step of iterative refinement".into(),
+            residual_kind: crate::result::ResidualKind::Force,
+            error_estimate: None,
         },
         timings_s: timings,
         info,

@@ -317,6 +317,8 @@ impl Esys {
                         format!("; stopped NOT converged after max_steps = {}", plan.max_steps)
                     }
                 ),
+                residual_kind: crate::result::ResidualKind::DisplacementChange,
+                error_estimate: None,
             },
             timings_s: timings,
             info,

@@ -244,6 +244,8 @@ pub fn read_result(
                 s.tolerance,
                 s.residual_tolerance
             ),
+            residual_kind: crate::result::ResidualKind::Force,
+            error_estimate: None,
         },
         timings_s: Vec::new(),
         info,

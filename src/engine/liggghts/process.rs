@@ -270,6 +270,8 @@ impl Liggghts {
                 residual: Some(residual),
                 history,
                 criterion,
+                residual_kind: crate::result::ResidualKind::Force,
+                error_estimate: None,
             },
             timings_s: Vec::new(),
             info,

@@ -362,6 +362,8 @@ impl Yade {
                         ),
                     }
                 ),
+                residual_kind: crate::result::ResidualKind::Force,
+                error_estimate: None,
             },
             timings_s: timings,
             info,

@@ -481,6 +481,8 @@ fn solve_in_pool(
             residual: Some(residual),
             history,
             criterion,
+            residual_kind: crate::result::ResidualKind::Force,
+            error_estimate: None,
         },
         timings_s: timer.into_phases(),
         info,

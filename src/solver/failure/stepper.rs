@@ -604,6 +604,8 @@ impl<'a> Stepper<'a> {
                 residual: None,
                 history,
                 criterion: format!("loading history to failure: {stop}"),
+                residual_kind: crate::result::ResidualKind::Force,
+                error_estimate: None,
             },
             timings_s: timer.into_phases(),
             info,

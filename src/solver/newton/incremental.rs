@@ -203,6 +203,8 @@ pub fn solve(model: &Model, settings: &Settings, engine: &str) -> Result<RunResu
                      max_increments, or an increment's iteration stalled"
                 }
             ),
+            residual_kind: crate::result::ResidualKind::Force,
+            error_estimate: Some(report.error_estimate),
         },
         timings_s: timings,
         info,

@@ -223,6 +223,8 @@ pub fn solve_detailed(model: &Model, settings: &Settings) -> Result<Solution> {
                  eps/2 |K_kk u_k| per DOF) where that is higher",
                 settings.increments, settings.tolerance
             ),
+            residual_kind: crate::result::ResidualKind::Force,
+            error_estimate: None,
         },
         timings_s: timings,
         info,

@@ -1,0 +1,132 @@
+//! Tolerances derived from how each run stopped, not typed: an engine held to a reference may
+//! differ from it by what the two residuals can move the measure, plus the reference's own error
+//! estimate, plus (in the linear regime, for a geometrically exact engine against the
+//! small-strain solve) the size of the terms small strain leaves out.
+//!
+//! For a measure m, with S_m its sensitivity to an unbalanced force (`measure::sensitivity`,
+//! |dm|/|m| <= S_m |R|/|f|) and r_a, r_b the two runs' final relative residuals:
+//!   tol_m = 2 S_m (r_a + r_b) + e_a + e_b + g + 1e-12,
+//! the factor 2 covering the tangent of the loaded beam (off the small-strain K by the geometric
+//! effect, ~1e-3 at the paper's load), e the runs' own error estimates (a path extrapolation's),
+//! g = max |u_j - u_i| / L0 of the small-strain answer where a geometrically exact engine is held
+//! to the small-strain solve (the relative size of the second-order terms), and 1e-12 the
+//! rounding of the measures. A run whose residual is not an unbalanced force (ESyS's distance to
+//! rest) gets no derived tolerance: its case must type one.
+//!
+//! An engine that steps the incremental (path-dependent) parallel bond reaches the static answer
+//! of its own loading path, not the quasi-static one it is held to. Its tolerance adds a path
+//! term, [`PATH_SHARE`] of the law's path-dependent part on this beam: the distance between the
+//! quasi-static answer and the total law's path-independent one (native-incremental against
+//! native-newton, both run in the case). The share is measured, not derived: the default schemes
+//! of native-explicit and YADE (the load ramped over half a period of the first mode) end within
+//! 0.04 of that part of the quasi-static answer on the beam set of compare/beams.toml, and a
+//! sudden load ends 1-4 times it away (docs/SOLVERS.md).
+
+use super::record::RunRecord;
+use super::suite::{Case, Regime};
+use crate::measure::sensitivity::Sensitivity;
+use crate::result::{Kinematics, ResidualKind};
+
+/// Safety factor on the small-strain bound.
+pub const SAFETY: f64 = 2.0;
+
+/// Relative rounding of a measure.
+pub const ROUNDOFF: f64 = 1e-12;
+
+/// The share of the path-dependent part of the law a stepped path may leave (see the module).
+pub const PATH_SHARE: f64 = 0.1;
+
+/// A typed tolerance this many times the derived one is flagged in the report.
+pub const LOOSE_FACTOR: f64 = 10.0;
+
+/// A derived tolerance with the terms it is made of.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Derived {
+    pub value: f64,
+    /// 2 S (r_a + r_b).
+    pub convergence: f64,
+    /// e_a + e_b.
+    pub estimates: f64,
+    /// The small-strain terms (linear regime only).
+    pub geometric: f64,
+    /// The path term (engines that step a path-dependent law only).
+    pub path: f64,
+}
+
+impl Derived {
+    pub fn describe(&self) -> String {
+        let mut parts = vec![format!("residuals {:.1e}", self.convergence)];
+        if self.estimates > 0.0 {
+            parts.push(format!("error estimates {:.1e}", self.estimates));
+        }
+        if self.geometric > 0.0 {
+            parts.push(format!("small-strain terms {:.1e}", self.geometric));
+        }
+        if self.path > 0.0 {
+            parts.push(format!(
+                "path term {:.1e} ({PATH_SHARE} x the law's path-dependent part)",
+                self.path
+            ));
+        }
+        parts.join(" + ")
+    }
+}
+
+/// Why a run's residual cannot bound its measures (None: it can).
+pub fn unusable_residual(r: &RunRecord) -> Option<String> {
+    match (r.residual, r.residual_kind) {
+        (None, _) => Some(format!("{} reported no residual", r.engine)),
+        (Some(_), ResidualKind::DisplacementChange) => Some(format!(
+            "{}'s residual is a change of displacement, not an unbalanced force",
+            r.engine
+        )),
+        (Some(v), _) if !v.is_finite() => Some(format!("{}'s residual is not finite", r.engine)),
+        _ => None,
+    }
+}
+
+/// The tolerance derived for `a` held to the reference `b` on `measure` (None, with the reason,
+/// when it cannot be derived). `path_part` is the law's path-dependent part of the measure
+/// (relative) where `a` steps a path-dependent law; Err when it was needed and not measured.
+pub fn derived(
+    case: &Case,
+    sensitivity: Option<&Sensitivity>,
+    a: &RunRecord,
+    b: &RunRecord,
+    measure: &str,
+    path_part: Option<Result<f64, String>>,
+) -> Result<Derived, String> {
+    let s =
+        sensitivity.ok_or_else(|| "the case's sensitivities could not be computed".to_string())?;
+    let sm = s
+        .of_measure(measure)
+        .ok_or_else(|| format!("{measure} is zero at this load: no relative bound"))?;
+    for r in [a, b] {
+        if let Some(why) = unusable_residual(r) {
+            return Err(why);
+        }
+    }
+    let (ra, rb) = (a.residual.unwrap_or(0.0), b.residual.unwrap_or(0.0));
+    let convergence = SAFETY * sm * (ra + rb);
+    let estimates = a.error_estimate.unwrap_or(0.0) + b.error_estimate.unwrap_or(0.0);
+    let geometric = if case.regime == Regime::Linear
+        && a.kinematics != b.kinematics
+        && [a.kinematics, b.kinematics].contains(&Some(Kinematics::Linear))
+    {
+        s.strain_size
+    } else {
+        0.0
+    };
+    let path = match path_part {
+        None => 0.0,
+        Some(Ok(p)) => PATH_SHARE * p.abs(),
+        Some(Err(why)) => return Err(why),
+    };
+    Ok(Derived {
+        value: convergence + estimates + geometric + path + ROUNDOFF,
+        convergence,
+        estimates,
+        geometric,
+        path,
+    })
+}
