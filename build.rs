@@ -28,8 +28,65 @@ fn host_vector_units() {
     }
 }
 
+/// The git commit the crate is built from, for the provenance of a report
+/// (`crosscheck::provenance::git_commit`): `BBR_DEM_GIT_COMMIT`, with "-dirty" when the files it
+/// compiles differ from that commit; not set outside a git checkout. Re-run when HEAD moves or
+/// a compiled file changes (those rebuild the crate anyway).
+fn git_commit() {
+    let git = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    // Only this crate's own checkout (not a repository that happens to hold a copy of it).
+    let canonical = |p: &str| std::fs::canonicalize(p).ok();
+    let manifest = std::env::var("CARGO_MANIFEST_DIR").unwrap_or_default();
+    let top = git(&["rev-parse", "--show-toplevel"]);
+    if top.is_none() || top.as_deref().and_then(canonical) != canonical(&manifest) {
+        return;
+    }
+    let Some(commit) = git(&["rev-parse", "HEAD"]).filter(|c| !c.is_empty()) else {
+        return;
+    };
+    // What HEAD and its branch resolve through (a worktree has its own HEAD, refs are shared);
+    // only files that exist (cargo re-runs a script on every build for a missing one).
+    let mut watched = vec!["HEAD".to_string(), "packed-refs".to_string()];
+    watched.extend(git(&["symbolic-ref", "-q", "HEAD"]));
+    for name in watched {
+        if let Some(p) = git(&["rev-parse", "--git-path", &name]) {
+            if std::path::Path::new(&p).exists() {
+                println!("cargo:rerun-if-changed={p}");
+            }
+        }
+    }
+    let compiled = [
+        "src",
+        "Cargo.toml",
+        "Cargo.lock",
+        "esys_scripts",
+        "yade_scripts",
+        "liggghts_inputs",
+        "lammps_inputs",
+    ];
+    for p in compiled {
+        println!("cargo:rerun-if-changed={p}");
+    }
+    let mut args = vec!["status", "--porcelain", "--untracked-files=no", "--"];
+    args.extend(compiled);
+    let dirty = git(&args).is_some_and(|s| !s.is_empty());
+    let short = &commit[..commit.len().min(12)];
+    println!(
+        "cargo:rustc-env=BBR_DEM_GIT_COMMIT={short}{}",
+        if dirty { "-dirty" } else { "" }
+    );
+}
+
 fn main() {
     host_vector_units();
+    git_commit();
     let suite = "compare/quick.toml";
     println!("cargo:rerun-if-changed={suite}");
     println!("cargo:rerun-if-changed=build.rs");

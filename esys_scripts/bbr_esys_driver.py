@@ -13,7 +13,9 @@ Reads (written by src/engine/esys/export.rs, numbers as shortest round-trip deci
 Writes (repr floats), then status.json last:
   displacements.csv  id,ux_m,uy_m,uz_m,rx_rad,ry_rad,rz_rad   (current - initial position; the
                      rotation vector of the current orientation quaternion)
-  status.json        outcome, converged, steps, residual, wall force, times, history
+  status.json        outcome, converged, steps, residual, wall force, times, history (ESyS's
+                     midspan deflection) and support_history (the mean u_z of the two support
+                     rows at the same steps, the settlement bbr-dem removes from both)
 Prints "bbr-esys progress step=... residual=... deflection_m=..." lines on stdout.
 
 Why it is built this way (docs/ENGINES.md): ESyS has no per-component fixity and no per-particle
@@ -159,6 +161,7 @@ def main(run_dir):
         "steps": 0,
         "residual": None,
         "history": [],
+        "support_history": [],
         "residual_history": [],
     }
     tol = settings["tolerance"]
@@ -230,6 +233,12 @@ def main(run_dir):
     def mean_load_uz(disp):
         return sum(disp[k][3] for k in load_ids) / len(load_ids)
 
+    support_rows = (settings.get("support_left_ids", []), settings.get("support_right_ids", []))
+
+    def settlement(disp, ids):
+        """Mean u_z of a support row (0 for none), as bbr-dem's remove_support_motion takes it."""
+        return sum(disp[k][3] for k in ids) / max(1, len(ids))
+
     outcome = "not-converged"
     run_start = time.time()
     steps = 0
@@ -253,6 +262,8 @@ def main(run_dir):
         sim.moveWallBy("load", Vec3(0.0, 0.0, target - wall_moved))
         wall_moved = target
         status["history"].append([steps, finite_or_none(d)])
+        status["support_history"].append(
+            [steps] + [finite_or_none(settlement(disp, ids)) for ids in support_rows])
         status["residual_history"].append([steps, finite_or_none(res)])
         say("progress", step=steps, max_steps=max_steps, residual=fmt(res), deflection_m=fmt(d),
             force_residual=fmt(force_res),

@@ -237,8 +237,13 @@ pub fn failure_row(case: &Case, r: &RunRecord) -> Option<Row> {
     let note = match (r.status, r.converged) {
         (RunStatus::Failed, _) => r.reason.clone().unwrap_or_default(),
         (RunStatus::Ran, Some(false)) => format!(
-            "did not converge (residual {:?} after {:?} steps): its measures are not a static answer",
-            r.residual, r.steps
+            "did not converge (residual {} after {}): its measures are not a static answer",
+            r.residual
+                .map_or("not reported".to_string(), |x| format!("{x:.3e}")),
+            r.steps
+                .map_or("an unreported number of steps".to_string(), |n| format!(
+                    "{n} steps"
+                ))
         ),
         _ => return None,
     };

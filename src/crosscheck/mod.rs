@@ -2,10 +2,15 @@
 //! Rust code, compared engine against engine and against theory, written as an agreement report.
 
 pub mod compare;
+pub mod diff;
+pub mod html;
+pub mod junit;
 pub mod plots;
+pub mod provenance;
 pub mod record;
 pub mod report;
 pub mod suite;
+pub mod summary;
 
 use crate::engine::{self, RunOptions};
 use crate::error::{Error, Result};
@@ -54,6 +59,10 @@ pub struct Report {
     /// Every row passed, and every case is complete.
     pub passed: bool,
     pub wall_time_s: f64,
+    /// What ran the suite: one entry for a run, one per shard for a merge (empty in a report of
+    /// an older bbr-dem).
+    #[serde(default)]
+    pub provenance: Vec<provenance::RunProvenance>,
 }
 
 impl Report {
@@ -97,6 +106,7 @@ impl Report {
             cases: Vec::new(),
             passed: false,
             wall_time_s: 0.0,
+            provenance: Vec::new(),
         };
         let mut shard_count = None;
         for p in parts {
@@ -123,6 +133,7 @@ impl Report {
             }
             out.merged_shards.push((i, n));
             out.wall_time_s = out.wall_time_s.max(p.wall_time_s);
+            out.provenance.extend(p.provenance);
             for c in p.cases {
                 if out.cases.iter().any(|o| o.case.id == c.case.id) {
                     return Err(refuse(format!(
@@ -168,6 +179,7 @@ impl Report {
         cases.sort_by_key(|c| ids.iter().position(|x| *x == c.case.id));
         out.cases = cases;
         out.merged_shards.sort_unstable();
+        out.provenance.sort_by_key(|p| p.shard);
         out.refresh_verdict();
         Ok(out)
     }
@@ -321,6 +333,7 @@ pub fn case_rows(cr: &CaseReport) -> Vec<Row> {
 pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
     let start = std::time::Instant::now();
+    let world = provenance::RunProvenance::start(opts.shard, opts.jobs.max(1));
     let cases = shard_cases(suite, opts.shard);
     let mut models = Vec::with_capacity(cases.len());
     let mut case_reports = Vec::with_capacity(cases.len());
@@ -390,6 +403,7 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
         cases: case_reports,
         passed: false,
         wall_time_s: 0.0,
+        provenance: vec![world],
     });
     let bar = if opts.progress {
         indicatif::ProgressBar::new(jobs.len() as u64)
@@ -448,6 +462,7 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
     }
     let mut rep = state.into_inner().unwrap_or_else(|p| p.into_inner());
     rep.wall_time_s = start.elapsed().as_secs_f64();
+    rep.provenance.iter_mut().for_each(|p| p.finish());
     rep.refresh_verdict();
     let (from, to) = (
         opts.out.display().to_string(),

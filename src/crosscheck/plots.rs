@@ -19,14 +19,24 @@ pub fn plot_file(case_id: &str, what: &str) -> String {
 
 /// Writes the case's plots into `dir` (none when no engine ran).
 pub fn write_plots(dir: &Path, c: &CaseReport) -> Result<()> {
+    for (what, chart) in charts(c) {
+        chart.write_svg(&dir.join(plot_file(&c.case.id, what)))?;
+    }
+    Ok(())
+}
+
+/// The case's charts by name ("deflection", "deflection_difference", "sigma11",
+/// "time_error"); a chart with nothing to draw is left out, and all are when no engine ran.
+pub fn charts(c: &CaseReport) -> Vec<(&'static str, Chart)> {
     let ran: Vec<&RunRecord> = c
         .records
         .iter()
         .filter(|r| r.status == RunStatus::Ran)
         .collect();
     if ran.is_empty() {
-        return Ok(());
+        return Vec::new();
     }
+    let mut out = Vec::new();
     let id = &c.case.id;
     let reference = reference_record(&c.case, &c.records);
 
@@ -47,7 +57,7 @@ pub fn write_plots(dir: &Path, c: &CaseReport) -> Result<()> {
             if k == 0 { Mark::Line } else { Mark::Points },
         );
     }
-    defl.write_svg(&dir.join(plot_file(id, "deflection")))?;
+    out.push(("deflection", defl));
 
     if let Some(reference) = reference {
         let mut diff = Chart::new(
@@ -75,7 +85,7 @@ pub fn write_plots(dir: &Path, c: &CaseReport) -> Result<()> {
             }
         }
         if any {
-            diff.write_svg(&dir.join(plot_file(id, "deflection_difference")))?;
+            out.push(("deflection_difference", diff));
         }
     }
 
@@ -105,54 +115,143 @@ pub fn write_plots(dir: &Path, c: &CaseReport) -> Result<()> {
             .collect();
         sig = sig.series(&r.engine, pts, Mark::LineAndPoints);
     }
-    sig.write_svg(&dir.join(plot_file(id, "sigma11")))?;
+    out.push(("sigma11", sig));
 
-    // Error of the deflection against the case's reference, over the run's wall time.
-    let mut te = Chart::new(
-        &format!("{id}: time against error"),
-        "wall time (s)",
-        &format!(
-            "|deflection - reference| / reference ({})",
-            reference.map_or("none", |r| r.engine.as_str())
-        ),
-    )
-    .log_y();
-    let mut any = false;
-    if let Some(reference) = reference.and_then(|r| r.deflection_m) {
-        for r in &ran {
-            let (Some(steps), Some(wall)) = (r.steps, r.wall_time_s) else {
-                if let (Some(d), Some(wall)) = (r.deflection_m, r.wall_time_s) {
-                    let e = ((d - reference) / reference).abs().max(LOG_FLOOR);
-                    te = te.series(
-                        &format!("{} (direct)", r.engine),
-                        vec![(wall, e)],
-                        Mark::Points,
-                    );
-                    any = true;
-                }
-                continue;
-            };
-            let per_step = wall / steps.max(1) as f64;
-            let pts: Vec<(f64, f64)> = r
-                .history
-                .iter()
-                .map(|&(step, d)| {
-                    (
-                        step as f64 * per_step,
-                        ((d - reference) / reference).abs().max(LOG_FLOOR),
-                    )
-                })
-                .collect();
-            if !pts.is_empty() {
-                te = te.series(&r.engine, pts, Mark::Line);
-                any = true;
+    let series = time_error_series(c);
+    if !series.is_empty() {
+        let mut te = Chart::new(
+            &format!("{id}: time against error"),
+            "wall time (s)",
+            &format!(
+                "|deflection - reference| / reference ({})",
+                reference.map_or("none", |r| r.engine.as_str())
+            ),
+        )
+        .log_y();
+        for s in series {
+            te = te.series(&s.label, s.points, s.mark);
+        }
+        out.push(("time_error", te));
+    }
+    out
+}
+
+/// Largest relative gap between a history's last point and its run's measured deflection for
+/// the two to count as the same answer. Histories are written to 17 digits (LIGGGHTS' and
+/// LAMMPS' thermo `%.17g`, the drivers' `repr`) and averaged in another order than `measure`
+/// (~1e-15 apart); a history measured another way (ESyS's before the soft supports' settlement
+/// was removed from it) is ~5e-5 apart.
+pub const HISTORY_MATCH: f64 = 1e-9;
+
+/// How a run's deflection history ends against its measured answer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum HistoryEnd {
+    /// No history, or no measured deflection.
+    Empty,
+    /// The last point is at the final step and holds the measured deflection.
+    Matches,
+    /// The last point is at another step than the final one (the history was sampled).
+    NotAtFinalStep { step: u64 },
+    /// The last point is at the final step and holds another deflection than the measured one.
+    Differs {
+        step: u64,
+        last_m: f64,
+        measured_m: f64,
+    },
+}
+
+/// Whether the last point of `r`'s history is its measured deflection ([`HISTORY_MATCH`]).
+pub fn history_end(r: &RunRecord) -> HistoryEnd {
+    let (Some(&(step, last_m)), Some(measured_m)) = (r.history.last(), r.deflection_m) else {
+        return HistoryEnd::Empty;
+    };
+    if r.steps != Some(step) {
+        return HistoryEnd::NotAtFinalStep { step };
+    }
+    let scale = measured_m.abs().max(f64::MIN_POSITIVE);
+    if (last_m - measured_m).abs() <= HISTORY_MATCH * scale {
+        HistoryEnd::Matches
+    } else {
+        HistoryEnd::Differs {
+            step,
+            last_m,
+            measured_m,
+        }
+    }
+}
+
+/// One curve of the time-against-error plot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    pub engine: String,
+    pub label: String,
+    /// (wall time in s, |deflection - reference| / |reference|), floored at the log axis' floor.
+    pub points: Vec<(f64, f64)>,
+    pub mark: Mark,
+}
+
+/// The time-against-error curves of a case: per run that ran, the relative difference of its
+/// deflection to the reference's over its wall time (steps spread evenly over it). Every curve
+/// ends at the run's final state with the difference of its measured answer, the value its
+/// summary column shows: a history that ends earlier gets the final answer appended; a history
+/// that does not hold the measured answer at the final step ([`HistoryEnd::Differs`]) is not
+/// drawn, only the final answer, labelled so, as for a run without a history. A direct solve
+/// (no steps) is one point.
+pub fn time_error_series(c: &CaseReport) -> Vec<Series> {
+    let Some(reference) = reference_record(&c.case, &c.records).and_then(|r| r.deflection_m) else {
+        return Vec::new();
+    };
+    let error = |d: f64| ((d - reference) / reference).abs().max(LOG_FLOOR);
+    let mut out = Vec::new();
+    for r in c.records.iter().filter(|r| r.status == RunStatus::Ran) {
+        let (Some(d), Some(wall)) = (r.deflection_m, r.wall_time_s) else {
+            continue;
+        };
+        let Some(steps) = r.steps else {
+            out.push(Series {
+                engine: r.engine.clone(),
+                label: format!("{} (direct)", r.engine),
+                points: vec![(wall, error(d))],
+                mark: Mark::Points,
+            });
+            continue;
+        };
+        let per_step = wall / steps.max(1) as f64;
+        let at = |step: u64| step as f64 * per_step;
+        match history_end(r) {
+            HistoryEnd::Empty => out.push(Series {
+                engine: r.engine.clone(),
+                label: format!("{} (final answer; no history)", r.engine),
+                points: vec![(at(steps), error(d))],
+                mark: Mark::Points,
+            }),
+            HistoryEnd::Differs { .. } => out.push(Series {
+                engine: r.engine.clone(),
+                label: format!(
+                    "{} (final answer; its history is measured another way)",
+                    r.engine
+                ),
+                points: vec![(at(steps), error(d))],
+                mark: Mark::Points,
+            }),
+            HistoryEnd::Matches | HistoryEnd::NotAtFinalStep { .. } => {
+                let mut points: Vec<(f64, f64)> = r
+                    .history
+                    .iter()
+                    .filter(|&&(s, _)| s < steps)
+                    .map(|&(s, h)| (at(s), error(h)))
+                    .collect();
+                points.push((at(steps), error(d)));
+                out.push(Series {
+                    engine: r.engine.clone(),
+                    label: r.engine.clone(),
+                    points,
+                    mark: Mark::Line,
+                });
             }
         }
     }
-    if any {
-        te.write_svg(&dir.join(plot_file(id, "time_error")))?;
-    }
-    Ok(())
+    out
 }
 
 /// |u(x) - u_ref(x)| / |u_ref at midspan| at every x of `profile` (x in m, u in m) that lies within

@@ -2,7 +2,7 @@
 
 use crate::measure::Measures;
 use crate::model::Model;
-use crate::result::{Kinematics, RunResult};
+use crate::result::{Kinematics, Provenance, RunResult};
 use crate::theory::Theory;
 use serde::{Deserialize, Serialize};
 
@@ -44,6 +44,10 @@ pub struct RunRecord {
     pub particles: usize,
     /// Where the engine's run directory was kept, if it was.
     pub run_dir: Option<String>,
+    /// The code that produced the answer: the outside code's own report, bbr-dem's for the
+    /// native engines; None when the run did not happen or the engine reported none.
+    #[serde(default)]
+    pub provenance: Option<Provenance>,
 }
 
 impl RunRecord {
@@ -77,6 +81,7 @@ impl RunRecord {
             bonds: 0,
             particles: 0,
             run_dir: None,
+            provenance: None,
         }
     }
 
@@ -119,6 +124,11 @@ impl RunRecord {
                 .get("run_dir")
                 .and_then(|v| v.as_str())
                 .map(str::to_string),
+            provenance: result.provenance.clone().or_else(|| {
+                crate::engine::capabilities(&result.engine)
+                    .filter(|c| !c.external)
+                    .map(|_| super::provenance::native(rayon::current_num_threads()))
+            }),
         }
     }
 

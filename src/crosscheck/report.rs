@@ -1,17 +1,21 @@
 //! The agreement report: report.md (tables to read), report.json (everything, for scripts),
-//! rows.csv and runs.csv, and per case four SVG plots (plots.rs).
+//! rows.csv and runs.csv, per case four SVG plots (plots.rs), report.junit.xml (one test case
+//! per case and engine, for CI pages: junit.rs) and report.html (one file with every table and
+//! plot inline: html.rs).
 
-use super::compare::{reference_record, Verdict};
+use super::compare::Verdict;
 use super::plots::{plot_file, write_plots};
-use super::record::RunStatus;
-use super::suite::Regime;
-use super::{CaseReport, Report};
+use super::summary::{
+    case_line, engine_rows, history_notes, provenance_lines, runs, summary, theory_rows,
+    verdict_word, Cell, Table,
+};
+use super::{html, junit, CaseReport, Report};
 use crate::error::{Error, Result};
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// Writes the whole report into `dir`: report.json, rows.csv, runs.csv, every case's plots and
-/// report.md.
+/// Writes the whole report into `dir`: report.json, rows.csv, runs.csv, every case's plots,
+/// report.junit.xml, report.html and report.md.
 pub fn write_all(dir: &Path, rep: &Report) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     crate::report::output::write_json(&dir.join("report.json"), rep)?;
@@ -20,42 +24,61 @@ pub fn write_all(dir: &Path, rep: &Report) -> Result<()> {
     for c in &rep.cases {
         write_plots(dir, c)?;
     }
+    write_file(&dir.join("report.junit.xml"), &junit::junit_xml(rep))?;
+    write_file(&dir.join("report.html"), &html::html(rep)?)?;
     write_markdown(dir, rep)
 }
 
-/// Writes what a running suite has so far: report.json, report.md (which says it is partial
-/// while a case is incomplete) and the plots of case `case` (the one whose run just finished).
+/// Writes `text` beside `path` and renames it there: a reader never sees half a file.
+fn write_file(path: &Path, text: &str) -> Result<()> {
+    let name = path.file_name().unwrap_or_default().to_string_lossy();
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    std::fs::write(&tmp, text).map_err(|e| Error::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+}
+
+/// Writes what a running suite has so far: report.json, report.junit.xml and report.md (which
+/// say it is partial while a case is incomplete) and the plots of case `case` (the one whose
+/// run just finished). report.html, with every plot inline, is written at the end.
 pub fn write_progress(dir: &Path, rep: &Report, case: usize) -> Result<()> {
     crate::report::output::write_json(&dir.join("report.json"), rep)?;
     if let Some(c) = rep.cases.get(case) {
         write_plots(dir, c)?;
     }
+    write_file(&dir.join("report.junit.xml"), &junit::junit_xml(rep))?;
     write_markdown(dir, rep)
 }
 
 fn write_markdown(dir: &Path, rep: &Report) -> Result<()> {
-    let path = dir.join("report.md");
-    // Written beside and renamed: a reader never sees half a file.
-    let tmp = dir.join(".report.md.tmp");
-    std::fs::write(&tmp, markdown(rep)).map_err(|e| Error::io(&tmp, e))?;
-    std::fs::rename(&tmp, &path).map_err(|e| Error::io(&path, e))
+    write_file(&dir.join("report.md"), &markdown(rep))
 }
 
-fn fmt_opt(v: Option<f64>, digits: usize) -> String {
-    v.map(|x| format!("{x:.digits$e}"))
-        .unwrap_or_else(|| "-".into())
-}
-
-fn pct(v: Option<f64>) -> String {
-    v.map(|x| format!("{:+.2e}", x))
-        .unwrap_or_else(|| "-".into())
-}
-
-fn verdict(v: Verdict) -> &'static str {
-    match v {
-        Verdict::Pass => "PASS",
-        Verdict::Fail => "**FAIL**",
-        Verdict::Info => "info",
+/// A table as Markdown: cells one line each, `|` written as `/`, emphasised cells bold.
+fn markdown_table(s: &mut String, t: &Table) {
+    let cell = |c: &str| c.replace('|', "/").replace('\n', " ");
+    // An empty cell is one space between its bars (`| |`), as the summary's blank corner.
+    let line = |cells: Vec<String>| {
+        let mut line = String::from("|");
+        for c in cells {
+            if c.is_empty() {
+                line.push_str(" |");
+            } else {
+                let _ = write!(line, " {c} |");
+            }
+        }
+        line
+    };
+    let _ = writeln!(s, "{}", line(t.head.iter().map(|h| cell(h)).collect()));
+    let _ = writeln!(s, "|{}", "---|".repeat(t.head.len()));
+    for row in &t.rows {
+        let cells: Vec<String> = row
+            .iter()
+            .map(|c| match c {
+                Cell::Text(t) => cell(t),
+                Cell::Strong(t) => format!("**{}**", cell(t)),
+            })
+            .collect();
+        let _ = writeln!(s, "{}", line(cells));
     }
 }
 
@@ -81,13 +104,7 @@ pub fn markdown(rep: &Report) -> String {
     let _ = writeln!(
         s,
         "**{}** - {} rows: {} PASS, {} FAIL, {} info; {} cases{}; wall time {:.1} s.\n",
-        if done < rep.cases.len() {
-            "INCOMPLETE"
-        } else if rep.passed {
-            "PASS"
-        } else {
-            "FAIL"
-        },
+        verdict_word(rep),
         rows.len(),
         count(Verdict::Pass),
         count(Verdict::Fail),
@@ -98,6 +115,11 @@ pub fn markdown(rep: &Report) -> String {
             .unwrap_or_default(),
         rep.wall_time_s
     );
+    let _ = writeln!(s, "Provenance:\n");
+    for line in provenance_lines(rep) {
+        let _ = writeln!(s, "- {line}");
+    }
+    let _ = writeln!(s);
     let _ = writeln!(
         s,
         "Relative differences are (a - b) / b. Linear-regime rows hold every engine against the exact \
@@ -116,122 +138,33 @@ pub fn markdown(rep: &Report) -> String {
 }
 
 fn case_markdown(s: &mut String, c: &CaseReport) {
-    let regime = match c.case.regime {
-        Regime::Linear => format!("linear regime, load x {:e}", c.case.load_scale),
-        Regime::Full => "full load".to_string(),
-    };
     let _ = writeln!(
         s,
-        "## {}\n\nScene `{}` ({}), {} balls, {} bonds, {}: total load {:.6e} N.{}\n",
+        "## {}\n\n{}{}\n",
         c.case.id,
-        c.scene_name,
-        c.bond_model,
-        c.particles,
-        c.bonds,
-        regime,
-        c.load_n,
+        case_line(c),
         if c.complete {
             ""
         } else {
             " **Incomplete: some engines did not finish.**"
         }
     );
-    summary_table(s, c);
-    let _ = writeln!(
-        s,
-        "| engine | model run | kinematics | deflection (m) | sigma11 bottom (Pa) | sigma11 top (Pa) | S Eq. 14 (Pa) | steps | residual | wall (s) | ns/bond/step |"
-    );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|");
-    for r in &c.records {
-        match r.status {
-            RunStatus::Ran => {
-                let _ = writeln!(
-                    s,
-                    "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
-                    r.engine,
-                    r.bond_model,
-                    r.kinematics.map(|k| format!("{k:?}")).unwrap_or_default(),
-                    fmt_opt(r.deflection_m, 7),
-                    fmt_opt(r.sigma11_bottom_pa, 6),
-                    fmt_opt(r.sigma11_top_pa, 6),
-                    fmt_opt(r.stiffness_eq14_pa, 6),
-                    r.steps
-                        .map(|n| n.to_string())
-                        .unwrap_or_else(|| "direct".into()),
-                    fmt_opt(r.residual, 1),
-                    r.wall_time_s.map(|t| format!("{t:.2}")).unwrap_or_default(),
-                    r.ns_per_bond_step
-                        .map(|t| format!("{t:.1}"))
-                        .unwrap_or_else(|| "-".into()),
-                );
-            }
-            RunStatus::Failed | RunStatus::NotApplicable => {
-                let what = if r.status == RunStatus::Failed {
-                    "**did not run (failure)**"
-                } else {
-                    "not run"
-                };
-                let _ = writeln!(
-                    s,
-                    "| {} | - | - | {what}: {} | | | | | | | |",
-                    r.engine,
-                    r.reason
-                        .clone()
-                        .unwrap_or_default()
-                        .replace('|', "/")
-                        .replace('\n', " ")
-                );
-            }
-        }
+    if let Some((reference, table)) = summary(c) {
+        let _ = writeln!(s, "Summary (reference: {reference}).\n");
+        markdown_table(s, &table);
+        let _ = writeln!(s);
     }
-    let engine_rows: Vec<_> = c.rows.iter().filter(|r| r.kind != "theory").collect();
-    if !engine_rows.is_empty() {
-        let _ = writeln!(
-            s,
-            "\n| a | b | measure | a | b | (a-b)/b | tolerance | verdict | note |"
-        );
-        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
-        for r in engine_rows {
-            let _ = writeln!(
-                s,
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
-                r.a,
-                r.b,
-                r.measure,
-                fmt_opt(r.value_a, 7),
-                fmt_opt(r.value_b, 7),
-                pct(r.relative_difference),
-                r.tolerance
-                    .map(|t| format!("{t:.0e}"))
-                    .unwrap_or_else(|| "-".into()),
-                verdict(r.verdict),
-                r.note.replace('|', "/").replace('\n', " ")
-            );
-        }
+    markdown_table(s, &runs(c));
+    if let Some(t) = engine_rows(c) {
+        let _ = writeln!(s);
+        markdown_table(s, &t);
     }
-    let theory_rows: Vec<_> = c.rows.iter().filter(|r| r.kind == "theory").collect();
-    if !theory_rows.is_empty() {
-        let _ = writeln!(
-            s,
-            "\n| engine | against | measure | engine | theory | (a-b)/b | tolerance | verdict |"
-        );
-        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
-        for r in theory_rows {
-            let _ = writeln!(
-                s,
-                "| {} | {} | {} | {} | {} | {} | {} | {} |",
-                r.a,
-                r.note,
-                r.measure,
-                fmt_opt(r.value_a, 6),
-                fmt_opt(r.value_b, 6),
-                pct(r.relative_difference),
-                r.tolerance
-                    .map(|t| format!("{t:.0e}"))
-                    .unwrap_or_else(|| "-".into()),
-                verdict(r.verdict)
-            );
-        }
+    if let Some(t) = theory_rows(c) {
+        let _ = writeln!(s);
+        markdown_table(s, &t);
+    }
+    for note in history_notes(c) {
+        let _ = writeln!(s, "\nNote: {note}.");
     }
     let id = &c.case.id;
     let _ = writeln!(
@@ -243,79 +176,6 @@ fn case_markdown(s: &mut String, c: &CaseReport) {
         plot_file(id, "sigma11"),
         plot_file(id, "time_error"),
     );
-}
-
-/// The case at a glance: one column per engine; its deflection and sigma11 with their difference
-/// to the reference run, its verdict over every row it is in, steps, residual and wall time.
-fn summary_table(s: &mut String, c: &CaseReport) {
-    if c.records.is_empty() {
-        return;
-    }
-    let reference = reference_record(&c.case, &c.records);
-    let _ = writeln!(
-        s,
-        "Summary (reference: {}).\n",
-        reference.map_or("none ran".to_string(), |r| r.engine.clone())
-    );
-    let mut head = String::from("| |");
-    let mut rule = String::from("|---|");
-    for r in &c.records {
-        let _ = write!(head, " {} |", r.engine);
-        rule.push_str("---|");
-    }
-    let _ = writeln!(s, "{head}\n{rule}");
-    let mut line = |label: &str, cell: &dyn Fn(&super::record::RunRecord) -> String| {
-        let mut l = format!("| {label} |");
-        for r in &c.records {
-            let _ = write!(l, " {} |", cell(r));
-        }
-        let _ = writeln!(s, "{l}");
-    };
-    for (label, measure, digits) in [
-        ("deflection (m)", "deflection", 7),
-        ("sigma11 bottom (Pa)", "sigma11_bottom", 6),
-        ("sigma11 top (Pa)", "sigma11_top", 6),
-    ] {
-        line(label, &|r| fmt_opt(r.measure(measure), digits));
-        line("  vs reference", &|r| match reference {
-            Some(x) if x.engine == r.engine => "reference".into(),
-            Some(x) => match (r.measure(measure), x.measure(measure)) {
-                (Some(a), Some(b)) if b != 0.0 => pct(Some((a - b) / b)),
-                _ => "-".into(),
-            },
-            None => "-".into(),
-        });
-    }
-    line("verdict", &|r| {
-        let mine = c
-            .rows
-            .iter()
-            .filter(|row| row.a == r.engine || row.b == r.engine);
-        let verdicts: Vec<Verdict> = mine.map(|row| row.verdict).collect();
-        if verdicts.contains(&Verdict::Fail) {
-            "**FAIL**".into()
-        } else if r.status == RunStatus::NotApplicable {
-            "not run".into()
-        } else if verdicts.contains(&Verdict::Pass) {
-            "PASS".into()
-        } else if c.complete {
-            "info".into()
-        } else {
-            "pending".into()
-        }
-    });
-    line("steps", &|r| match (r.status, r.steps) {
-        (RunStatus::Ran, Some(n)) => n.to_string(),
-        (RunStatus::Ran, None) => "direct".into(),
-        _ => "-".into(),
-    });
-    line("residual", &|r| fmt_opt(r.residual, 1));
-    line("wall (s)", &|r| {
-        r.wall_time_s
-            .map(|t| format!("{t:.2}"))
-            .unwrap_or_else(|| "-".into())
-    });
-    let _ = writeln!(s);
 }
 
 fn write_rows_csv(path: &Path, rep: &Report) -> Result<()> {

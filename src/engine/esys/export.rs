@@ -51,6 +51,12 @@ pub struct DriverSettings {
     pub walls: Vec<Wall>,
     pub load: LoadWall,
     pub deflection_ids: Vec<usize>,
+    /// The support rows whose mean u_z the driver records at every check (`support_history`),
+    /// so that its history is settled as the final answer is (output.rs).
+    #[serde(default)]
+    pub support_left_ids: Vec<usize>,
+    #[serde(default)]
+    pub support_right_ids: Vec<usize>,
 }
 
 /// The driver's settings for `model` as `carry` maps it.
@@ -138,6 +144,8 @@ pub fn driver_settings(
             wall_distance_m: settings.load_wall_distance_m,
         },
         deflection_ids: model.groups.deflection.clone(),
+        support_left_ids: support_rows(model).left,
+        support_right_ids: support_rows(model).right,
     }
 }
 

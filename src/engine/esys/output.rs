@@ -27,8 +27,15 @@ pub struct Status {
     pub esys_version: String,
     /// Force ESyS reports on the load wall (N), the load's own check.
     pub load_wall_force_n: [f64; 3],
-    /// (step, midspan deflection in m); None where it was not finite.
+    /// (step, midspan deflection in m); None where it was not finite. The driver writes ESyS's
+    /// own, the soft supports' settlement included; [`read_output`] removes that settlement
+    /// from it with `support_history`, as from the final displacements, so that the history is
+    /// the answer's own measure at every step.
     pub history: Vec<(u64, Option<f64>)>,
+    /// (step, mean u_z of the left support row, of the right one) in m, at the steps of
+    /// `history` (rows of [`support_rows`]).
+    #[serde(default)]
+    pub support_history: Vec<(u64, Option<f64>, Option<f64>)>,
     pub setup_time_s: f64,
     pub relax_time_s: f64,
     pub wall_time_s: f64,
@@ -144,12 +151,48 @@ pub fn read_output(model: &Model, dir: &Path) -> Result<Output> {
         displacement_m.push([r[1], r[2], r[3]]);
         rotation_rad.push([r[4], r[5], r[6]]);
     }
+    let mut status = status;
+    if let Some(h) = settled_history(model, &status) {
+        status.history = h;
+    }
     Ok(Output {
         status,
         displacement_m,
         rotation_rad,
         load_error,
     })
+}
+
+/// The driver's deflection history with the soft supports' settlement at each step removed, as
+/// [`remove_support_motion`] removes it from the final displacements: the midspan deflection
+/// the measure reads off the settled displacements, d + mean over the deflection balls of the
+/// rigid motion's u_z. None when the driver wrote no settlement for some step of the history
+/// (an older driver): the history is then left as ESyS measured it.
+pub fn settled_history(model: &Model, status: &Status) -> Option<Vec<(u64, Option<f64>)>> {
+    let rows = support_rows(model);
+    let ids = &model.groups.deflection;
+    status
+        .history
+        .iter()
+        .map(|&(step, d)| {
+            let &(_, left, right) = status.support_history.iter().find(|h| h.0 == step)?;
+            let settled = match (d, left, right) {
+                (Some(d), Some(sl), Some(sr)) => match rows.rigid(model, sl, sr) {
+                    Some(rigid) if !ids.is_empty() => {
+                        let shift = ids
+                            .iter()
+                            .map(|&p| rigid.uz(model.particles[p].position_m[0]))
+                            .sum::<f64>()
+                            / ids.len() as f64;
+                        Some(d + shift)
+                    }
+                    _ => Some(d),
+                },
+                _ => None,
+            };
+            Some((step, settled))
+        })
+        .collect()
 }
 
 /// The numbers of a CSV file with a header line: exactly `rows` rows of `columns` fields.
@@ -197,6 +240,79 @@ fn numbers(path: &Path, columns: usize, rows: usize) -> Result<Vec<Vec<f64>>> {
     Ok(out)
 }
 
+/// The two rows of support balls whose mean settlement is the soft supports' rigid motion:
+/// the supports at the first and at the last x column of the lattice.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SupportRows {
+    pub left: Vec<usize>,
+    pub right: Vec<usize>,
+}
+
+/// The rigid motion of two settlements: a translation in z and a rotation about y.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RigidMotion {
+    /// The left row's settlement (m) and mean position (m).
+    pub left_m: f64,
+    pub x_left_m: f64,
+    pub z_left_m: f64,
+    /// Rotation about y (rad).
+    pub phi_rad: f64,
+}
+
+impl RigidMotion {
+    /// u_z of the motion at x (m).
+    pub fn uz(&self, x: f64) -> f64 {
+        self.left_m - self.phi_rad * (x - self.x_left_m)
+    }
+    /// u_x of the motion at z (m).
+    pub fn ux(&self, z: f64) -> f64 {
+        self.phi_rad * (z - self.z_left_m)
+    }
+}
+
+/// The model's support rows.
+pub fn support_rows(model: &Model) -> SupportRows {
+    let nx = model.lattice.nx;
+    let side = |ix: usize| -> Vec<usize> {
+        model
+            .groups
+            .supports
+            .iter()
+            .copied()
+            .filter(|&p| model.particles[p].grid[0] == ix)
+            .collect()
+    };
+    SupportRows {
+        left: side(0),
+        right: side(nx.saturating_sub(1)),
+    }
+}
+
+/// The mean of `f` over some balls (0 over none).
+fn mean(ids: &[usize], f: impl Fn(usize) -> f64) -> f64 {
+    ids.iter().map(|&p| f(p)).sum::<f64>() / ids.len().max(1) as f64
+}
+
+impl SupportRows {
+    /// The rigid motion that settles the left row by `left_m` and the right one by `right_m`;
+    /// None without supports or with the rows not apart in x.
+    pub fn rigid(&self, model: &Model, left_m: f64, right_m: f64) -> Option<RigidMotion> {
+        let pos = |a: usize| move |p: usize| model.particles[p].position_m[a];
+        let (xl, zl) = (mean(&self.left, pos(0)), mean(&self.left, pos(2)));
+        let xr = mean(&self.right, pos(0));
+        if model.groups.supports.is_empty() || xr <= xl {
+            return None;
+        }
+        // Rigid motion u = t + phi e_y x (p - p_left): uz = sl - phi (x - xl), ux = phi (z - zl).
+        Some(RigidMotion {
+            left_m,
+            x_left_m: xl,
+            z_left_m: zl,
+            phi_rad: -(right_m - left_m) / (xr - xl),
+        })
+    }
+}
+
 /// Removes the rigid motion of the soft supports: the mean settlement of the left and right
 /// support rows as a translation in z and a rotation about y (what rigid supports would not
 /// have let happen). Returns the (left, right) settlements (m, downward negative).
@@ -205,44 +321,20 @@ pub fn remove_support_motion(
     disp: &mut [[f64; 3]],
     rot: Option<&mut [[f64; 3]]>,
 ) -> (f64, f64) {
-    let nx = model.lattice.nx;
-    let side = |ix: usize| {
-        let ids: Vec<usize> = model
-            .groups
-            .supports
-            .iter()
-            .copied()
-            .filter(|&p| model.particles[p].grid[0] == ix)
-            .collect();
-        let n = ids.len().max(1) as f64;
-        let s = ids.iter().map(|&p| disp[p][2]).sum::<f64>() / n;
-        let x = ids
-            .iter()
-            .map(|&p| model.particles[p].position_m[0])
-            .sum::<f64>()
-            / n;
-        let z = ids
-            .iter()
-            .map(|&p| model.particles[p].position_m[2])
-            .sum::<f64>()
-            / n;
-        (s, x, z)
-    };
-    let (sl, xl, zl) = side(0);
-    let (sr, xr, _) = side(nx - 1);
-    if model.groups.supports.is_empty() || xr <= xl {
+    let rows = support_rows(model);
+    let sl = mean(&rows.left, |p| disp[p][2]);
+    let sr = mean(&rows.right, |p| disp[p][2]);
+    let Some(rigid) = rows.rigid(model, sl, sr) else {
         return (0.0, 0.0);
-    }
-    // Rigid motion u = t + phi e_y x (p - p_left): uz = sl - phi (x - xl), ux = phi (z - zl).
-    let phi = -(sr - sl) / (xr - xl);
+    };
     for (p, u) in disp.iter_mut().enumerate() {
         let [x, _, z] = model.particles[p].position_m;
-        u[2] -= sl - phi * (x - xl);
-        u[0] -= phi * (z - zl);
+        u[2] -= rigid.uz(x);
+        u[0] -= rigid.ux(z);
     }
     if let Some(rot) = rot {
         for r in rot.iter_mut() {
-            r[1] -= phi;
+            r[1] -= rigid.phi_rad;
         }
     }
     (sl, sr)
