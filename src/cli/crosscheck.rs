@@ -177,7 +177,7 @@ pub fn main(a: CrosscheckArgs) -> Result<i32> {
         .filter(|r| r.verdict == crosscheck::compare::Verdict::Pass)
         .count();
     println!(
-        "{}: {} rows, {checked} PASS, {} FAIL, {} cases{}; report in {}",
+        "{}: {} rows, {checked} PASS, {} FAIL, {} cases{}; report in {} (and report.html, report.junit.xml)",
         if report.passed { "PASS" } else { "FAIL" },
         rows.len(),
         fails,

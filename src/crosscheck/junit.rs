@@ -7,8 +7,8 @@
 //! - an engine the suite marks not applicable, or whose rows are all informational (held to no
 //!   tolerance), is `skipped`, with the reason: nothing was checked;
 //! - an engine of an incomplete case that has not finished is an `error`;
-//! - in a complete case without a single row held to a tolerance and passed (the report FAILs
-//!   it: it checked nothing) every engine that ran fails.
+//! - in a complete case without a single row held to a tolerance (the report FAILs it: it
+//!   checked nothing) every engine that ran fails.
 //!
 //! The layout follows the JUnit format as Ant's formatter writes it and Jenkins reads it
 //! (tests/fixtures/junit/junit.xsd, checked in tests/report_formats.rs).
@@ -139,19 +139,18 @@ pub fn outcome(c: &CaseReport, engine: &str) -> Outcome {
                 .join("\n"),
         };
     }
-    let case_checked = c.rows.iter().any(|row| row.verdict == Verdict::Pass);
-    if c.complete && !case_checked {
+    let checked = |row: &&Row| row.verdict != Verdict::Info;
+    if c.complete && !c.rows.iter().any(|row| checked(&row)) {
         return Outcome::Failed {
-            message: "the case checked nothing: none of its rows is held to a tolerance and \
-                      passed"
-                .into(),
+            message: "the case checked nothing: none of its rows is held to a tolerance".into(),
             details: String::new(),
         };
     }
     let held = c
         .rows
         .iter()
-        .any(|row| row.verdict == Verdict::Pass && (row.a == engine || row.b == engine));
+        .filter(checked)
+        .any(|row| row.a == engine || row.b == engine);
     if !held {
         return Outcome::Skipped {
             message: "held to no tolerance in this case: its rows are informational".into(),
