@@ -171,9 +171,9 @@ pub fn junit_xml(rep: &Report) -> String {
             let record = c.records.iter().find(|r| &r.engine == engine);
             let t = record.and_then(|r| r.wall_time_s).unwrap_or(0.0);
             time += t;
-            let _ = write!(
+            let _ = writeln!(
                 cases,
-                "    <testcase name=\"{}\" classname=\"{}\" time=\"{t:.3}\">\n",
+                "    <testcase name=\"{}\" classname=\"{}\" time=\"{t:.3}\">",
                 escape(engine),
                 escape(&format!("{}.{}", rep.suite, c.case.id)),
             );
