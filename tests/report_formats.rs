@@ -392,3 +392,60 @@ fn html_is_one_page_with_every_case_engine_and_plot_inline() {
         assert!(fails >= want, "{}: {fails} < {want}", c.case.id);
     }
 }
+
+#[test]
+fn a_merged_report_keeps_each_shards_provenance_and_writes_junit_and_html() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("beam.toml"), SCENE).unwrap();
+    let suite = Suite::from_toml(SUITE, "formats.toml", dir.path()).unwrap();
+    let shard = |i: usize| {
+        let out = dir.path().join(format!("shard{i}"));
+        crosscheck::run_suite(
+            &suite,
+            &CrosscheckOptions {
+                out: out.clone(),
+                final_out: out,
+                jobs: 1,
+                shard: Some((i, 2)),
+                keep: false,
+                progress: false,
+            },
+        )
+        .unwrap()
+    };
+    // Shards of one night start at different times (here within a second: set apart).
+    let (one, mut two) = (shard(1), shard(2));
+    two.provenance[0].start_utc = "2000-01-01T00:00:00Z".into();
+    // Given in the other order: the merge sorts them.
+    let merged = Report::merge(vec![two, one]).unwrap();
+    let shards: Vec<_> = merged.provenance.iter().map(|p| p.shard).collect();
+    assert_eq!(shards, [Some((1, 2)), Some((2, 2))]);
+    // Cases go to shards round robin: lin to 1, tight to 2; each case's JUnit suite carries the
+    // start time of the shard that ran it.
+    let out = dir.path().join("merged");
+    report::write_all(&out, &merged).unwrap();
+    let text = std::fs::read_to_string(out.join("report.junit.xml")).unwrap();
+    let doc = parse(&text);
+    for (k, case) in ["lin", "tight"].into_iter().enumerate() {
+        let s = doc
+            .descendants()
+            .find(|n| n.has_tag_name("testsuite") && n.attribute("name") == Some(case))
+            .unwrap();
+        let start = s
+            .descendants()
+            .find(|n| n.attribute("name") == Some("start_utc"))
+            .and_then(|n| n.attribute("value"))
+            .unwrap();
+        assert_eq!(start, merged.provenance[k].start_utc, "{case}");
+        assert_eq!(start == "2000-01-01T00:00:00Z", k == 1, "{case}");
+    }
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("- shard 1/2: bbr-dem ") && md.contains("- shard 2/2: bbr-dem "));
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let doc = parse(&html);
+    let cases: Vec<&str> = doc
+        .descendants()
+        .filter_map(|n| n.attribute("data-case"))
+        .collect();
+    assert_eq!(cases, ["lin", "tight"]);
+}
