@@ -19,11 +19,11 @@ use std::fmt::Write as _;
 const STYLE: &str = "body{font-family:sans-serif;margin:1.5em;max-width:110em;color:#222}\
 table{border-collapse:collapse;margin:0.6em 0;font-size:0.9em}\
 th,td{border:1px solid #bbb;padding:0.2em 0.5em;text-align:left;vertical-align:top}\
-th{background:#eee}td.num{font-family:monospace}\
+th{background:#eee}\
 .fail{color:#b00000;font-weight:bold}.pass{color:#006000;font-weight:bold}\
 .incomplete{color:#a06000;font-weight:bold}\
 .plots{display:flex;flex-wrap:wrap;gap:0.5em}.plots svg{max-width:100%;height:auto}\
-figure{margin:0}figcaption{font-size:0.8em;color:#555}";
+figure{margin:0}figcaption{font-size:0.8em;color:#555}td.sub{padding-left:1.5em}";
 
 /// The whole report as one HTML page.
 pub fn html(rep: &Report) -> Result<String> {
@@ -140,6 +140,10 @@ fn table(s: &mut String, t: &Table, class: &str, engine_columns: bool) {
         s.push_str("<tr>");
         for c in row {
             match c {
+                // A label indented in the Markdown ("  vs reference") is indented here too.
+                Cell::Text(t) if t.starts_with(' ') => {
+                    let _ = write!(s, "<td class=\"sub\">{}</td>", escape(t.trim_start()));
+                }
                 Cell::Text(t) => {
                     let _ = write!(s, "<td>{}</td>", escape(t));
                 }
