@@ -28,13 +28,27 @@ fn run_case() -> (Vec<RunRecord>, Vec<(String, compare::Verdict)>) {
         .find(|c| c.id == CASE)
         .expect("case in quick.toml");
     let model = crosscheck::case_model(case).expect("scene of the case");
-    let records: Vec<RunRecord> = ENGINES
+    // The two engines and the references their rows need (the quasi-static path and the total
+    // law's solve), as the suite runs them.
+    let engines: Vec<String> = ENGINES
+        .iter()
+        .map(|e| e.to_string())
+        .chain(crosscheck::reference::added_references(
+            case,
+            model.bond_model,
+        ))
+        .collect();
+    let records: Vec<RunRecord> = engines
         .iter()
         .map(|e| crosscheck::run_engine(case, &model, e, None, false))
         .collect();
-    let verdicts = compare::engine_rows(case, &records[0], &records[1])
+    let mut cr = crosscheck::case_report(case, &model);
+    cr.records = records.clone();
+    cr.complete = true;
+    let verdicts = crosscheck::case_rows(&cr)
         .into_iter()
-        .map(|r| (r.measure.clone(), r.verdict))
+        .filter(|r| ENGINES.contains(&r.a.as_str()))
+        .map(|r| (format!("{} {} {}", r.a, r.b, r.measure), r.verdict))
         .collect();
     (records, verdicts)
 }

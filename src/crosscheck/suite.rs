@@ -97,27 +97,28 @@ pub fn fingerprint(text: &str) -> String {
     format!("{h:016x}")
 }
 
-/// Why a case with these engines and tolerances would compare nothing (None: it compares
-/// something). Engine pairs are those of `compare::pairs`: every engine against native-implicit
-/// in the linear regime, the geometrically exact engines pairwise at full load.
-fn compares_nothing(
-    engines: &[String],
-    regime: Regime,
-    tolerance: bool,
-    theory: bool,
-) -> Option<String> {
-    let exact = engines.iter().any(|e| e == "native-implicit");
-    let others = engines.iter().filter(|e| *e != "native-implicit").count();
-    let pairs = match regime {
-        Regime::Linear => exact && others > 0,
-        Regime::Full => others > 1,
-    };
-    match (tolerance, pairs, theory) {
-        (true, false, _) => Some(match regime {
-            Regime::Linear => "a tolerance compares two engines, and this case has no pair (accepted in the linear regime: native-implicit and at least one other engine)".into(),
-            Regime::Full => "a tolerance compares two engines, and this case has no pair (accepted at full load: at least two of native-explicit, yade, liggghts)".into(),
-        }),
-        (false, _, false) => Some("the case holds nothing to a tolerance, so it could never fail (accepted: a `tolerance` with two engines, or a `theory` tolerance)".into()),
+/// Why `case` would compare nothing (None: it compares something). The pairs are those of
+/// `reference::pairs` on the scene's bond model: each engine against the exact answer of its own
+/// law and kinematics (references the case does not name are run too), so a case compares
+/// something when one of its engines is not itself a reference, or when it holds theory rows.
+fn compares_nothing(case: &Case, bond_model: crate::model::BondModel) -> Option<(String, String)> {
+    let (held, _) = super::reference::pairs(case, bond_model);
+    let typed = !case.tolerance.is_empty();
+    let theory = !case.theory.is_empty();
+    match (held.is_empty(), typed, theory) {
+        (true, true, _) => Some((
+            "tolerance".into(),
+            match case.regime {
+                Regime::Linear => "a tolerance holds an engine to the exact small-strain solve, and this case has no engine but native-implicit (accepted: at least one other engine)".into(),
+                Regime::Full => "a tolerance holds an engine to the exact answer of its law, and every engine of this case is such an answer itself (accepted: at least one engine that steps the beam: native-explicit, yade, liggghts, lammps, esys)".into(),
+            },
+        )),
+        (true, false, false) => Some((
+            "engines".into(),
+            "the case holds nothing to a tolerance, so it could never fail (accepted: an engine \
+             other than the exact solves, or a `theory` tolerance)"
+                .into(),
+        )),
         _ => None,
     }
 }
@@ -279,16 +280,6 @@ impl Suite {
                 }
                 c.positive(t, &at(&format!("theory.{m}")), 10.0, "(relative)")?;
             }
-            if let Some(why) =
-                compares_nothing(&engines, regime, !tolerance.is_empty(), !theory.is_empty())
-            {
-                let field = if tolerance.is_empty() {
-                    "theory"
-                } else {
-                    "tolerance"
-                };
-                return Err(c.err(&at(field), why));
-            }
             let mut settings = BTreeMap::new();
             for (engine, table) in rc.settings.unwrap_or_default() {
                 if !SUITE_ENGINES.contains(&engine.as_str()) {
@@ -313,7 +304,7 @@ impl Suite {
                 Some(t) => c.positive(t, &at("time_limit_s"), 86400.0, "s")?,
                 None => 1800.0,
             };
-            cases.push(Case {
+            let case = Case {
                 id,
                 scene,
                 engines,
@@ -325,7 +316,21 @@ impl Suite {
                 settings,
                 time_limit_s,
                 full_model: rc.full_model.unwrap_or(false),
-            });
+            };
+            let bond_model = crate::model::spec::Scene::load(&case.scene)
+                .map(|s| match s.bond {
+                    crate::model::spec::BondSpec::ParallelBond { .. } => {
+                        crate::model::BondModel::ParallelBond
+                    }
+                    crate::model::spec::BondSpec::Central { .. } => {
+                        crate::model::BondModel::Central
+                    }
+                })
+                .map_err(|e| c.err(&at("scene"), e.to_string()))?;
+            if let Some((field, why)) = compares_nothing(&case, bond_model) {
+                return Err(c.err(&at(&field), why));
+            }
+            cases.push(case);
         }
         Ok(Suite {
             name,
