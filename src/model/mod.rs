@@ -145,131 +145,36 @@ pub struct Model {
 }
 
 impl Model {
-    /// Builds the beam of a scene.
+    /// Builds the beam of a scene: the memory it needs checked first, then the balls, the
+    /// bonds, the constraints, the load and the measured groups, each by a function of its own.
     pub fn from_scene(scene: &Scene) -> Result<Model> {
         let spec = scene.lattice;
-        let balls = (spec.nx * spec.ny * spec.nz) as f64;
-        // Axis bonds, and the face diagonals of the central lattice: about 3 and 9 per ball.
-        let bonds_per_ball = match scene.bond {
-            BondSpec::Central {
-                diagonals: true, ..
-            } => 9.0,
-            _ => 3.0,
-        };
-        budget::check(
-            &format!("a beam of {balls} balls"),
-            "lattice.nx, lattice.ny, lattice.nz",
-            budget::model_bytes(balls, bonds_per_ball * balls),
-        )?;
-        let g = Grid::of(&spec);
-        let d = spec.spacing_m;
-        let rho = scene.material.density_kg_m3;
-        let particles = place_particles(&spec, rho);
-
         let (bond_model, diagonals) = match scene.bond {
             BondSpec::ParallelBond { .. } => (BondModel::ParallelBond, false),
             BondSpec::Central { diagonals, .. } => (BondModel::Central, diagonals),
         };
-        let layer_factor = |iz: usize| -> f64 {
-            scene
-                .layers
-                .iter()
-                .filter(|l| (l.iz_from..=l.iz_to).contains(&iz))
-                .map(|l| l.modulus_factor)
-                .product()
-        };
-        let bonds = lattice::pairs(&spec, diagonals)
-            .into_iter()
-            .map(|p| {
-                let (a, b) = (&particles[p.i], &particles[p.j]);
-                let (fa, fb) = (layer_factor(a.grid[2]), layer_factor(b.grid[2]));
-                // Two springs in series when a bond joins layers of different moduli.
-                let e = scene.material.youngs_modulus_pa * 2.0 * fa * fb / (fa + fb);
-                let stiffness = match scene.bond {
-                    BondSpec::ParallelBond {
-                        alpha,
-                        parallel_radius,
-                        parallel_shear_ratio,
-                    } => stiffness::parallel_bond_model_stiffness(
-                        e,
-                        alpha,
-                        a.radius_m,
-                        b.radius_m,
-                        parallel_radius,
-                        parallel_shear_ratio,
-                    ),
-                    BondSpec::Central { diagonal_ratio, .. } => {
-                        let (k_axis, k_diag) = stiffness::central_springs(e, d, diagonal_ratio);
-                        BondStiffness {
-                            kn_n_per_m: if p.kind == BondKind::Axis {
-                                k_axis
-                            } else {
-                                k_diag
-                            },
-                            ..Default::default()
-                        }
-                    }
-                };
-                Bond {
-                    i: p.i,
-                    j: p.j,
-                    kind: p.kind,
-                    stiffness,
-                    rest_length_m: distance(a.position_m, b.position_m),
-                }
-            })
-            .collect();
-
-        let (nx, ny, nz) = (spec.nx, spec.ny, spec.nz);
-        let mut fixed = vec![[false; 6]; g.len()];
-        let mut supports = Vec::with_capacity(2 * ny);
-        for ix in [0, nx - 1] {
-            for iy in 0..ny {
-                let id = g.id(ix, iy, 0);
-                fixed[id][2] = true;
-                supports.push(id);
-            }
-        }
-        let pins = vec![
-            (g.id(0, 0, 0), 0),
-            (g.id(0, 0, 0), 1),
-            (g.id(nx - 1, 0, 0), 1),
-        ];
-        for &(p, a) in &pins {
-            fixed[p][a] = true;
-        }
-
-        let middle: Vec<usize> = if nx.is_multiple_of(2) {
-            vec![nx / 2 - 1, nx / 2]
-        } else {
-            vec![nx / 2]
-        };
-        let load: Vec<usize> = middle
+        budget::check(
+            &format!(
+                "a beam of {} balls and {} bonds",
+                spec.particle_count(),
+                budget::bond_count(&spec, diagonals)
+            ),
+            "lattice.nx, lattice.ny, lattice.nz",
+            budget::model_bytes(&spec, diagonals),
+        )?;
+        let d = spec.spacing_m;
+        let rho = scene.material.density_kg_m3;
+        let particles = place_particles(&spec, rho);
+        let bonds = make_bonds(scene, &particles, diagonals);
+        let modulus_factor = particles
             .iter()
-            .flat_map(|&ix| (0..ny).map(move |iy| (ix, iy)))
-            .map(|(ix, iy)| g.id(ix, iy, nz - 1))
+            .map(|q| layer_factor(scene, q.grid[2]))
             .collect();
-        let deflection: Vec<usize> = middle
-            .iter()
-            .flat_map(|&ix| (0..ny).map(move |iy| g.id(ix, iy, 0)))
-            .collect();
+        let (fixed, supports, pins) = constraints(&spec);
+        let (load, deflection) = midspan_groups(&spec);
         let p = scene.load.total_force_n;
-        let per_ball = p / load.len() as f64;
-        // Under displacement control the load rows are driven, not loaded.
-        let driven = matches!(
-            scene.load.history,
-            Some(LoadHistory {
-                control: LoadControl::Displacement { .. },
-                ..
-            })
-        );
-        let loads = if driven {
-            Vec::new()
-        } else {
-            load.iter().map(|&id| (id, [0.0, 0.0, -per_ball])).collect()
-        };
-        let modulus_factor = particles.iter().map(|q| layer_factor(q.grid[2])).collect();
-
+        let loads = static_loads(scene, &load);
+        let (nx, ny, nz) = (spec.nx, spec.ny, spec.nz);
         let mut model = Model {
             name: scene.name.clone(),
             bond_model,
@@ -404,6 +309,132 @@ fn place_particles(spec: &LatticeSpec, density_kg_m3: f64) -> Vec<Particle> {
             }
         })
         .collect()
+}
+
+/// The factor on E of layer `iz` (the product of the `[[material.layer]]` entries covering it;
+/// 1 without layers).
+fn layer_factor(scene: &Scene, iz: usize) -> f64 {
+    scene
+        .layers
+        .iter()
+        .filter(|l| (l.iz_from..=l.iz_to).contains(&iz))
+        .map(|l| l.modulus_factor)
+        .product()
+}
+
+/// The bonds of the lattice with their stiffness: the axis pairs (and the face diagonals of the
+/// central lattice when `diagonals`), each at the modulus of the layers it joins.
+fn make_bonds(scene: &Scene, particles: &[Particle], diagonals: bool) -> Vec<Bond> {
+    let d = scene.lattice.spacing_m;
+    lattice::pairs(&scene.lattice, diagonals)
+        .into_iter()
+        .map(|p| {
+            let (a, b) = (&particles[p.i], &particles[p.j]);
+            let (fa, fb) = (
+                layer_factor(scene, a.grid[2]),
+                layer_factor(scene, b.grid[2]),
+            );
+            // Two springs in series when a bond joins layers of different moduli.
+            let e = scene.material.youngs_modulus_pa * 2.0 * fa * fb / (fa + fb);
+            let stiffness = match scene.bond {
+                BondSpec::ParallelBond {
+                    alpha,
+                    parallel_radius,
+                    parallel_shear_ratio,
+                } => stiffness::parallel_bond_model_stiffness(
+                    e,
+                    alpha,
+                    a.radius_m,
+                    b.radius_m,
+                    parallel_radius,
+                    parallel_shear_ratio,
+                ),
+                BondSpec::Central { diagonal_ratio, .. } => {
+                    let (k_axis, k_diag) = stiffness::central_springs(e, d, diagonal_ratio);
+                    BondStiffness {
+                        kn_n_per_m: if p.kind == BondKind::Axis {
+                            k_axis
+                        } else {
+                            k_diag
+                        },
+                        ..Default::default()
+                    }
+                }
+            };
+            Bond {
+                i: p.i,
+                j: p.j,
+                kind: p.kind,
+                stiffness,
+                rest_length_m: distance(a.position_m, b.position_m),
+            }
+        })
+        .collect()
+}
+
+/// The fixed DOFs (the module doc's conventions), the support balls (left row, then right) and
+/// the pins that remove rigid-body motion.
+#[allow(clippy::type_complexity)]
+fn constraints(spec: &LatticeSpec) -> (Vec<[bool; 6]>, Vec<usize>, Vec<(usize, usize)>) {
+    let g = Grid::of(spec);
+    let (nx, ny) = (spec.nx, spec.ny);
+    let mut fixed = vec![[false; 6]; g.len()];
+    let mut supports = Vec::with_capacity(2 * ny);
+    for ix in [0, nx - 1] {
+        for iy in 0..ny {
+            let id = g.id(ix, iy, 0);
+            fixed[id][2] = true;
+            supports.push(id);
+        }
+    }
+    let pins = vec![
+        (g.id(0, 0, 0), 0),
+        (g.id(0, 0, 0), 1),
+        (g.id(nx - 1, 0, 0), 1),
+    ];
+    for &(p, a) in &pins {
+        fixed[p][a] = true;
+    }
+    (fixed, supports, pins)
+}
+
+/// The balls of the middle column(s): (the top ones, which carry the load; the bottom ones,
+/// whose mean displacement is the deflection).
+fn midspan_groups(spec: &LatticeSpec) -> (Vec<usize>, Vec<usize>) {
+    let g = Grid::of(spec);
+    let (nx, ny, nz) = (spec.nx, spec.ny, spec.nz);
+    let middle: Vec<usize> = if nx.is_multiple_of(2) {
+        vec![nx / 2 - 1, nx / 2]
+    } else {
+        vec![nx / 2]
+    };
+    let load: Vec<usize> = middle
+        .iter()
+        .flat_map(|&ix| (0..ny).map(move |iy| (ix, iy)))
+        .map(|(ix, iy)| g.id(ix, iy, nz - 1))
+        .collect();
+    let deflection: Vec<usize> = middle
+        .iter()
+        .flat_map(|&ix| (0..ny).map(move |iy| g.id(ix, iy, 0)))
+        .collect();
+    (load, deflection)
+}
+
+/// The scene's total force split equally over the `load` balls, pointing down; none under
+/// displacement control, where the load rows are driven, not loaded.
+fn static_loads(scene: &Scene, load: &[usize]) -> Vec<(usize, [f64; 3])> {
+    let driven = matches!(
+        scene.load.history,
+        Some(LoadHistory {
+            control: LoadControl::Displacement { .. },
+            ..
+        })
+    );
+    if driven {
+        return Vec::new();
+    }
+    let per_ball = scene.load.total_force_n / load.len() as f64;
+    load.iter().map(|&id| (id, [0.0, 0.0, -per_ball])).collect()
 }
 
 pub fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
