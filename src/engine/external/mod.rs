@@ -43,7 +43,7 @@ mod process;
 mod signals;
 pub use netns::*;
 pub use process::*;
-pub use signals::{group_alive, group_members};
+pub use signals::{at_interrupt, forget_at_interrupt, group_alive, group_members, AtInterrupt};
 
 // ---- the run directory ------------------------------------------------------------------------
 

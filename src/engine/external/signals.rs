@@ -16,7 +16,7 @@ pub(super) static STOPPING: AtomicBool = AtomicBool::new(false);
 pub(super) static GROUPS: Mutex<Vec<(libc::pid_t, &'static str, PathBuf)>> = Mutex::new(Vec::new());
 
 pub(super) extern "C" fn on_signal(sig: libc::c_int) {
-    if RUNNING.load(Ordering::SeqCst) == 0 {
+    if RUNNING.load(Ordering::SeqCst) == 0 && REGISTERED.load(Ordering::SeqCst) == 0 {
         // No external run to stop: the default action, as if no handler were installed.
         // SAFETY: signal and raise are async-signal-safe.
         unsafe {
@@ -86,6 +86,7 @@ pub(super) fn stop_everything_and_exit(sig: i32) -> ! {
             dir.display()
         );
     }
+    settle_registered(sig);
     std::process::exit(128 + sig);
 }
 
@@ -223,5 +224,96 @@ pub(super) fn stop_runs(leaders: &[libc::pid_t], grace: Duration, mut reap: impl
     while collect_runs(leaders, &mut known) && Instant::now() < until {
         reap();
         std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+// ---- paths settled on an interrupt ------------------------------------------------------------
+
+/// What becomes of a path registered with [`at_interrupt`] when SIGINT or SIGTERM ends bbr-dem.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum AtInterrupt {
+    /// Removed: a staging directory that holds nothing worth keeping.
+    Remove,
+    /// Kept, and this line printed on stderr to say where (partial results).
+    Name(String),
+}
+
+/// The paths to settle on an interrupt, in registration order.
+static AT_INTERRUPT: Mutex<Vec<(PathBuf, AtInterrupt)>> = Mutex::new(Vec::new());
+/// How many paths are registered while the watcher runs: the handler reads it (it cannot take
+/// a lock) and leaves the signal to the watcher when it is not 0.
+static REGISTERED: AtomicUsize = AtomicUsize::new(0);
+/// Whether the watcher thread runs (started once, by the first registration).
+static WATCHING: AtomicBool = AtomicBool::new(false);
+static WATCHER: std::sync::Once = std::sync::Once::new();
+
+/// Registers `path` to be settled (removed, or named as kept) if SIGINT or SIGTERM ends
+/// bbr-dem before [`forget_at_interrupt`]: an output directory's staging copy, which no drop
+/// cleans up on that path. While a path is registered the signals no longer end the process
+/// at once: a watcher thread settles the paths and exits with 128 + the signal, as an
+/// interrupt of an outside run does (whose wait loop settles them too).
+pub fn at_interrupt(path: &Path, what: AtInterrupt) {
+    WATCHER.call_once(|| {
+        let spawned = std::thread::Builder::new()
+            .name("bbr-dem-interrupt".into())
+            .spawn(watch_interrupts);
+        // Without a watcher the signals keep their default action outside an outside run.
+        WATCHING.store(spawned.is_ok(), Ordering::SeqCst);
+    });
+    let mut g = AT_INTERRUPT.lock().unwrap_or_else(|p| p.into_inner());
+    g.retain(|(p, _)| p != path);
+    g.push((path.to_path_buf(), what));
+    publish(g.len());
+    drop(g);
+    install_handler();
+}
+
+/// Withdraws a registration of [`at_interrupt`] (the directory was moved into place, or
+/// removed by its owner).
+pub fn forget_at_interrupt(path: &Path) {
+    let mut g = AT_INTERRUPT.lock().unwrap_or_else(|p| p.into_inner());
+    g.retain(|(p, _)| p != path);
+    publish(g.len());
+}
+
+fn publish(registered: usize) {
+    let n = if WATCHING.load(Ordering::SeqCst) {
+        registered
+    } else {
+        0
+    };
+    REGISTERED.store(n, Ordering::SeqCst);
+}
+
+/// Removes or names every registered path; called once, by the thread that ends the process.
+fn settle_registered(sig: i32) {
+    let paths = std::mem::take(&mut *AT_INTERRUPT.lock().unwrap_or_else(|p| p.into_inner()));
+    for (path, what) in paths {
+        match what {
+            AtInterrupt::Remove => {
+                if std::fs::remove_dir_all(&path).is_ok() {
+                    eprintln!(
+                        "bbr-dem: interrupted by {}: removed the unfinished output {}",
+                        signal_name(sig),
+                        path.display()
+                    );
+                }
+            }
+            AtInterrupt::Name(line) => {
+                eprintln!("bbr-dem: interrupted by {}: {line}", signal_name(sig))
+            }
+        }
+    }
+}
+
+/// The watcher: an interrupt while no outside run is being waited for (whose wait loop would
+/// act on it) ends the process here, after settling the registered paths.
+fn watch_interrupts() {
+    loop {
+        std::thread::sleep(Duration::from_millis(20));
+        let sig = INTERRUPT.load(Ordering::SeqCst);
+        if sig != 0 && RUNNING.load(Ordering::SeqCst) == 0 {
+            stop_everything_and_exit(sig);
+        }
     }
 }
