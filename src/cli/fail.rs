@@ -15,7 +15,9 @@ pub const LONG_ABOUT: &str = "Runs the explicit solver's failure path on a scene
                   strengths, friction) and/or a loading history in [load] (control = \"force\" with \
                   rate_n_per_s, or control = \"displacement\" with rate_m_per_s; end at \
                   final_displacement_m and/or steps). See src/scene.rs for the fields.\n\n\
-                  Writes into --out: failure.json (peak load, first break: bond, position, load, \
+                  Under a static load (no loading history) the load is applied whole at step 0 and \
+                  the summary gives the final state instead of a peak.\n\n\
+                  Writes into --out: failure.json (peak load or final state, first break: bond, position, load, \
                   step; energy terms; neighbour-search cost), load_deflection.csv and .svg, \
                   breaks.csv (one row per broken part), broken_per_step.csv, broken_bonds.vtk \
                   (break points with their step: the crack path in ParaView) and beam.vtk (final \
@@ -46,6 +48,10 @@ pub struct FailArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Exit 0 even when the run ended before its criterion (the time limit, max_steps, or a
+    /// static load that never came to rest); the files are written and marked either way.
+    #[arg(long)]
+    pub accept_unconverged: bool,
 }
 
 pub fn main(a: FailArgs) -> Result<i32> {
@@ -86,5 +92,8 @@ pub fn main(a: FailArgs) -> Result<i32> {
     if let Some(note) = replaced {
         eprintln!("{note}");
     }
-    Ok(0)
+    Ok(super::convergence_exit(
+        &run.result.convergence,
+        a.accept_unconverged,
+    ))
 }

@@ -20,7 +20,12 @@ pub struct FailureFile {
     pub bonds: usize,
     pub strength: Option<Strength>,
     pub loading: Option<LoadHistory>,
-    pub peak: Peak,
+    /// The peak of the load-deflection curve; None under a static load (no loading history),
+    /// which is applied whole at step 0: its largest load is the load itself, at no deflection.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peak: Option<Peak>,
+    /// The state the run ended in: under a static load that breaks nothing, the answer.
+    pub final_state: FinalState,
     /// The first part to break (None: nothing broke).
     pub first_break: Option<BreakEvent>,
     pub broken_parts: usize,
@@ -36,6 +41,19 @@ pub struct FailureFile {
     /// (phase, wall seconds) of the solver: setup, time stepping.
     pub timings_s: Vec<(String, f64)>,
     pub damping: String,
+}
+
+/// The last point of the load-deflection curve.
+#[derive(Debug, Clone, Copy, Serialize, Default)]
+pub struct FinalState {
+    pub step: u64,
+    pub load_n: f64,
+    pub deflection_m: f64,
+    pub load_point_displacement_m: f64,
+    pub broken_parts: usize,
+    /// Whether the run met its criterion there (under a static load: static, its residual
+    /// below the tolerance).
+    pub converged: bool,
 }
 
 impl FailureFile {
@@ -57,7 +75,8 @@ impl FailureFile {
             bonds: model.bonds.len(),
             strength: model.strength,
             loading: model.history,
-            peak: run.peak,
+            peak: model.history.is_some().then_some(run.peak),
+            final_state: final_state(run),
             first_break: run.breaks.first().copied(),
             broken_parts: run.breaks.len(),
             fully_broken_bonds: parts_per_bond.values().filter(|&&k| k >= need).count(),
@@ -92,9 +111,30 @@ impl FailureFile {
             self.dt_s,
             self.wall_time_s
         );
+        let f = &self.final_state;
+        match &self.peak {
+            Some(p) => {
+                s += &format!(
+                    "  peak load {:.6e} N at midspan deflection {:.6e} m (step {})\n",
+                    p.load_n, p.deflection_m, p.step
+                );
+            }
+            None => {
+                s += &format!(
+                    "  static load {:.6e} N, applied whole at step 0 (no loading history in [load]): \
+                     no peak to find\n",
+                    f.load_n
+                );
+            }
+        }
         s += &format!(
-            "  peak load {:.6e} N at midspan deflection {:.6e} m (step {})\n",
-            self.peak.load_n, self.peak.deflection_m, self.peak.step
+            "  final state (step {}{}): load {:.6e} N, midspan deflection {:.6e} m, load-point \
+             displacement {:.6e} m\n",
+            f.step,
+            if f.converged { "" } else { ", NOT converged" },
+            f.load_n,
+            f.deflection_m,
+            f.load_point_displacement_m
         );
         match &self.first_break {
             Some(b) => {
@@ -124,6 +164,25 @@ impl FailureFile {
             self.stop
         );
         s
+    }
+}
+
+/// The last point of the run's curve (the stepper always keeps it).
+fn final_state(run: &FailureRun) -> FinalState {
+    let converged = run.result.convergence.converged;
+    match run.curve.last() {
+        Some(c) => FinalState {
+            step: c.step,
+            load_n: c.load_n,
+            deflection_m: c.deflection_m,
+            load_point_displacement_m: c.load_point_displacement_m,
+            broken_parts: c.broken_parts,
+            converged,
+        },
+        None => FinalState {
+            converged,
+            ..Default::default()
+        },
     }
 }
 
@@ -311,7 +370,8 @@ pub fn write_breaks_vtk(path: &Path, model: &Model, run: &FailureRun) -> Result<
     f.write_all(out.as_bytes()).map_err(io(path))
 }
 
-/// load_deflection.svg: load against midspan deflection, with the peak and the first break.
+/// load_deflection.svg: load against midspan deflection, with the peak (the final state under
+/// a static load) and the first break.
 pub fn write_curve_svg(path: &Path, model: &Model, run: &FailureRun) -> Result<()> {
     let pts: Vec<(f64, f64)> = run
         .curve
@@ -323,12 +383,21 @@ pub fn write_curve_svg(path: &Path, model: &Model, run: &FailureRun) -> Result<(
         "midspan deflection (m)",
         "load (N)",
     )
-    .line("native-explicit", pts)
-    .series(
-        "peak",
-        vec![(run.peak.deflection_m, run.peak.load_n)],
-        Mark::Points,
-    );
+    .line("native-explicit", pts);
+    chart = if model.history.is_some() {
+        chart.series(
+            "peak",
+            vec![(run.peak.deflection_m, run.peak.load_n)],
+            Mark::Points,
+        )
+    } else {
+        let f = final_state(run);
+        chart.series(
+            "final state",
+            vec![(f.deflection_m, f.load_n)],
+            Mark::Points,
+        )
+    };
     if let Some(b) = run.breaks.first() {
         chart = chart.series(
             "first break",
