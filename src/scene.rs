@@ -202,8 +202,36 @@ pub(crate) fn read_beside<T>(
 
 /// Turns a toml/serde message into a field-named error. The field is read off the text at the
 /// error's position (`table.key`), falling back to the name serde quotes in backticks.
+///
+/// Text that does not parse as TOML (a CSV, a YAML file, a binary, a typo) is a syntax error:
+/// on a `key = value` line it names that key, as a bad value does; anywhere else the message
+/// says the file does not read as TOML, and where it stops.
 pub(crate) fn toml_error(file: &str, text: &str, e: toml::de::Error) -> Error {
     let msg = e.message().trim().to_string();
+    if toml::from_str::<toml::Table>(text).is_err() {
+        let pos = e.span().map(|s| s.start.min(text.len()));
+        let at = pos
+            .map(|pos| {
+                let line_start = text[..pos].rfind('\n').map_or(0, |i| i + 1);
+                format!(
+                    "line {}, column {}",
+                    text[..pos].matches('\n').count() + 1,
+                    text[line_start..pos].chars().count() + 1
+                )
+            })
+            .unwrap_or_else(|| "an unknown place".into());
+        return match pos.and_then(|p| field_at(text, p)) {
+            Some(field) => Error::input(file, field, format!("not valid TOML at {at}: {msg}")),
+            None => Error::input(
+                file,
+                "(syntax)",
+                format!(
+                    "not a TOML file: it stops reading as TOML at {at} ({msg}; accepted: TOML, \
+                     `key = value` lines under `[table]` headers)"
+                ),
+            ),
+        };
+    }
     let from_span = e.span().and_then(|s| field_at(text, s.start));
     let field = from_span
         .or_else(|| msg.split('`').nth(1).map(str::to_string))
@@ -773,6 +801,11 @@ mod tests {
                 GOOD.replace("spacing_m = 0.001", "spacing_m = \"big\""),
                 "lattice.spacing_m",
             ),
+            // Not TOML on a key's line (a typo): the key, as for a bad value.
+            (
+                GOOD.replace("spacing_m = 0.001", "spacing_m = 0.00.1"),
+                "lattice.spacing_m",
+            ),
         ];
         for (text, field) in cases {
             let got = Scene::from_toml(&text, "t.toml").expect_err(field);
@@ -782,6 +815,21 @@ mod tests {
         }
         let without_load = GOOD.split("[load]").next().unwrap_or_default();
         assert_eq!(field_of(without_load), "load");
+    }
+
+    #[test]
+    fn a_file_that_is_not_toml_is_called_so_with_where_it_stops() {
+        // A CSV given as a scene: the first line is no `key = value` line.
+        let e = Scene::from_toml("Time (s),Stiffness (MPa)\n8,300\n", "d.csv").unwrap_err();
+        let msg = e.to_string();
+        assert_eq!(e.field(), Some("(syntax)"), "{msg}");
+        assert!(
+            msg.contains("not a TOML file") && msg.contains("line 1, column 6"),
+            "{msg}"
+        );
+        // YAML: the error is on line 2.
+        let e = Scene::from_toml("[lattice]\nnx: 10\n", "s.yaml").unwrap_err();
+        assert!(e.to_string().contains("line 2"), "{e}");
     }
 
     #[test]

@@ -20,6 +20,14 @@ impl SettingMap {
                     "expected key=value (e.g. --set tolerance=1e-8)",
                 )
             })?;
+            if k.trim().is_empty() {
+                return Err(Error::input(
+                    "--set",
+                    p.clone(),
+                    "the key is empty: nothing before `=` (expected key=value, e.g. --set \
+                     tolerance=1e-8)",
+                ));
+            }
             out.insert(k.trim().to_string(), v.trim().to_string());
         }
         Ok(SettingMap(out))

@@ -181,6 +181,59 @@ pub fn parse(
     dims: BeamDimensions,
     from_time_s: Option<f64>,
 ) -> Result<BbrData> {
+    check_dimensions(dims)?;
+    let mut reader = csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
+    let headers = reader
+        .headers()
+        .map_err(|e| Error::input(file, "(header)", format!("cannot read the header: {e}")))?
+        .clone();
+    check_delimiter(file, &headers)?;
+    let columns = read_columns(file, &headers)?;
+    let (source, used) = pick_columns(file, &headers, &columns)?;
+    let mut data = BbrData {
+        file: file.to_string(),
+        source,
+        columns: used.iter().map(|c| c.header.clone()).collect(),
+        dimensions: (source == StiffnessSource::ForceDeflection).then_some(dims),
+        times_s: Vec::new(),
+        stiffness_pa: Vec::new(),
+        lines: Vec::new(),
+        dropped_rows: 0,
+        from_time_s,
+    };
+    let rows = Rows {
+        file,
+        used: &used,
+        source,
+        dims,
+        from_time_s,
+    };
+    let mut previous_t: Option<f64> = None;
+    for (k, record) in reader.records().enumerate() {
+        let record = record.map_err(|e| {
+            Error::input(
+                file,
+                format!("row {}", k + 1),
+                format!("cannot read the row: {e}"),
+            )
+        })?;
+        match rows.read(k + 1, &record, &mut previous_t)? {
+            Some((t, s, line)) => {
+                data.times_s.push(t);
+                data.stiffness_pa.push(s);
+                data.lines.push(line);
+            }
+            None => data.dropped_rows += 1,
+        }
+    }
+    check_count(file, &data)?;
+    Ok(data)
+}
+
+fn check_dimensions(dims: BeamDimensions) -> Result<()> {
     for (field, v) in [
         ("span_m", dims.span_m),
         ("width_m", dims.width_m),
@@ -194,14 +247,36 @@ pub fn parse(
             ));
         }
     }
-    let mut reader = csv::ReaderBuilder::new()
-        .comment(Some(b'#'))
-        .trim(csv::Trim::All)
-        .from_reader(text.as_bytes());
-    let headers = reader
-        .headers()
-        .map_err(|e| Error::input(file, "(header)", format!("cannot read the header: {e}")))?
-        .clone();
+    Ok(())
+}
+
+/// Refuses a header that is one column holding another delimiter (a semicolon- or
+/// tab-separated export read as CSV): its cells would be read as one column's name and unit.
+fn check_delimiter(file: &str, headers: &csv::StringRecord) -> Result<()> {
+    if headers.len() != 1 {
+        return Ok(());
+    }
+    let h = &headers[0];
+    let Some((delimiter, name)) = [(';', "`;` (semicolons)"), ('\t', "tabs"), ('|', "`|`")]
+        .into_iter()
+        .find(|(c, _)| h.contains(*c))
+    else {
+        return Ok(());
+    };
+    Err(Error::input(
+        file,
+        "(header)",
+        format!(
+            "the columns are separated by {name}, not commas: the header \"{h}\" reads as one \
+             column (accepted: comma-separated values, e.g. \"Time (s),Stiffness (MPa)\", with \
+             a point as the decimal mark; {} columns here)",
+            h.split(delimiter).count()
+        ),
+    ))
+}
+
+/// The columns this parser reads (time, stiffness, force, deflection), each with its unit.
+fn read_columns(file: &str, headers: &csv::StringRecord) -> Result<Vec<Column>> {
     let mut columns: Vec<Column> = Vec::new();
     for (index, h) in headers.iter().enumerate() {
         let (name, unit) = split_header(h);
@@ -249,183 +324,178 @@ pub fn parse(
             factor,
         });
     }
+    Ok(columns)
+}
+
+/// Where S(t) comes from and the columns it is read from: time and stiffness, or time, force
+/// and deflection.
+fn pick_columns<'a>(
+    file: &str,
+    headers: &csv::StringRecord,
+    columns: &'a [Column],
+) -> Result<(StiffnessSource, Vec<&'a Column>)> {
     let find = |q: Quantity| columns.iter().find(|c| c.quantity == q);
+    let listed = || headers.iter().collect::<Vec<_>>().join(", ");
     let time = find(Quantity::Time).ok_or_else(|| {
         Error::input(
             file,
             "(header)",
             format!(
                 "no time column (headers: {}; accepted: \"Time (s)\" and either \"Stiffness (MPa)\" or \"Force (mN)\" and \"Deflection (mm)\")",
-                headers.iter().collect::<Vec<_>>().join(", ")
+                listed()
             ),
         )
     })?;
-    let (source, used): (StiffnessSource, Vec<&Column>) = match (
+    match (
         find(Quantity::Stiffness),
         find(Quantity::Force),
         find(Quantity::Deflection),
     ) {
-        (Some(s), _, _) => (StiffnessSource::StiffnessColumn, vec![time, s]),
-        (None, Some(f), Some(d)) => (StiffnessSource::ForceDeflection, vec![time, f, d]),
-        _ => {
-            return Err(Error::input(
-                file,
-                "(header)",
-                format!(
-                    "needs a stiffness column, or both force and deflection (headers: {})",
-                    headers.iter().collect::<Vec<_>>().join(", ")
-                ),
-            ))
-        }
-    };
+        (Some(s), _, _) => Ok((StiffnessSource::StiffnessColumn, vec![time, s])),
+        (None, Some(f), Some(d)) => Ok((StiffnessSource::ForceDeflection, vec![time, f, d])),
+        _ => Err(Error::input(
+            file,
+            "(header)",
+            format!(
+                "needs a stiffness column, or both force and deflection (headers: {})",
+                listed()
+            ),
+        )),
+    }
+}
 
-    let mut data = BbrData {
-        file: file.to_string(),
-        source,
-        columns: used.iter().map(|c| c.header.clone()).collect(),
-        dimensions: (source == StiffnessSource::ForceDeflection).then_some(dims),
-        times_s: Vec::new(),
-        stiffness_pa: Vec::new(),
-        lines: Vec::new(),
-        dropped_rows: 0,
-        from_time_s,
-    };
-    let mut previous_t: Option<f64> = None;
-    for (k, record) in reader.records().enumerate() {
-        let row = k + 1;
-        let record = record.map_err(|e| {
-            Error::input(
-                file,
-                format!("row {row}"),
-                format!("cannot read the row: {e}"),
-            )
-        })?;
+/// What every row is read and checked with.
+struct Rows<'a> {
+    file: &'a str,
+    /// Time first, then stiffness, or force and deflection.
+    used: &'a [&'a Column],
+    source: StiffnessSource,
+    dims: BeamDimensions,
+    from_time_s: Option<f64>,
+}
+
+impl Rows<'_> {
+    /// Row `row` (1-based): (t, S, line), or None when it comes before `from_time_s`.
+    fn read(
+        &self,
+        row: usize,
+        record: &csv::StringRecord,
+        previous_t: &mut Option<f64>,
+    ) -> Result<Option<(f64, f64, usize)>> {
+        let file = self.file;
         let line = record.position().map(|p| p.line() as usize).unwrap_or(0);
-        let at = |_: &Column| format!("row {row} (line {line})");
+        let at = format!("row {row} (line {line})");
         let value = |c: &Column| -> Result<f64> {
             let cell = record.get(c.index).unwrap_or("");
             let v: f64 = cell.parse().map_err(|_| {
-                Error::input(
-                    file,
-                    &c.header,
-                    format!("{}: \"{cell}\" is not a number", at(c)),
-                )
+                Error::input(file, &c.header, format!("{at}: \"{cell}\" is not a number"))
             })?;
             if !v.is_finite() {
                 return Err(Error::input(
                     file,
                     &c.header,
-                    format!("{}: {cell} is not finite", at(c)),
+                    format!("{at}: {cell} is not finite"),
                 ));
             }
             Ok(v * c.factor)
         };
+        let time = self.used[0];
         let t = value(time)?;
-        if let Some(tp) = previous_t {
+        if let Some(tp) = *previous_t {
             if t <= tp {
                 return Err(Error::input(
                     file,
                     &time.header,
                     format!(
-                        "{}: time {t} s does not come after the previous row's {tp} s (times must increase)",
-                        at(time)
+                        "{at}: time {t} s does not come after the previous row's {tp} s (times must increase)"
                     ),
                 ));
             }
         }
-        previous_t = Some(t);
+        *previous_t = Some(t);
         if t > MAX_TIME_S {
             return Err(Error::input(
                 file,
                 &time.header,
                 format!(
-                    "{}: time {t} s is longer than any BBR test (accepted: <= {MAX_TIME_S:e} s); is the unit right?",
-                    at(time)
+                    "{at}: time {t} s is longer than any BBR test (accepted: <= {MAX_TIME_S:e} s); is the unit right?"
                 ),
             ));
         }
-        if from_time_s.is_some_and(|t0| t < t0) {
-            data.dropped_rows += 1;
-            continue;
+        if self.from_time_s.is_some_and(|t0| t < t0) {
+            return Ok(None);
         }
         if t <= 0.0 {
             return Err(Error::input(
                 file,
                 &time.header,
                 format!(
-                    "{}: time {t} s: S(t) is defined for t > 0 only (leave such rows out with --from-time)",
-                    at(time)
+                    "{at}: time {t} s: S(t) is defined for t > 0 only (leave such rows out with --from-time)"
                 ),
             ));
         }
-        let s = match source {
-            StiffnessSource::StiffnessColumn => value(used[1])?,
+        let s = match self.source {
+            StiffnessSource::StiffnessColumn => value(self.used[1])?,
             StiffnessSource::ForceDeflection => {
-                let (fc, dc) = (used[1], used[2]);
-                let p = value(fc)?;
-                if p < FORCE_RANGE_N.0 || p > FORCE_RANGE_N.1 {
-                    return Err(Error::input(
-                        file,
-                        &fc.header,
-                        format!(
-                            "{}: force {p} N is outside what a BBR applies ({} to {} N; the standard load is 0.98 N); is the unit right?",
-                            at(fc), FORCE_RANGE_N.0, FORCE_RANGE_N.1
-                        ),
-                    ));
-                }
-                let d = value(dc)?;
-                if d < 0.0 {
-                    return Err(Error::input(
-                        file,
-                        &dc.header,
-                        format!(
-                            "{}: deflection {d} m is negative (the beam must bend down under load)",
-                            at(dc)
-                        ),
-                    ));
-                }
-                if d == 0.0 {
-                    return Err(Error::input(
-                        file,
-                        &dc.header,
-                        format!(
-                            "{}: deflection 0 at t = {t} s gives no stiffness (leave the row out with --from-time)",
-                            at(dc)
-                        ),
-                    ));
-                }
-                if d > MAX_DEFLECTION_M {
-                    return Err(Error::input(
-                        file,
-                        &dc.header,
-                        format!(
-                            "{}: deflection {} mm is more than a bending beam can take (accepted: <= {} mm); is the unit right?",
-                            at(dc),
-                            d * 1e3,
-                            MAX_DEFLECTION_M * 1e3
-                        ),
-                    ));
-                }
+                let (fc, dc) = (self.used[1], self.used[2]);
+                let p = self.force(value(fc)?, fc, &at)?;
+                let d = self.deflection(value(dc)?, t, dc, &at)?;
+                let dims = self.dims;
                 theory::stiffness_eq14_pa(p, dims.span_m, dims.width_m, dims.height_m, d)
             }
         };
         if s < STIFFNESS_RANGE_PA.0 || s > STIFFNESS_RANGE_PA.1 {
-            let c = used[used.len() - 1];
+            let c = self.used[self.used.len() - 1];
             return Err(Error::input(
                 file,
                 &c.header,
                 format!(
-                    "{}: stiffness {s:.4e} Pa is outside what a binder beam shows ({:e} to {:e} Pa); is the unit (or a beam dimension) right?",
-                    at(c),
+                    "{at}: stiffness {s:.4e} Pa is outside what a binder beam shows ({:e} to {:e} Pa); is the unit (or a beam dimension) right?",
                     STIFFNESS_RANGE_PA.0,
                     STIFFNESS_RANGE_PA.1
                 ),
             ));
         }
-        data.times_s.push(t);
-        data.stiffness_pa.push(s);
-        data.lines.push(line);
+        Ok(Some((t, s, line)))
     }
+
+    /// A force a BBR applies (N).
+    fn force(&self, p: f64, fc: &Column, at: &str) -> Result<f64> {
+        if p < FORCE_RANGE_N.0 || p > FORCE_RANGE_N.1 {
+            return Err(Error::input(
+                self.file,
+                &fc.header,
+                format!(
+                    "{at}: force {p} N is outside what a BBR applies ({} to {} N; the standard load is 0.98 N); is the unit right?",
+                    FORCE_RANGE_N.0, FORCE_RANGE_N.1
+                ),
+            ));
+        }
+        Ok(p)
+    }
+
+    /// A deflection a bending beam can show at time `t` (m).
+    fn deflection(&self, d: f64, t: f64, dc: &Column, at: &str) -> Result<f64> {
+        let why = if d < 0.0 {
+            format!("{at}: deflection {d} m is negative (the beam must bend down under load)")
+        } else if d == 0.0 {
+            format!(
+                "{at}: deflection 0 at t = {t} s gives no stiffness (leave the row out with --from-time)"
+            )
+        } else if d > MAX_DEFLECTION_M {
+            format!(
+                "{at}: deflection {} mm is more than a bending beam can take (accepted: <= {} mm); is the unit right?",
+                d * 1e3,
+                MAX_DEFLECTION_M * 1e3
+            )
+        } else {
+            return Ok(d);
+        };
+        Err(Error::input(self.file, &dc.header, why))
+    }
+}
+
+fn check_count(file: &str, data: &BbrData) -> Result<()> {
     if data.times_s.len() < MIN_POINTS {
         return Err(Error::input(
             file,
@@ -441,7 +511,7 @@ pub fn parse(
             ),
         ));
     }
-    Ok(data)
+    Ok(())
 }
 
 #[cfg(test)]

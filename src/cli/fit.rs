@@ -108,7 +108,8 @@ pub fn main(a: FitArgs) -> Result<i32> {
                 m.name()
             );
             let start = std::time::Instant::now();
-            let f = fit::fit(&data.times_s, &data.stiffness_pa, m, &opts);
+            let f = fit::fit(&data.times_s, &data.stiffness_pa, m, &opts)
+                .map_err(|e| in_file(e, &data.file));
             eprintln!("{:.2} s", start.elapsed().as_secs_f64());
             f
         })
@@ -151,6 +152,23 @@ pub fn main(a: FitArgs) -> Result<i32> {
         eprintln!("{note}");
     }
     Ok(0)
+}
+
+/// A fit's refusal of the data (too few points, nothing to fit), which names them `data`,
+/// named by the file they came from.
+fn in_file(e: Error, file: &str) -> Error {
+    match e {
+        Error::Input {
+            file: f,
+            field,
+            message,
+        } if f == "data" => Error::Input {
+            file: file.to_string(),
+            field,
+            message,
+        },
+        other => other,
+    }
 }
 
 fn write_csv(path: &std::path::Path, data: &BbrData, fits: &[FitResult]) -> Result<()> {

@@ -220,10 +220,11 @@ impl Suite {
                     format!("\"{both}\" is also in engines (accepted: an engine either runs or is not applicable)"),
                 ));
             }
-            for e in engines.iter().chain(not_applicable.keys()) {
+            let listed = engines.iter().map(|e| ("engines", e));
+            for (list, e) in listed.chain(not_applicable.keys().map(|e| ("not_applicable", e))) {
                 if !SUITE_ENGINES.contains(&e.as_str()) {
                     return Err(c.err(
-                        &at("engines"),
+                        &at(list),
                         format!(
                             "unknown engine \"{e}\" (accepted: {})",
                             SUITE_ENGINES.join(", ")
