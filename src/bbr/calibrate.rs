@@ -346,11 +346,59 @@ fn bisect(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
 }
 
 pub fn run(scene: &Scene, spec: &CalibrationSpec, progress: bool) -> Result<Calibration> {
-    let shear = match scene.bond {
+    let (shear, scene_alpha) = check_spec(scene, spec)?;
+    let moduli = random_moduli(spec.moduli, spec.modulus_range_pa, spec.seed);
+    let alphas = alpha_grid(spec);
+    let mut solver = Solver {
+        scene,
+        shear,
+        bar: progress_bar((alphas.len() * spec.readings.len()) as u64, progress),
+        factorizations: 0,
+        cache: BTreeMap::new(),
+        particles: 0,
+        floored: Vec::new(),
+    };
+    let mut results = Vec::new();
+    let mut homogenised = Vec::new();
+    for &radius in &spec.readings {
+        for &(a, _) in &alphas {
+            solver.deflection(radius, a)?;
+        }
+        for &eq14 in &EQ14_READINGS {
+            results.push(reading_result(
+                &mut solver,
+                radius,
+                eq14,
+                &alphas,
+                &moduli,
+                spec,
+            )?);
+        }
+        homogenised.push(homogenised_calibration(scene, radius, scene_alpha));
+    }
+    solver.bar.finish_and_clear();
+    let particles = solver.particles;
+    Ok(Calibration {
+        scene: scene.name.clone(),
+        particles,
+        moduli_pa: moduli,
+        factorizations: solver.factorizations,
+        rotation_floor_ratio: ROTATION_FLOOR_RATIO,
+        floored: solver.floored,
+        results,
+        homogenised,
+    })
+}
+
+/// Refuses a scene or a grid the calibration cannot run; returns the scene's parallel shear
+/// ratio and alpha.
+fn check_spec(scene: &Scene, spec: &CalibrationSpec) -> Result<(f64, f64)> {
+    let (shear, scene_alpha) = match scene.bond {
         BondSpec::ParallelBond {
             parallel_shear_ratio,
+            alpha,
             ..
-        } => parallel_shear_ratio,
+        } => (parallel_shear_ratio, alpha),
         BondSpec::Central { .. } => {
             return Err(Error::input(
                 &scene.name,
@@ -358,10 +406,6 @@ pub fn run(scene: &Scene, spec: &CalibrationSpec, progress: bool) -> Result<Cali
                 "the alpha calibration needs model = \"parallel-bond\"",
             ))
         }
-    };
-    let scene_alpha = match scene.bond {
-        BondSpec::ParallelBond { alpha, .. } => alpha,
-        BondSpec::Central { .. } => 0.0,
     };
     for &a in spec.alphas.iter().chain(&spec.fine_alphas) {
         if !a.is_finite() || !(0.0..=100.0).contains(&a) {
@@ -387,7 +431,11 @@ pub fn run(scene: &Scene, spec: &CalibrationSpec, progress: bool) -> Result<Cali
             "accepted: at least one modulus, 0 < E_min < E_max",
         ));
     }
-    let moduli = random_moduli(spec.moduli, spec.modulus_range_pa, spec.seed);
+    Ok((shear, scene_alpha))
+}
+
+/// Every alpha to solve, sorted, each with whether it is on the coarse grid.
+fn alpha_grid(spec: &CalibrationSpec) -> Vec<(f64, bool)> {
     let mut alphas: Vec<(f64, bool)> = spec.alphas.iter().map(|&a| (a, true)).collect();
     for &a in &spec.fine_alphas {
         if !spec.alphas.iter().any(|&c| (c - a).abs() < 1e-12) {
@@ -396,8 +444,11 @@ pub fn run(scene: &Scene, spec: &CalibrationSpec, progress: bool) -> Result<Cali
     }
     alphas.sort_by(|a, b| a.0.total_cmp(&b.0));
     alphas.dedup_by(|a, b| (a.0 - b.0).abs() < 1e-12);
+    alphas
+}
 
-    let bar = ProgressBar::new((alphas.len() * spec.readings.len()) as u64);
+fn progress_bar(len: u64, progress: bool) -> ProgressBar {
+    let bar = ProgressBar::new(len);
     if progress {
         bar.set_draw_target(ProgressDrawTarget::stderr());
         if let Ok(s) = ProgressStyle::with_template(
@@ -408,131 +459,133 @@ pub fn run(scene: &Scene, spec: &CalibrationSpec, progress: bool) -> Result<Cali
     } else {
         bar.set_draw_target(ProgressDrawTarget::hidden());
     }
-    let mut solver = Solver {
-        scene,
-        shear,
-        bar,
-        factorizations: 0,
-        cache: BTreeMap::new(),
-        particles: 0,
-        floored: Vec::new(),
-    };
-    let mut results = Vec::new();
-    let mut homogenised = Vec::new();
-    for &radius in &spec.readings {
-        for &(a, _) in &alphas {
-            solver.deflection(radius, a)?;
-        }
-        for &eq14 in &EQ14_READINGS {
-            let mut grid = Vec::new();
-            for &(a, coarse) in &alphas {
-                let mut p = solver.point(radius, a, eq14, &moduli, spec.nominal_height_m)?;
-                p.coarse = coarse;
-                grid.push(p);
-            }
-            let best_on_grid = *grid
-                .iter()
-                .min_by(|a, b| a.mean_abs_error.total_cmp(&b.mean_abs_error))
-                .expect("at least two alphas");
-            let coarse_pts: Vec<(f64, f64)> = grid
-                .iter()
-                .filter(|p| p.coarse)
-                .map(|p| (p.alpha, p.mean_abs_error))
-                .collect();
-            // Zero of the signed error: the first sign change on the grid, then secant steps.
-            let mut zero = None;
-            if let Some(w) = grid
-                .windows(2)
-                .find(|w| (w[0].mean_error > 0.0) != (w[1].mean_error > 0.0))
-            {
-                let (mut a0, mut e0) = (w[0].alpha, w[0].mean_error);
-                let (mut a1, mut e1) = (w[1].alpha, w[1].mean_error);
-                let mut root = a0 - e0 * (a1 - a0) / (e1 - e0);
-                if spec.refine {
-                    // Illinois false position: keeps the bracket, converges superlinearly.
-                    let mut side = 0i32;
-                    for _ in 0..40 {
-                        let e = solver
-                            .point(radius, root, eq14, &moduli, spec.nominal_height_m)?
-                            .mean_error;
-                        if e.abs() < 1e-12 || (a1 - a0).abs() < spec.refine_tolerance {
-                            break;
-                        }
-                        if (e > 0.0) == (e0 > 0.0) {
-                            a0 = root;
-                            e0 = e;
-                            if side == -1 {
-                                e1 *= 0.5;
-                            }
-                            side = -1;
-                        } else {
-                            a1 = root;
-                            e1 = e;
-                            if side == 1 {
-                                e0 *= 0.5;
-                            }
-                            side = 1;
-                        }
-                        let next = a0 - e0 * (a1 - a0) / (e1 - e0);
-                        let done = (next - root).abs() < spec.refine_tolerance;
-                        root = next;
-                        if done {
-                            break;
-                        }
-                    }
-                }
-                zero = Some(root);
-            }
-            let (beam, _, _) = solver.deflection(radius, alphas[0].0)?;
-            let (l, h) = eq14_dims(&beam, eq14.0, eq14.1, spec.nominal_height_m);
-            let hom = |a: f64| homogenised_error(&beam, a, radius, shear, l, h);
-            let (a_lo, a_hi) = (alphas[0].0, alphas[alphas.len() - 1].0);
-            let homogenised_zero =
-                ((hom(a_lo) > 0.0) != (hom(a_hi) > 0.0)).then(|| bisect(hom, a_lo, a_hi));
-            results.push(ReadingResult {
-                parallel_radius: radius,
-                height: eq14.0,
-                length: eq14.1,
-                eq14_length_m: l,
-                eq14_height_m: h,
-                coarse_parabola_vertex: parabola_vertex(&coarse_pts),
-                best_on_grid,
-                zero_error_alpha: zero,
-                homogenised_zero_error_alpha: homogenised_zero,
-                grid: {
-                    let mut g = grid;
-                    g.sort_by(|a, b| a.alpha.total_cmp(&b.alpha));
-                    g
-                },
-            });
-        }
-        let lambda = radius.lambda();
-        let k = std::f64::consts::PI * lambda * lambda / 4.0;
-        let ratio = |a: f64| (2.0 + k * a) / (1.0 + a);
-        let target = scene.material.youngs_modulus_pa;
-        homogenised.push(HomogenisedCalibration {
-            parallel_radius: radius,
-            k,
-            // (2 + k a) = (1 + a)  =>  a = 1 / (1 - k), for k < 1.
-            alpha_for_e_x_equal_e: (k < 1.0).then(|| 1.0 / (1.0 - k)),
-            scene_alpha,
-            e_x_over_e_at_scene_alpha: ratio(scene_alpha),
-            input_modulus_for_target_pa: target / ratio(scene_alpha),
-            target_modulus_pa: target,
-        });
+    bar
+}
+
+/// The grid, its best point, the zero of the error and the homogenised zero under one reading
+/// of Eqs. 6-7 (`radius`) and one of Eq. 14 (`eq14`).
+fn reading_result(
+    solver: &mut Solver,
+    radius: ParallelRadius,
+    eq14: (HeightReading, LengthReading),
+    alphas: &[(f64, bool)],
+    moduli: &[f64],
+    spec: &CalibrationSpec,
+) -> Result<ReadingResult> {
+    let mut grid = Vec::new();
+    for &(a, coarse) in alphas {
+        let mut p = solver.point(radius, a, eq14, moduli, spec.nominal_height_m)?;
+        p.coarse = coarse;
+        grid.push(p);
     }
-    solver.bar.finish_and_clear();
-    let particles = solver.particles;
-    Ok(Calibration {
-        scene: scene.name.clone(),
-        particles,
-        moduli_pa: moduli,
-        factorizations: solver.factorizations,
-        rotation_floor_ratio: ROTATION_FLOOR_RATIO,
-        floored: solver.floored,
-        results,
-        homogenised,
+    let best_on_grid = *grid
+        .iter()
+        .min_by(|a, b| a.mean_abs_error.total_cmp(&b.mean_abs_error))
+        .expect("at least two alphas");
+    let coarse_pts: Vec<(f64, f64)> = grid
+        .iter()
+        .filter(|p| p.coarse)
+        .map(|p| (p.alpha, p.mean_abs_error))
+        .collect();
+    let zero = zero_of_error(solver, radius, eq14, &grid, moduli, spec)?;
+    let (beam, _, _) = solver.deflection(radius, alphas[0].0)?;
+    let (l, h) = eq14_dims(&beam, eq14.0, eq14.1, spec.nominal_height_m);
+    let hom = |a: f64| homogenised_error(&beam, a, radius, solver.shear, l, h);
+    let (a_lo, a_hi) = (alphas[0].0, alphas[alphas.len() - 1].0);
+    let homogenised_zero =
+        ((hom(a_lo) > 0.0) != (hom(a_hi) > 0.0)).then(|| bisect(hom, a_lo, a_hi));
+    grid.sort_by(|a, b| a.alpha.total_cmp(&b.alpha));
+    Ok(ReadingResult {
+        parallel_radius: radius,
+        height: eq14.0,
+        length: eq14.1,
+        eq14_length_m: l,
+        eq14_height_m: h,
+        coarse_parabola_vertex: parabola_vertex(&coarse_pts),
+        best_on_grid,
+        zero_error_alpha: zero,
+        homogenised_zero_error_alpha: homogenised_zero,
+        grid,
     })
+}
+
+/// Zero of the signed error: the first sign change on the grid, then (with `spec.refine`)
+/// Illinois false position by further solves, which keeps the bracket and converges
+/// superlinearly. None when the grid brackets no zero.
+fn zero_of_error(
+    solver: &mut Solver,
+    radius: ParallelRadius,
+    eq14: (HeightReading, LengthReading),
+    grid: &[GridPoint],
+    moduli: &[f64],
+    spec: &CalibrationSpec,
+) -> Result<Option<f64>> {
+    let Some(w) = grid
+        .windows(2)
+        .find(|w| (w[0].mean_error > 0.0) != (w[1].mean_error > 0.0))
+    else {
+        return Ok(None);
+    };
+    let (mut a0, mut e0) = (w[0].alpha, w[0].mean_error);
+    let (mut a1, mut e1) = (w[1].alpha, w[1].mean_error);
+    let mut root = a0 - e0 * (a1 - a0) / (e1 - e0);
+    if !spec.refine {
+        return Ok(Some(root));
+    }
+    let mut side = 0i32;
+    for _ in 0..40 {
+        let e = solver
+            .point(radius, root, eq14, moduli, spec.nominal_height_m)?
+            .mean_error;
+        if e.abs() < 1e-12 || (a1 - a0).abs() < spec.refine_tolerance {
+            break;
+        }
+        if (e > 0.0) == (e0 > 0.0) {
+            a0 = root;
+            e0 = e;
+            if side == -1 {
+                e1 *= 0.5;
+            }
+            side = -1;
+        } else {
+            a1 = root;
+            e1 = e;
+            if side == 1 {
+                e0 *= 0.5;
+            }
+            side = 1;
+        }
+        let next = a0 - e0 * (a1 - a0) / (e1 - e0);
+        let done = (next - root).abs() < spec.refine_tolerance;
+        root = next;
+        if done {
+            break;
+        }
+    }
+    Ok(Some(root))
+}
+
+/// The bulk homogenised calibration under one reading of Eqs. 6-7: E_x / E = (2 + k alpha) /
+/// (1 + alpha) with k = pi lambda^2 / 4.
+fn homogenised_calibration(
+    scene: &Scene,
+    radius: ParallelRadius,
+    scene_alpha: f64,
+) -> HomogenisedCalibration {
+    let lambda = radius.lambda();
+    let k = std::f64::consts::PI * lambda * lambda / 4.0;
+    let ratio = |a: f64| (2.0 + k * a) / (1.0 + a);
+    let target = scene.material.youngs_modulus_pa;
+    HomogenisedCalibration {
+        parallel_radius: radius,
+        k,
+        // (2 + k a) = (1 + a)  =>  a = 1 / (1 - k), for k < 1.
+        alpha_for_e_x_equal_e: (k < 1.0).then(|| 1.0 / (1.0 - k)),
+        scene_alpha,
+        e_x_over_e_at_scene_alpha: ratio(scene_alpha),
+        input_modulus_for_target_pa: target / ratio(scene_alpha),
+        target_modulus_pa: target,
+    }
 }
 
 #[cfg(test)]
