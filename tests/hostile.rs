@@ -568,3 +568,312 @@ fn an_unknown_engine_is_refused_with_the_registered_names() {
         );
     }
 }
+
+// ---- Issue 32: limits, stopped runs, a static failure run, messages -------------------------
+
+/// The hidden siblings an `--out` named `out` has in `dir`: staging and set-aside copies.
+fn siblings(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(".out."))
+        .collect();
+    v.sort();
+    v
+}
+
+/// Runs `cmd` with its address space limited to `bytes` (`ulimit -v`), as a user's shell would.
+fn with_address_space_limit(cmd: &mut Command, bytes: u64) -> Output {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: the closure only calls setrlimit, which is async-signal-safe, on its own struct.
+    unsafe {
+        cmd.pre_exec(move || {
+            let lim = libc::rlimit {
+                rlim_cur: bytes,
+                rlim_max: bytes,
+            };
+            if libc::setrlimit(libc::RLIMIT_AS, &lim) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    cmd.output().expect("bbr-dem runs")
+}
+
+/// Under `ulimit -v` a scene whose Model cannot fit in the address space left is refused before
+/// anything is allocated, naming the limit: not `memory allocation of ... failed` and an abort.
+/// The Model of 1000 x 100 x 50 balls with face diagonals holds 5e6 particles (72 B) and 4.4e7
+/// bonds (64 B each, and the lattice's 24-byte pair list beside them while it is built): about
+/// 4.5 GB, more than the 3 GB the limit allows.
+#[test]
+fn a_scene_beyond_the_address_space_limit_is_refused_naming_the_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_scene(dir.path(), "big.toml", "big", [1000, 100, 50], "0.98");
+    let out = dir.path().join("out");
+    let started = std::time::Instant::now();
+    let o = with_address_space_limit(
+        bin().args(["run", s(&scene), "--no-fields", "--out", s(&out)]),
+        3_000_000 * 1024,
+    );
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("ulimit -v") && e.contains("lattice.nx") && e.contains("GB"),
+        "{e}"
+    );
+    assert!(!e.contains("memory allocation"), "{e}");
+    assert!(
+        started.elapsed().as_secs_f64() < 30.0,
+        "refused only after work"
+    );
+    assert!(
+        siblings(dir.path()).is_empty(),
+        "{:?}",
+        siblings(dir.path())
+    );
+}
+
+/// A run stopped by SIGINT (native-explicit: no outside process, so the signal once had its
+/// default action) removes its staging directory and says so; the earlier run in --out stays.
+#[test]
+fn an_interrupted_native_run_leaves_no_staging_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_scene(dir.path(), "b.toml", "b", [40, 4, 4], "0.1");
+    let out = dir.path().join("out");
+    assert!(run(&["run", s(&scene), "--no-fields", "--out", s(&out)])
+        .status
+        .success());
+    // Undamped, it never converges: it runs until the signal.
+    let child = bin()
+        .args([
+            "run",
+            s(&scene),
+            "--engine",
+            "native-explicit",
+            "--no-fields",
+        ])
+        .args(["--set", "damping=none", "--set", "max_steps=1000000000"])
+        .args(["--out", s(&out)])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let until = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while siblings(dir.path()).is_empty() {
+        assert!(std::time::Instant::now() < until, "no staging directory");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    // SAFETY: kill on our own child's pid.
+    unsafe {
+        libc::kill(child.id() as i32, libc::SIGINT);
+    }
+    let o = child.wait_with_output().unwrap();
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(128 + libc::SIGINT), "{e}");
+    assert!(e.contains("removed the unfinished output"), "{e}");
+    assert!(
+        siblings(dir.path()).is_empty(),
+        "{:?}",
+        siblings(dir.path())
+    );
+    assert!(out.join("result.json").is_file(), "the earlier run is gone");
+}
+
+/// SIGTERM during an outside run (a fake LIGGGHTS that hangs): the engine's run directory is
+/// kept and named, the staging directory of --out is removed.
+#[test]
+fn an_interrupted_outside_run_keeps_its_run_directory_and_removes_the_staging() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_scene(dir.path(), "b.toml", "b", [6, 2, 2], "0.1");
+    let exe = dir.path().join("fake-liggghts");
+    std::fs::write(
+        &exe,
+        "#!/bin/sh\necho started > started.txt\nexec sleep 60\n",
+    )
+    .unwrap();
+    std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let runs = dir.path().join("tmp");
+    std::fs::create_dir(&runs).unwrap();
+    let child = bin()
+        .args(["run", s(&scene), "--engine", "liggghts", "--no-fields"])
+        .args(["--out", s(&dir.path().join("out"))])
+        .env(bbr_dem::engine::liggghts::EXECUTABLE_ENV, &exe)
+        .env("TMPDIR", &runs)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let until = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    loop {
+        let started = std::fs::read_dir(&runs)
+            .unwrap()
+            .flatten()
+            .any(|e| e.path().join("started.txt").is_file());
+        if started {
+            break;
+        }
+        assert!(std::time::Instant::now() < until, "the fake never started");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    // SAFETY: kill on our own child's pid.
+    unsafe {
+        libc::kill(child.id() as i32, libc::SIGTERM);
+    }
+    let o = child.wait_with_output().unwrap();
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(128 + libc::SIGTERM), "{e}");
+    assert!(e.contains("run directory kept"), "{e}");
+    assert!(
+        siblings(dir.path()).is_empty(),
+        "{:?}",
+        siblings(dir.path())
+    );
+}
+
+/// A run killed outright (SIGKILL: no handler, no drop) leaves its staging directory; the next
+/// run into the same --out removes it at its start and names it. Partial results a cross-check
+/// kept on purpose stay until a run into that --out completes.
+#[test]
+fn a_dead_runs_staging_directory_is_removed_by_the_next_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_scene(dir.path(), "b.toml", "b", [40, 4, 4], "0.1");
+    let out = dir.path().join("out");
+    let mut child = bin()
+        .args([
+            "run",
+            s(&scene),
+            "--engine",
+            "native-explicit",
+            "--no-fields",
+        ])
+        .args(["--set", "damping=none", "--set", "max_steps=1000000000"])
+        .args(["--out", s(&out)])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let until = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while siblings(dir.path()).is_empty() {
+        assert!(std::time::Instant::now() < until, "no staging directory");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let left = siblings(dir.path());
+    assert_eq!(left.len(), 1, "{left:?}");
+    // Partial results of another dead command, kept on purpose (as `crosscheck` keeps them).
+    let kept = dir.path().join(".out.partial-4000000");
+    std::fs::create_dir(&kept).unwrap();
+    std::fs::write(
+        kept.join(".bbr-dem-run"),
+        "bbr-dem crosscheck s.toml --out out\n",
+    )
+    .unwrap();
+    std::fs::write(kept.join(".bbr-dem-partial"), "").unwrap();
+    std::fs::write(kept.join("report.md"), "partial").unwrap();
+    // A failing run (its scene does not exist) starts, sweeps and stops.
+    let o = run(&["run", "no-such-scene.toml", "--out", s(&out)]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains(&left[0]), "{}", stderr(&o));
+    assert_eq!(siblings(dir.path()), [".out.partial-4000000"]);
+    // A run that completes removes the kept partial results too.
+    let o = run(&["run", s(&scene), "--no-fields", "--out", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("partial results"), "{}", stderr(&o));
+    assert!(
+        siblings(dir.path()).is_empty(),
+        "{:?}",
+        siblings(dir.path())
+    );
+}
+
+/// `fail` on a static load no bond can carry to its strength: the load is there whole from step
+/// 0, so no peak is reported; the final state is, and it is the static answer: the exact
+/// small-strain solve of the same beam (a second method) to 1e-4, far above the geometric
+/// effect at 0.01 N (deflection / span ~1e-6) and the run's residual tolerance, far below the
+/// dynamic overshoot a sudden load starts with (up to 2x).
+#[test]
+fn a_static_failure_run_that_breaks_nothing_reports_its_final_state() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = scene_text("static", [20, 3, 3], "0.01") + "[strength]\ncontact_normal_n = 100.0\n";
+    let scene = dir.path().join("static.toml");
+    std::fs::write(&scene, &text).unwrap();
+    let out = dir.path().join("out");
+    let o = run(&["fail", s(&scene), "--quiet", "--out", s(&out)]);
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert_eq!(o.status.code(), Some(0), "{}{stdout}", stderr(&o));
+    assert!(
+        !stdout.contains("peak load") && stdout.contains("no peak to find"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("no bond broke"), "{stdout}");
+    let f = json(&out.join("failure.json"));
+    assert!(f.get("peak").is_none(), "{f}");
+    let final_m = f["final_state"]["deflection_m"].as_f64().unwrap();
+    assert_eq!(f["final_state"]["converged"], true);
+    let csv = std::fs::read_to_string(out.join("load_deflection.csv")).unwrap();
+    let last: Vec<&str> = csv.lines().last().unwrap().split(',').collect();
+    assert_eq!(last[4].parse::<f64>().unwrap(), final_m, "{csv}");
+    let s1 = bbr_dem::model::spec::Scene::from_toml(&scene_text("static", [20, 3, 3], "0.01"), "s")
+        .unwrap();
+    let m = bbr_dem::model::Model::from_scene(&s1).unwrap();
+    let exact = bbr_dem::measure::Measures::of(&m, &bbr_dem::solver::implicit::solve(&m).unwrap())
+        .deflection_m;
+    assert!(
+        (final_m / exact - 1.0).abs() < 1e-4,
+        "final {final_m:e} m vs exact {exact:e} m"
+    );
+}
+
+/// Messages that name the right thing: a file that is not TOML, an empty `--set` key, an
+/// unknown engine under `not_applicable`, a semicolon-separated data file, a fit of too few
+/// points.
+#[test]
+fn messages_name_what_is_wrong() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let out = d.join("out");
+    // A CSV given as a scene.
+    let csv = d.join("data.csv");
+    std::fs::write(&csv, "Time (s),Stiffness (MPa)\n8,300\n15,250\n").unwrap();
+    let e = stderr(&run(&["run", s(&csv), "--out", s(&out)]));
+    assert!(e.contains("not a TOML file") && e.contains("line 1"), "{e}");
+    assert!(!e.contains("field `=`"), "{e}");
+    // --set =5.
+    let scene = write_scene(d, "b.toml", "b", [12, 2, 2], "0.1");
+    let o = run(&[
+        "run",
+        s(&scene),
+        "--engine",
+        "native-explicit",
+        "--set",
+        "=5",
+        "--out",
+        s(&out),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("key is empty"), "{}", stderr(&o));
+    // not_applicable = { pfc = ... }.
+    let text = suite_text(&[(
+        "a",
+        r#"["native-implicit", "native-explicit"]"#,
+        "tolerance = { deflection = 1e-3 }\nnot_applicable = { pfc = \"not installed\" }",
+    )]);
+    let e = Suite::from_toml(&text, "s.toml", d).unwrap_err();
+    assert_eq!(e.field(), Some("case[0].not_applicable"), "{e}");
+    assert!(e.to_string().contains("pfc"), "{e}");
+    // A semicolon-separated export.
+    let semi = d.join("semi.csv");
+    std::fs::write(&semi, "Time (s);Stiffness (MPa)\n8;300\n15;250\n30;200\n").unwrap();
+    let e = stderr(&run(&["fit", s(&semi), "--out", s(&out)]));
+    assert!(e.contains("separated by `;`"), "{e}");
+    assert!(!e.contains("time unit"), "{e}");
+    // Three points, too few for gm5: the error names the file.
+    let three = d.join("three.csv");
+    std::fs::write(&three, "Time (s),Stiffness (MPa)\n8,300\n15,250\n30,200\n").unwrap();
+    let e = stderr(&run(&["fit", s(&three), "--out", s(&out)]));
+    assert!(e.contains(s(&three)) && e.contains("too few"), "{e}");
+    assert!(!e.contains("data: field"), "{e}");
+    assert!(!out.exists());
+}
