@@ -1,6 +1,12 @@
 //! The failure path against YADE's CohFrict with fragile cohesion: the same beam driven down at
 //! midspan, the first bond to break, the step and the load at which it breaks. Runs with
-//! `cargo test --release --features crosscheck --test failure_crosscheck` (about a minute each).
+//! `cargo test --features crosscheck --test failure_crosscheck` (under half a minute each).
+//!
+//! Both codes integrate the same beam with the same time step from the same start, so the first
+//! break is resolved to the step: the break steps may differ by one (a bond that reaches its
+//! strength within round-off of a step boundary), and the loads at the break by less than the
+//! load one step adds (the slope of bbr-dem's own curve just before the break), or the step
+//! agreement says nothing. Each run prints both.
 #![cfg(feature = "crosscheck")]
 
 use bbr_dem::engine::yade::failure as yade_failure;
@@ -52,11 +58,27 @@ fn compare(scene: &str) {
         yade_bonds.iter().any(|k| ours_at_step.contains(k)),
         "YADE broke {yade_bonds:?}, bbr-dem {ours_at_step:?}"
     );
-    let steps = (y.step as f64 - b.step as f64).abs() / b.step as f64;
-    assert!(steps < 0.01, "step {} vs {}", y.step, b.step);
     assert!(
-        (y.load_n / b.load_n - 1.0).abs() < 0.01,
-        "load {} vs {}",
+        y.step.abs_diff(b.step) <= 1,
+        "step {} vs {}: more than one step apart",
+        y.step,
+        b.step
+    );
+    // The load one step adds just before the break, from the last two points of bbr-dem's
+    // curve up to it (the break step's point is always kept).
+    let before: Vec<_> = ours.curve.iter().filter(|c| c.step <= b.step).collect();
+    let (p1, p2) = (before[before.len() - 2], before[before.len() - 1]);
+    let per_step_n = (p2.load_n - p1.load_n) / (p2.step - p1.step) as f64;
+    let gap_n = (y.load_n - b.load_n).abs();
+    eprintln!(
+        "{scene}: load gap {gap_n:.3e} N ({:.2e} relative), one step adds {per_step_n:.3e} N \
+         ({:.2e})",
+        gap_n / b.load_n,
+        per_step_n / b.load_n
+    );
+    assert!(
+        per_step_n > 0.0 && gap_n < per_step_n,
+        "load {} vs {} N: {gap_n:e} N apart, one step adds {per_step_n:e} N",
         y.load_n,
         b.load_n
     );

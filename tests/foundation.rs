@@ -285,14 +285,13 @@ fn the_cli_writes_the_documented_files() {
         assert!(json.get(key).is_some(), "result.json lacks {key}");
     }
     assert_eq!(json["particles"], 800);
-    // Eq. 14 applied to the reported deflection.
-    let t = &json["theory"];
-    let s = json["load_n"].as_f64().unwrap() * t["span_m"].as_f64().unwrap().powi(3)
-        / (4.0
-            * t["width_m"].as_f64().unwrap()
-            * t["height_m"].as_f64().unwrap().powi(3)
-            * json["deflection_m"].as_f64().unwrap());
-    assert!((s / json["stiffness_eq14_pa"].as_f64().unwrap() - 1.0).abs() < 1e-12);
+    // Eq. 14 on the reported deflection, with small_parallel.toml's dimensions by hand (40 x 5
+    // x 4 balls of d = 0.5 mm): l = 39 d = 0.0195 m between the support columns, b = 5 d =
+    // 0.0025 m, h = 4 d = 0.002 m, P = 0.1 N: S delta = P l^3 / (4 b h^3) = 0.1 x 7.414875e-6 /
+    // (4 x 0.0025 x 8e-9) = 9268.59375 Pa m.
+    let s_delta =
+        json["stiffness_eq14_pa"].as_f64().unwrap() * json["deflection_m"].as_f64().unwrap();
+    assert!((s_delta / 9268.59375 - 1.0).abs() < 1e-12, "{s_delta}");
 }
 
 #[test]

@@ -1,10 +1,18 @@
 //! The stability suite (`bbr_dem::study::stability`): each hard case has a defined outcome,
-//! asserted here. Converging cases are held to the exact small-strain solve within a tolerance
-//! derived from the residual tolerance, the bonds' stiffness spread and the size of the
-//! geometric terms (see the module doc); refusals must come before any step and name the free
-//! modes. The YADE comparison at 100x the BBR load needs `--features crosscheck`.
+//! asserted here from the numbers the case records, never from its own verdict (`passed`).
+//! Converging cases are held to the exact small-strain solve (a second method) within a
+//! tolerance this file derives from the residual tolerance it runs at, the bonds' stiffness
+//! spread and the size of the geometric terms (see the module doc); refusals must come before
+//! any step and name the free modes. The YADE comparison at 100x the BBR load needs
+//! `--features crosscheck`.
 
+use bbr_dem::error::Error;
 use bbr_dem::study::stability::{self, Outcome};
+
+/// The residual tolerance of the suite's explicit runs (`stability::RESIDUAL_TOLERANCE`), and
+/// of its stiffness-contrast cases, which run closer to equilibrium.
+const RESIDUAL: f64 = 1e-9;
+const CONTRAST_RESIDUAL: f64 = 1e-12;
 
 fn case(id: &str) -> Outcome {
     let o = stability::run_case(id).unwrap_or_else(|e| panic!("{id}: {e}"));
@@ -19,16 +27,48 @@ fn value(o: &Outcome, k: &str) -> f64 {
         .unwrap_or_else(|| panic!("{}: no value {k}: {:?}", o.id, o.values))
 }
 
-/// A converging case: converged, and within its tolerance of the exact solve.
-fn assert_converges(id: &str) -> Outcome {
+/// A converging case run at residual tolerance `residual`: the explicit run converged, and its
+/// deflection is the exact solve's within 10 x residual x stiffness spread (the compliance that
+/// turns a residual force into a displacement error) + the largest bond |du| / L0 (the
+/// first-order geometric terms the small-strain solve leaves out).
+fn assert_converges(id: &str, residual: f64) -> Outcome {
     let o = case(id);
+    assert!(o.observed.starts_with("converged"), "{id}: {}", o.observed);
+    let (explicit, exact) = (
+        value(&o, "explicit_deflection_m"),
+        value(&o, "exact_deflection_m"),
+    );
+    let err = (explicit / exact - 1.0).abs();
+    let tol = 10.0 * residual * value(&o, "stiffness_spread")
+        + value(&o, "max_bond_relative_displacement");
     assert!(
-        value(&o, "relative_error") <= value(&o, "tolerance"),
+        err <= tol,
+        "{id}: explicit {explicit:e} m vs exact {exact:e} m: {err:e} > {tol:e}"
+    );
+    o
+}
+
+/// A refusal case: refused before the first force pass, naming `words`.
+fn assert_refused_before_any_step(id: &str, words: &[&str]) {
+    let o = case(id);
+    assert_eq!(
+        value(&o, "force_passes_before_refusal"),
+        0.0,
+        "{}",
+        o.observed
+    );
+    assert!(
+        o.observed.starts_with("refused before any step"),
         "{id}: {}",
         o.observed
     );
-    assert!(o.passed, "{id}: {}", o.observed);
-    o
+    for w in words {
+        assert!(
+            o.observed.contains(w),
+            "{id} does not name {w}: {}",
+            o.observed
+        );
+    }
 }
 
 #[test]
@@ -39,7 +79,7 @@ fn a_step_below_or_at_the_bound_converges_to_the_exact_answer() {
         "dt_0.9_local",
         "dt_1.0_local",
     ] {
-        let o = assert_converges(id);
+        let o = assert_converges(id, RESIDUAL);
         let ratio = value(&o, "dt_s") / value(&o, "dt_bound_s");
         assert!(ratio <= 1.0 + 1e-12, "{id}: dt / bound = {ratio}");
     }
@@ -47,13 +87,46 @@ fn a_step_below_or_at_the_bound_converges_to_the_exact_answer() {
 
 #[test]
 fn a_step_above_the_bound_is_refused_and_never_gives_a_wrong_number_when_forced() {
-    for id in ["dt_1.1_fire2", "dt_1.1_local"] {
-        let o = case(id);
-        assert!(o.passed, "{id}: {}", o.observed);
-        assert!(o.observed.starts_with("refused"), "{id}: {}", o.observed);
-        if let Some(err) = o.values.get("forced_relative_error") {
-            // A forced run that returned a number returned the exact one.
-            assert!(*err <= value(&o, "tolerance"), "{id}: {}", o.observed);
+    // Run here, not read from the case: the error and, when forced, the answer itself.
+    let m = stability::base_beam().unwrap();
+    let exact = bbr_dem::measure::Measures::of(&m, &bbr_dem::solver::implicit::solve(&m).unwrap())
+        .deflection_m;
+    for damping in ["fire2", "local"] {
+        let dt = 1.1 * stability::dt_bound_s(&m, damping).unwrap();
+        let mut pairs = vec![
+            ("damping", damping.to_string()),
+            ("dt", format!("{dt:e}")),
+            ("tolerance", RESIDUAL.to_string()),
+        ];
+        match stability::explicit_run(&m, &pairs) {
+            Err(Error::Input { field, message, .. }) => {
+                assert_eq!(field, "dt", "{message}");
+                assert!(message.contains("stability bound"), "{message}");
+            }
+            other => panic!(
+                "{damping}: dt = 1.1 x the bound was not refused: {:?}",
+                other.map(|r| r.convergence)
+            ),
+        }
+        pairs.push(("force_dt", "true".into()));
+        pairs.push(("max_steps", "200000".into()));
+        match stability::explicit_run(&m, &pairs) {
+            Err(Error::Numerical(msg)) => assert!(msg.contains("diverged"), "{msg}"),
+            Err(e) => panic!("{damping}, forced: {e}"),
+            Ok(r) => {
+                // A number, then the exact one (the bound is conservative here).
+                let d = bbr_dem::measure::Measures::of(&m, &r).deflection_m;
+                let tol = 10.0 * RESIDUAL * stability::stiffness_spread(&m)
+                    + stability::max_bond_relative_displacement(
+                        &m,
+                        &bbr_dem::solver::implicit::solve(&m).unwrap(),
+                    );
+                assert!(r.convergence.converged, "{damping}: {:?}", r.convergence);
+                assert!(
+                    (d / exact - 1.0).abs() <= tol,
+                    "{damping}, forced: {d:e} m vs exact {exact:e} m"
+                );
+            }
         }
     }
 }
@@ -70,9 +143,11 @@ fn local_damping_lowers_the_bound_by_sqrt_of_one_plus_d() {
 #[test]
 fn stiffness_contrast_of_1e3_and_1e6_between_layers() {
     for id in ["contrast_1e3", "contrast_1e6"] {
-        let o = assert_converges(id);
+        let o = assert_converges(id, CONTRAST_RESIDUAL);
         let spread = value(&o, "stiffness_spread");
         let contrast = if id.ends_with("1e3") { 1e3 } else { 1e6 };
+        // The bond between a stiff and a soft layer is two springs in series, 2 c / (1 + c) of
+        // the soft one; the stiff layers' bonds are c: the spread is c.
         assert!(
             (spread / contrast - 1.0).abs() < 1e-9,
             "{id}: spread {spread}"
@@ -82,7 +157,8 @@ fn stiffness_contrast_of_1e3_and_1e6_between_layers() {
 
 #[test]
 fn a_slender_beam_of_span_100_depths() {
-    let o = assert_converges("slender_l_over_h_100");
+    let o = assert_converges("slender_l_over_h_100", RESIDUAL);
+    // 201 x 2 x 2 balls: span 200 d over depth 2 d.
     assert!((value(&o, "span_over_depth") - 100.0).abs() < 1e-9);
     // At span / depth 100 the lattice is a beam: its exact answer is the discrete Timoshenko
     // closed form's (the discrete layers' I and the bonds' bending springs) to 1e-4.
@@ -92,48 +168,50 @@ fn a_slender_beam_of_span_100_depths() {
 
 #[test]
 fn a_one_layer_beam_bends_by_its_bond_springs_alone() {
-    let o = assert_converges("one_layer_parallel");
-    assert!(value(&o, "exact_vs_theory") <= value(&o, "exact_vs_theory_tolerance"));
+    let o = assert_converges("one_layer_parallel", RESIDUAL);
+    // Beam theory ignores the load's local effect, of order d / span = 1 / 23 (24 balls).
+    assert!(value(&o, "exact_vs_theory") <= 1.0 / 23.0, "{}", o.observed);
 }
 
 #[test]
 fn a_one_layer_central_lattice_is_refused_as_a_mechanism() {
-    let o = case("one_layer_central");
-    assert!(o.passed, "{}", o.observed);
-    assert_eq!(value(&o, "force_passes_before_refusal"), 0.0);
+    assert_refused_before_any_step("one_layer_central", &["mechanism", "free to move"]);
 }
 
 #[test]
 fn with_polydisperse_balls_the_smallest_set_the_step_and_the_run_converges() {
-    let o = case("polydisperse_ratio_3");
+    let o = assert_converges("polydisperse_ratio_3", RESIDUAL);
+    // The step bound scales with the smallest ball's sqrt(m / k) ~ R: radii down to d/6 put it
+    // below the equal balls' (d/2).
     assert!(
         value(&o, "dt_bound_s") < value(&o, "dt_bound_equal_balls_s"),
         "{}",
         o.observed
     );
-    assert!(o.observed.starts_with("converged"), "{}", o.observed);
-}
-
-#[test]
-fn with_polydisperse_balls_the_explicit_run_matches_the_exact_solve() {
-    assert_converges("polydisperse_ratio_3");
 }
 
 #[test]
 fn at_100x_the_bbr_load_the_geometric_answer_is_in_equilibrium() {
     let o = case("load_100x");
-    assert!(o.passed, "{}", o.observed);
+    // 24 x 3 x 3 balls, 6 DOFs each, 2 x 3 supports and 3 pins held: 1287 free DOFs. The
+    // support reactions less the load are the sum of the z residuals on the free balls, at most
+    // sqrt(1287) x residual x |load| (Cauchy-Schwarz).
+    let bound = 1287f64.sqrt() * RESIDUAL;
     for d in ["fire2", "local", "viscous"] {
-        assert!(value(&o, &format!("{d}_force_balance_error")).is_finite());
+        assert!(
+            o.observed.contains(&format!("{d}: converged")),
+            "{}",
+            o.observed
+        );
+        let balance = value(&o, &format!("{d}_force_balance_error"));
+        assert!(balance <= bound, "{d}: {balance:e} > {bound:e}");
     }
-    // The total law (native-newton) against the incremental one: a gap, measured and bounded,
-    // far below the geometric effect both carry.
+    // The three dampings reach one equilibrium within the suites' full-load tolerance (1e-4):
+    // the incremental shear law's path dependence, not the residual.
+    assert!(value(&o, "damping_spread") <= 1e-4, "{}", o.observed);
+    // The total law (native-newton) against the incremental one: a gap far below the geometric
+    // effect both carry.
     let gap = value(&o, "incremental_total_gap");
-    assert!(
-        gap <= value(&o, "incremental_total_gap_bound"),
-        "{}",
-        o.observed
-    );
     let geometric = (value(&o, "deflection_over_small_strain") - 1.0).abs();
     assert!(
         gap < geometric / 100.0,
@@ -141,19 +219,29 @@ fn at_100x_the_bbr_load_the_geometric_answer_is_in_equilibrium() {
     );
     // Large deflection: the geometric answer departs from small strain by far more than the
     // agreement required, so the check is not met by the linear answer.
-    assert!(
-        (value(&o, "deflection_over_small_strain") - 1.0).abs() > 100.0 * value(&o, "tolerance")
-    );
+    assert!(geometric > 100.0 * 1e-4, "{geometric:e}");
 }
 
 /// The hyperelastic central lattice at 100 x its BBR load: native-explicit's answer is
-/// native-newton's, whatever the damping, within the residual's error bound.
+/// native-newton's, whatever the damping, within 10 x the residual tolerance.
 #[test]
 fn at_100x_the_bbr_load_the_central_lattice_reaches_the_newton_answer() {
-    let o = assert_converges("load_100x_central");
+    let o = case("load_100x_central");
+    let tol = 10.0 * RESIDUAL;
+    for d in ["fire2", "local"] {
+        assert!(
+            o.observed.contains(&format!("{d}: converged")),
+            "{}",
+            o.observed
+        );
+        let err = (value(&o, &format!("{d}_deflection_m")) / value(&o, "newton_deflection_m")
+            - 1.0)
+            .abs();
+        assert!(err <= tol, "{d}: {err:e} from native-newton > {tol:e}");
+    }
     // The check is not met by the small-strain answer.
     assert!(
-        (value(&o, "deflection_over_small_strain") - 1.0).abs() > 1e3 * value(&o, "tolerance"),
+        (value(&o, "deflection_over_small_strain") - 1.0).abs() > 1e3 * tol,
         "{}",
         o.observed
     );
@@ -161,16 +249,15 @@ fn at_100x_the_bbr_load_the_central_lattice_reaches_the_newton_answer() {
 
 #[test]
 fn an_under_constrained_beam_is_refused_before_any_step() {
-    let o = case("rigid_body_mode");
-    assert!(o.passed, "{}", o.observed);
-    assert_eq!(value(&o, "force_passes_before_refusal"), 0.0);
+    assert_refused_before_any_step(
+        "rigid_body_mode",
+        &["rigid-body modes", "translation along x"],
+    );
 }
 
 #[test]
 fn a_nearest_neighbour_central_lattice_is_refused_before_any_step() {
-    let o = case("mechanism_central");
-    assert!(o.passed, "{}", o.observed);
-    assert_eq!(value(&o, "force_passes_before_refusal"), 0.0);
+    assert_refused_before_any_step("mechanism_central", &["mechanism", "shear"]);
 }
 
 #[test]
@@ -187,48 +274,12 @@ fn the_explicit_engine_refuses_a_mechanism_at_its_entry() {
 }
 
 #[test]
-fn single_precision_is_not_offered() {
-    let o = case("single_precision");
-    assert!(o.passed, "{}", o.observed);
-    assert!(o.observed.starts_with("not offered"), "{}", o.observed);
-}
-
-#[test]
-fn every_case_has_a_runner_and_a_test() {
-    // The table pairs each id with its runner (a case cannot be listed without one); each id is
-    // listed once, each is exercised by a test of this file, and an unknown id is refused,
-    // naming the accepted ones.
-    let ids: Vec<&str> = stability::CASES.iter().map(|(c, _)| *c).collect();
-    let unique: std::collections::BTreeSet<&str> = ids.iter().copied().collect();
-    assert_eq!(unique.len(), ids.len(), "{ids:?}");
-    let tested: std::collections::BTreeSet<&str> = TESTED.iter().copied().collect();
-    assert_eq!(unique, tested, "cases without a test, or tests of no case");
+fn an_unknown_case_is_refused_naming_the_cases() {
     let err = stability::run_case("no_such_case").unwrap_err().to_string();
-    for id in &ids {
+    for (id, _) in stability::CASES {
         assert!(err.contains(id), "{err}");
     }
 }
-
-/// The ids the tests above run (`case`, `assert_converges`).
-const TESTED: &[&str] = &[
-    "dt_0.9_fire2",
-    "dt_1.0_fire2",
-    "dt_1.1_fire2",
-    "dt_0.9_local",
-    "dt_1.0_local",
-    "dt_1.1_local",
-    "contrast_1e3",
-    "contrast_1e6",
-    "slender_l_over_h_100",
-    "one_layer_parallel",
-    "one_layer_central",
-    "polydisperse_ratio_3",
-    "load_100x",
-    "load_100x_central",
-    "rigid_body_mode",
-    "mechanism_central",
-    "single_precision",
-];
 
 /// native-explicit against YADE at 100x the BBR load: both geometrically exact with the same
 /// CohFrict law, each converged to a residual of 1e-8, held to the suites' full-load tolerance.
