@@ -1,7 +1,9 @@
 //! Scene values the solvers cannot work with are refused by the scene check, naming the field
 //! and the accepted range, before any work: moduli, spacings, densities and layer factors so
 //! small that the numbers underflow; sizes that round to no balls or to too many; a beam one ball
-//! wide; a beam too large for the machine's memory.
+//! wide; a beam too large for the memory this process can get (the least of the machine's free
+//! memory, `ulimit -v` and its control group's limit: `model::budget`; tests/hostile.rs runs one
+//! under `ulimit -v`).
 
 use bbr_dem::model::spec::Scene;
 use bbr_dem::model::Model;
@@ -70,9 +72,10 @@ fn a_beam_one_ball_wide_is_refused_naming_ny() {
 
 #[test]
 fn an_exact_solve_larger_than_the_free_memory_is_refused_before_it_starts() {
-    // A parallel-bond beam whose full model's factor is estimated at twice the memory free now
-    // (the estimate is 15 n^(4/3) nonzeros of 10 bytes for n DOFs, 6 per ball): refused before
-    // the ordering, while its Model (a few hundred thousand balls) is cheap to build.
+    // A parallel-bond beam whose full model's factor is estimated at twice the memory this
+    // process can get (the estimate is 15 n^(4/3) nonzeros of 10 bytes for n DOFs, 6 per
+    // ball): refused before the ordering, while its Model (a few hundred thousand balls) is
+    // cheap to build.
     let free = bbr_dem::model::budget::available_bytes().expect("/proc/meminfo on Linux");
     let dofs = (2.0 * free / 10.0 / 15.0).powf(0.75);
     let nx = (dofs / 6.0 / (25.0 * 13.0)).ceil() as usize;
