@@ -31,6 +31,42 @@ use crate::result::{Convergence, Kinematics, RunResult, Timer};
 use crate::solver::implicit::{load_forces, Factored};
 use rayon::prelude::*;
 
+/// A parallel-bond law the path solver equilibrates: the bond's force and moments at the end of
+/// an increment from its ends at the start and end and the state it carried (its shear force;
+/// unused by a law without state). Central springs are the solver's own (no state).
+pub trait PathLaw: Sync {
+    /// Its name in result.json.
+    fn describe(&self) -> &'static str;
+    /// Whether the answer depends on the path (a state carried between increments): then the
+    /// path is solved at several increment sizes and extrapolated; without state one level of
+    /// `first_increments` increments is the exact answer.
+    fn stateful(&self) -> bool;
+    fn bond(&self, c: &IncrementalConst, start: [End; 2], end: [End; 2], shear: [f64; 3])
+        -> IncrementalOut;
+}
+
+/// The incremental parallel bond (`incremental_law`): native-explicit's and YADE's.
+pub struct Incremental;
+
+impl PathLaw for Incremental {
+    fn describe(&self) -> &'static str {
+        "incremental parallel bond (native-explicit's and YADE's): shear carried with the bond, \
+         on its quasi-static path (solver::newton::incremental)"
+    }
+    fn stateful(&self) -> bool {
+        true
+    }
+    fn bond(
+        &self,
+        c: &IncrementalConst,
+        start: [End; 2],
+        end: [End; 2],
+        shear: [f64; 3],
+    ) -> IncrementalOut {
+        incremental_bond(c, start, end, shear)
+    }
+}
+
 /// How the path is solved.
 #[derive(Debug, Clone, Copy)]
 pub struct Settings {
@@ -87,6 +123,17 @@ pub struct PathReport {
 
 /// The quasi-static answer of `model` under the incremental law, as a RunResult of `engine`.
 pub fn solve(model: &Model, settings: &Settings, engine: &str) -> Result<RunResult> {
+    solve_law(model, settings, engine, &Incremental)
+}
+
+/// The quasi-static answer of `model` under the parallel-bond law `law` (the central lattice's
+/// springs on the central model), as a RunResult of `engine`.
+pub fn solve_law(
+    model: &Model,
+    settings: &Settings,
+    engine: &str,
+    law: &dyn PathLaw,
+) -> Result<RunResult> {
     let check = |ok: bool, field: &str, why: &str| {
         if ok {
             Ok(())
@@ -114,9 +161,10 @@ pub fn solve(model: &Model, settings: &Settings, engine: &str) -> Result<RunResu
     let mut iteration = IterationMatrix::new(&factored);
     let mut n_inc = settings.first_increments;
     // The law has no state on the central lattice: every level is the same total solve.
-    let stateful = model.bond_model == BondModel::ParallelBond;
+    let stateful = model.bond_model == BondModel::ParallelBond && law.stateful();
     let (report, x, forces, converged) = loop {
         let level = path(
+            law,
             model,
             &net,
             &consts,
@@ -163,10 +211,8 @@ pub fn solve(model: &Model, settings: &Settings, engine: &str) -> Result<RunResu
     );
     info.insert(
         "law".into(),
-        if stateful {
-            "incremental parallel bond (native-explicit's and YADE's): shear carried with the \
-             bond, on its quasi-static path (solver::newton::incremental)"
-                .into()
+        if model.bond_model == BondModel::ParallelBond {
+            law.describe().into()
         } else {
             "central spring k (|r| - L0)^2 / 2 (no state: the path does not matter)".into()
         },
@@ -263,7 +309,9 @@ fn deflection_of(model: &Model, factored: &Factored, x: &[f64]) -> f64 {
 /// The incremental law over one increment for every class: generalized forces and the bonds'
 /// new state (`End` pairs at the start `x0` and the end `x` of the increment). Central springs
 /// (3 DOFs per ball) have no state: their force is the total law's.
+#[allow(clippy::too_many_arguments)]
 fn evaluate(
+    law: &dyn PathLaw,
     net: &Network,
     consts: &[IncrementalConst],
     rotations: bool,
@@ -296,7 +344,7 @@ fn evaluate(
                 };
                 return (g, out);
             }
-            let out = incremental_bond(k, at(x0), end, shear0[c]);
+            let out = law.bond(k, at(x0), end, shear0[c]);
             (generalized_forces(end, &out), out)
         })
         .unzip()
@@ -339,7 +387,9 @@ impl IterationMatrix {
 }
 
 /// The path in `n_inc` equal load increments from the unloaded beam.
+#[allow(clippy::too_many_arguments)]
 fn path(
+    law: &dyn PathLaw,
     model: &Model,
     net: &Network,
     consts: &[IncrementalConst],
@@ -376,7 +426,7 @@ fn path(
         let mut last = f64::INFINITY;
         let mut slow = 0;
         for _ in 0..settings.max_iterations {
-            let (g, o) = evaluate(net, consts, rotations, &x0, &x, &shear0);
+            let (g, o) = evaluate(law, net, consts, rotations, &x0, &x, &shear0);
             let grad = net.assemble(&g, n);
             let r: Vec<f64> = (0..n).map(|k| lambda * full_load[k] - grad[k]).collect();
             residual = net.residual_norm(&r) / scale;
