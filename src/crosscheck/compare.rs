@@ -1,11 +1,12 @@
 //! Rows of the agreement report: engine against engine (or the exact solve), and engine against
 //! theory, each PASS, FAIL or INFO with the tolerance it was held to.
 
-use super::record::{theory_value, RunRecord, RunStatus};
+use super::record::{RunRecord, RunStatus};
 use super::reference::Reference;
-use super::suite::{Case, Regime, MEASURES, THEORY};
+use super::suite::{Case, Regime, TheoryCheck, MEASURES};
 use super::tolerance;
 use crate::measure::sensitivity::Sensitivity;
+use crate::measure::Measure;
 use crate::result::Kinematics;
 use crate::theory::Theory;
 use serde::{Deserialize, Serialize};
@@ -147,7 +148,7 @@ pub fn engine_rows(case: &Case, a: &RunRecord, b: &RunRecord, hold: &Hold) -> Ve
             Hold::Reference {
                 sensitivity, path, ..
             } => {
-                let typed = case.tolerance.get(*m).copied();
+                let typed = case.tolerance.get(&m).copied();
                 let path_part = path.map(|(total, quasi)| path_part(total, quasi, m));
                 let derived = tolerance::derived(case, *sensitivity, a, b, m, path_part);
                 let d = derived.as_ref().ok().map(|d| d.value);
@@ -191,7 +192,11 @@ pub fn engine_rows(case: &Case, a: &RunRecord, b: &RunRecord, hold: &Hold) -> Ve
 }
 
 /// The law's path-dependent part of measure `m`: (total - quasi-static) / quasi-static.
-fn path_part(total: Option<&RunRecord>, quasi: Option<&RunRecord>, m: &str) -> Result<f64, String> {
+fn path_part(
+    total: Option<&RunRecord>,
+    quasi: Option<&RunRecord>,
+    m: Measure,
+) -> Result<f64, String> {
     let value = |r: Option<&RunRecord>| {
         r.filter(|r| r.status == RunStatus::Ran && r.converged == Some(true))
             .and_then(|r| r.measure(m))
@@ -211,13 +216,14 @@ pub fn theory_rows(case: &Case, r: &RunRecord, theory: &Theory) -> Vec<Row> {
     if r.status != RunStatus::Ran {
         return Vec::new();
     }
-    THEORY
+    TheoryCheck::ALL
         .iter()
-        .filter_map(|name| {
-            let (measure, expected) = theory_value(theory, name)?;
+        .filter_map(|check| {
+            let (measure, expected) = check.value(theory);
             let value = r.measure(measure)?;
             let rel = (value - expected) / expected;
-            let tol = case.theory.get(*name).copied();
+            let tol = case.theory.get(check).copied();
+            let name = check.name();
             let verdict = match tol {
                 Some(t) if rel.abs() <= t => Verdict::Pass,
                 Some(_) => Verdict::Fail,

@@ -203,7 +203,7 @@ pub fn diff(old: &Report, new: &Report) -> Result<Diff> {
         };
         let (o, n) = (find(oc), find(nc));
         let measures: Vec<MeasureChange> = MEASURES
-            .iter()
+            .into_iter()
             .map(|m| {
                 let (ov, nv) = (
                     o.as_ref().and_then(|r| r.measure(m)),
@@ -213,8 +213,8 @@ pub fn diff(old: &Report, new: &Report) -> Result<Diff> {
                     (Some(a), Some(b)) => relative_change(a, b),
                     _ => None,
                 };
-                let tolerance =
-                    tolerance_of(nc, &engine, m).or_else(|| tolerance_of(oc, &engine, m));
+                let tolerance = tolerance_of(nc, &engine, m.name())
+                    .or_else(|| tolerance_of(oc, &engine, m.name()));
                 let drift = match (ov, nv, tolerance) {
                     (Some(a), Some(b), Some(t)) => {
                         rel.map_or(a != b, |d| d.abs() > DRIFT_SHARE * t)
@@ -377,7 +377,7 @@ pub fn markdown(d: &Diff) -> String {
         s.push('\n');
     }
     s.push_str("## Every case and engine\n\n| case | engine | status | ");
-    s.push_str(&MEASURES.join(" | "));
+    s.push_str(&MEASURES.map(|m| m.name()).join(" | "));
     s.push_str(" | steps | wall new/old | provenance changed |\n|");
     s.push_str(&"---|".repeat(MEASURES.len() + 6));
     s.push('\n');

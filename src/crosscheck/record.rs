@@ -1,9 +1,8 @@
 //! What one engine produced on one case, reduced to what the report needs.
 
-use crate::measure::Measures;
+use crate::measure::{Measure, Measures};
 use crate::model::Model;
 use crate::result::{Kinematics, Provenance, ResidualKind, RunResult};
-use crate::theory::Theory;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -143,29 +142,13 @@ impl RunRecord {
         }
     }
 
-    /// A measure by the name a tolerance uses.
-    pub fn measure(&self, name: &str) -> Option<f64> {
-        match name {
-            "deflection" => self.deflection_m,
-            "sigma11_bottom" => self.sigma11_bottom_pa,
-            "sigma11_top" => self.sigma11_top_pa,
-            "stiffness_eq14" => self.stiffness_eq14_pa,
-            _ => None,
+    /// A measure's value.
+    pub fn measure(&self, m: Measure) -> Option<f64> {
+        match m {
+            Measure::Deflection => self.deflection_m,
+            Measure::Sigma11Bottom => self.sigma11_bottom_pa,
+            Measure::Sigma11Top => self.sigma11_top_pa,
+            Measure::StiffnessEq14 => self.stiffness_eq14_pa,
         }
     }
-}
-
-/// The theory values a record is held against, by the names a suite uses.
-pub fn theory_value(t: &Theory, name: &str) -> Option<(&'static str, f64)> {
-    Some(match name {
-        "eq8" => ("sigma11_bottom", t.eq8_pa),
-        "eq8_discrete" => ("sigma11_bottom", t.eq8_discrete_pa),
-        "euler_bernoulli" => ("deflection", t.euler_bernoulli_m),
-        "timoshenko" => ("deflection", t.timoshenko_m),
-        "timoshenko_discrete" => ("deflection", t.timoshenko_discrete_m),
-        "discrete_deflection" => ("deflection", t.discrete.deflection_m),
-        "discrete_sigma11_bottom" => ("sigma11_bottom", t.discrete.sigma11_bottom_pa),
-        "discrete_sigma11_top" => ("sigma11_top", t.discrete.sigma11_top_pa),
-        _ => return None,
-    })
 }

@@ -18,7 +18,9 @@
 //! ```
 
 use crate::error::{Error, Result};
+use crate::measure::Measure;
 use crate::scene::{toml_error, Check};
+use crate::theory::Theory;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -27,24 +29,70 @@ use std::path::{Path, PathBuf};
 pub const SUITE_ENGINES: &[&str] = &crate::engine::ENGINE_NAMES;
 
 /// Measures a tolerance may name.
-pub const MEASURES: &[&str] = &[
-    "deflection",
-    "sigma11_bottom",
-    "sigma11_top",
-    "stiffness_eq14",
-];
+pub const MEASURES: [Measure; 4] = Measure::ALL;
 
-/// Theory comparisons a case may hold to a tolerance.
-pub const THEORY: &[&str] = &[
-    "eq8",
-    "eq8_discrete",
-    "euler_bernoulli",
-    "timoshenko",
-    "timoshenko_discrete",
-    "discrete_deflection",
-    "discrete_sigma11_bottom",
-    "discrete_sigma11_top",
-];
+/// A theory comparison a case may hold to a tolerance: one measure against one closed form of
+/// `theory::Theory`, by the name a suite uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TheoryCheck {
+    /// Eq. 8, 3 P l / (2 b h^2), against sigma11 of the bottom layer.
+    Eq8,
+    /// Eq. 8 x n/(n+1) x the bond-force share.
+    Eq8Discrete,
+    EulerBernoulli,
+    Timoshenko,
+    TimoshenkoDiscrete,
+    /// The discrete beam theory of the section (docs/BEAM_THEORY.md).
+    DiscreteDeflection,
+    DiscreteSigma11Bottom,
+    DiscreteSigma11Top,
+}
+
+impl TheoryCheck {
+    pub const ALL: [TheoryCheck; 8] = [
+        TheoryCheck::Eq8,
+        TheoryCheck::Eq8Discrete,
+        TheoryCheck::EulerBernoulli,
+        TheoryCheck::Timoshenko,
+        TheoryCheck::TimoshenkoDiscrete,
+        TheoryCheck::DiscreteDeflection,
+        TheoryCheck::DiscreteSigma11Bottom,
+        TheoryCheck::DiscreteSigma11Top,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            TheoryCheck::Eq8 => "eq8",
+            TheoryCheck::Eq8Discrete => "eq8_discrete",
+            TheoryCheck::EulerBernoulli => "euler_bernoulli",
+            TheoryCheck::Timoshenko => "timoshenko",
+            TheoryCheck::TimoshenkoDiscrete => "timoshenko_discrete",
+            TheoryCheck::DiscreteDeflection => "discrete_deflection",
+            TheoryCheck::DiscreteSigma11Bottom => "discrete_sigma11_bottom",
+            TheoryCheck::DiscreteSigma11Top => "discrete_sigma11_top",
+        }
+    }
+
+    pub fn parse(name: &str) -> Option<TheoryCheck> {
+        TheoryCheck::ALL.into_iter().find(|t| t.name() == name)
+    }
+
+    /// The measure it holds and the closed form's value.
+    pub fn value(self, t: &Theory) -> (Measure, f64) {
+        use TheoryCheck::*;
+        match self {
+            Eq8 => (Measure::Sigma11Bottom, t.eq8_pa),
+            Eq8Discrete => (Measure::Sigma11Bottom, t.eq8_discrete_pa),
+            EulerBernoulli => (Measure::Deflection, t.euler_bernoulli_m),
+            Timoshenko => (Measure::Deflection, t.timoshenko_m),
+            TimoshenkoDiscrete => (Measure::Deflection, t.timoshenko_discrete_m),
+            DiscreteDeflection => (Measure::Deflection, t.discrete.deflection_m),
+            DiscreteSigma11Bottom => (Measure::Sigma11Bottom, t.discrete.sigma11_bottom_pa),
+            DiscreteSigma11Top => (Measure::Sigma11Top, t.discrete.sigma11_top_pa),
+        }
+    }
+}
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -63,10 +111,11 @@ pub struct Case {
     pub regime: Regime,
     /// Factor on the scene's load (1 in the full regime).
     pub load_scale: f64,
-    /// Relative tolerance per measure for engine-vs-engine rows.
-    pub tolerance: BTreeMap<String, f64>,
+    /// Relative tolerance per measure for an engine held to its reference (typed: measures
+    /// without one get a derived tolerance).
+    pub tolerance: BTreeMap<Measure, f64>,
     /// Relative tolerance per theory comparison (rows without one are informational).
-    pub theory: BTreeMap<String, f64>,
+    pub theory: BTreeMap<TheoryCheck, f64>,
     /// Engines deliberately not run on this case, with the reason shown in the report.
     pub not_applicable: BTreeMap<String, String>,
     /// `--set` settings per engine.
@@ -261,25 +310,30 @@ impl Suite {
                 }
                 (Regime::Full, None) => 1.0,
             };
-            let tolerance = rc.tolerance.unwrap_or_default();
-            for (m, &t) in &tolerance {
-                if !MEASURES.contains(&m.as_str()) {
-                    return Err(c.err(
-                        &at(&format!("tolerance.{m}")),
-                        format!("unknown measure (accepted: {})", MEASURES.join(", ")),
-                    ));
-                }
-                c.positive(t, &at(&format!("tolerance.{m}")), 1.0, "(relative)")?;
+            let mut tolerance = BTreeMap::new();
+            for (m, t) in rc.tolerance.unwrap_or_default() {
+                let field = at(&format!("tolerance.{m}"));
+                let measure = Measure::parse(&m).ok_or_else(|| {
+                    c.err(
+                        &field,
+                        format!("unknown measure (accepted: {})", Measure::names()),
+                    )
+                })?;
+                tolerance.insert(measure, c.positive(t, &field, 1.0, "(relative)")?);
             }
-            let theory = rc.theory.unwrap_or_default();
-            for (m, &t) in &theory {
-                if !THEORY.contains(&m.as_str()) {
-                    return Err(c.err(
-                        &at(&format!("theory.{m}")),
-                        format!("unknown comparison (accepted: {})", THEORY.join(", ")),
-                    ));
-                }
-                c.positive(t, &at(&format!("theory.{m}")), 10.0, "(relative)")?;
+            let mut theory = BTreeMap::new();
+            for (m, t) in rc.theory.unwrap_or_default() {
+                let field = at(&format!("theory.{m}"));
+                let check = TheoryCheck::parse(&m).ok_or_else(|| {
+                    c.err(
+                        &field,
+                        format!(
+                            "unknown comparison (accepted: {})",
+                            TheoryCheck::ALL.map(TheoryCheck::name).join(", ")
+                        ),
+                    )
+                })?;
+                theory.insert(check, c.positive(t, &field, 10.0, "(relative)")?);
             }
             let mut settings = BTreeMap::new();
             for (engine, table) in rc.settings.unwrap_or_default() {

@@ -8,6 +8,7 @@ use super::provenance;
 use super::record::{RunRecord, RunStatus};
 use super::suite::Regime;
 use super::{CaseReport, Report};
+use crate::measure::Measure;
 
 /// One cell: plain, or emphasised (a FAIL, a failed run).
 #[derive(Debug, Clone, PartialEq)]
@@ -115,9 +116,9 @@ pub fn summary(c: &CaseReport) -> Option<(String, Table)> {
         l
     };
     for (label, measure, digits) in [
-        ("deflection (m)", "deflection", 7),
-        ("sigma11 bottom (Pa)", "sigma11_bottom", 6),
-        ("sigma11 top (Pa)", "sigma11_top", 6),
+        ("deflection (m)", Measure::Deflection, 7),
+        ("sigma11 bottom (Pa)", Measure::Sigma11Bottom, 6),
+        ("sigma11 top (Pa)", Measure::Sigma11Top, 6),
     ] {
         rows.push(line(label, &|r| sci(r.measure(measure), digits).into()));
         rows.push(line("  vs reference", &|r| {
@@ -147,7 +148,7 @@ pub fn summary(c: &CaseReport) -> Option<(String, Table)> {
 pub fn relative_to_reference(
     r: &RunRecord,
     reference: Option<&RunRecord>,
-    measure: &str,
+    measure: Measure,
 ) -> Option<(String, Option<f64>)> {
     let x = reference?;
     if x.engine == r.engine {

@@ -17,10 +17,11 @@
 //! of its own loading path, not the quasi-static one it is held to. Its tolerance adds a path
 //! term, [`PATH_SHARE`] of the law's path-dependent part on this beam: the distance between the
 //! quasi-static answer and the total law's path-independent one (native-incremental against
-//! native-newton, both run in the case). The share is measured, not derived: the default schemes
-//! of native-explicit and YADE (the load ramped over half a period of the first mode) end within
-//! 0.04 of that part of the quasi-static answer on the beam set of compare/beams.toml, and a
-//! sudden load ends 1-4 times it away (docs/SOLVERS.md).
+//! native-newton, both run in the case). The share is measured, not derived: native-explicit's
+//! default scheme (FIRE 2.0, the load ramped over half a period of the first mode) ends within
+//! 0.063 of that part from the quasi-static answer in sigma11 on the seven beams of
+//! compare/beams.toml (in deflection, where the part is small, within the convergence term), and
+//! a sudden load ends 1-4 times the part away (docs/SOLVERS.md).
 
 use super::record::RunRecord;
 use super::suite::{Case, Regime};
@@ -34,7 +35,7 @@ pub const SAFETY: f64 = 2.0;
 pub const ROUNDOFF: f64 = 1e-12;
 
 /// The share of the path-dependent part of the law a stepped path may leave (see the module).
-pub const PATH_SHARE: f64 = 0.1;
+pub const PATH_SHARE: f64 = 0.15;
 
 /// A typed tolerance this many times the derived one is flagged in the report.
 pub const LOOSE_FACTOR: f64 = 10.0;
@@ -93,7 +94,7 @@ pub fn derived(
     sensitivity: Option<&Sensitivity>,
     a: &RunRecord,
     b: &RunRecord,
-    measure: &str,
+    measure: crate::measure::Measure,
     path_part: Option<Result<f64, String>>,
 ) -> Result<Derived, String> {
     let s =

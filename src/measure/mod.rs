@@ -8,7 +8,55 @@ use crate::model::law::{self, BondForce};
 use crate::model::Model;
 use crate::result::RunResult;
 use crate::theory::Theory;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+
+/// A measure a suite holds to a tolerance, by the name it uses (`deflection`, `sigma11_bottom`,
+/// `sigma11_top`, `stiffness_eq14`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Measure {
+    /// Midspan deflection (m).
+    Deflection,
+    /// sigma11 of the bottom layer at midspan (Pa).
+    Sigma11Bottom,
+    /// sigma11 of the top layer at midspan (Pa).
+    Sigma11Top,
+    /// S of Eq. 14 from the deflection (Pa).
+    StiffnessEq14,
+}
+
+impl Measure {
+    pub const ALL: [Measure; 4] = [
+        Measure::Deflection,
+        Measure::Sigma11Bottom,
+        Measure::Sigma11Top,
+        Measure::StiffnessEq14,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Measure::Deflection => "deflection",
+            Measure::Sigma11Bottom => "sigma11_bottom",
+            Measure::Sigma11Top => "sigma11_top",
+            Measure::StiffnessEq14 => "stiffness_eq14",
+        }
+    }
+
+    pub fn parse(name: &str) -> Option<Measure> {
+        Measure::ALL.into_iter().find(|m| m.name() == name)
+    }
+
+    /// The names, for error messages.
+    pub fn names() -> String {
+        Measure::ALL.map(Measure::name).join(", ")
+    }
+}
+
+impl std::fmt::Display for Measure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
 
 #[derive(Debug, Clone, Serialize)]
 pub struct Measures {

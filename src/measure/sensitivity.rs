@@ -32,14 +32,14 @@ pub struct Sensitivity {
 }
 
 impl Sensitivity {
-    /// The bound of a measure by the name a suite's tolerance uses.
-    pub fn of_measure(&self, name: &str) -> Option<f64> {
-        match name {
-            "deflection" => self.deflection,
-            "sigma11_bottom" => self.sigma11_bottom,
-            "sigma11_top" => self.sigma11_top,
-            "stiffness_eq14" => self.stiffness_eq14,
-            _ => None,
+    /// The bound of a measure.
+    pub fn of_measure(&self, m: super::Measure) -> Option<f64> {
+        use super::Measure::*;
+        match m {
+            Deflection => self.deflection,
+            Sigma11Bottom => self.sigma11_bottom,
+            Sigma11Top => self.sigma11_top,
+            StiffnessEq14 => self.stiffness_eq14,
         }
     }
 
