@@ -60,7 +60,7 @@ fn main() {
                     ..Default::default()
                 };
                 let r = engine::run(&Liggghts::default(), &model, &opts).unwrap();
-                walls.push(r.info["liggghts_wall_s"].as_f64().unwrap());
+                walls.push(r.outside.as_ref().unwrap().process_wall_s);
                 last = Some(r);
             }
             let r = last.unwrap();
@@ -71,8 +71,8 @@ fn main() {
                 model.bonds.len(),
                 median(walls),
                 r.convergence.steps.unwrap(),
-                r.info["ns_per_bond_step"].as_f64().unwrap(),
-                r.info["last_relative_change"].as_f64().unwrap(),
+                r.outside.as_ref().unwrap().ns_per_bond_step.unwrap(),
+                r.outside.as_ref().unwrap().last_relative_change.unwrap(),
                 r.convergence.residual.unwrap(),
                 (m.deflection_m - exact.deflection_m) / exact.deflection_m,
                 (m.sigma11_bottom_pa - exact.sigma11_bottom_pa) / exact.sigma11_bottom_pa,

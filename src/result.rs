@@ -2,7 +2,9 @@
 //! reached. Measures are computed from this by the same Rust code for every engine.
 
 use crate::model::law::BondForce;
+use crate::model::symmetry::Reduction;
 use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
 
 /// Which kinematics produced the answer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -69,8 +71,17 @@ pub struct RunResult {
     pub convergence: Convergence,
     /// (phase, wall seconds), in the order the phases ran.
     pub timings_s: Vec<(String, f64)>,
-    /// Engine settings and statistics worth reporting (time step, damping, factor size, ...).
+    /// Engine settings and statistics worth reporting (time step, damping, factor size, ...):
+    /// shown in result.json, never read back by another layer (those read the typed fields).
     pub info: serde_json::Map<String, serde_json::Value>,
+    /// What was solved when it was less than the whole model (mirror planes, the plane problem's
+    /// row), or why the whole model was solved; None when nothing was tried.
+    #[serde(default)]
+    pub reduction: Option<Reduced>,
+    /// The run of an outside code (None for the native engines): how its loop stopped, its
+    /// run directory, its wall time and its own time per bond update.
+    #[serde(default)]
+    pub outside: Option<OutsideRun>,
     /// What produced the answer: the outside code's own version, its executable, threads and
     /// ranks (None for the native engines, whose provenance is bbr-dem's own).
     #[serde(default)]
@@ -95,7 +106,77 @@ pub struct Provenance {
     pub mpi_ranks: usize,
 }
 
+/// What an engine solved in place of the whole model, in words and counts.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Reduced {
+    /// The symmetry used (mirror planes, "rows across the width (plane problem)"); empty when
+    /// the whole model was solved.
+    pub planes: Vec<String>,
+    /// Balls solved for.
+    pub representatives: usize,
+    /// Bonds stepped, when the engine ran a smaller model than the one measured (the plane
+    /// problem's row); None: the model's own bonds.
+    pub bonds_stepped: Option<usize>,
+    /// Why a reduction was not used, or how it was.
+    pub notes: Vec<String>,
+}
+
+impl From<&Reduction> for Reduced {
+    fn from(r: &Reduction) -> Reduced {
+        Reduced {
+            planes: r.planes.clone(),
+            representatives: r.representatives,
+            bonds_stepped: None,
+            notes: r.notes.clone(),
+        }
+    }
+}
+
+/// How an outside code's own loop ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Stop {
+    /// Its convergence criterion was met.
+    Converged,
+    /// It ran out of steps (its `max_steps`) first.
+    MaxSteps,
+    /// Its residual stopped falling (a round-off floor), or its minimizer made no progress.
+    Stalled,
+}
+
+impl Stop {
+    /// The one place an outside code's stop decides convergence.
+    pub fn converged(self) -> bool {
+        self == Stop::Converged
+    }
+}
+
+/// The typed record of one outside code's run, for the layers that read it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OutsideRun {
+    /// How its loop ended.
+    pub stop: Stop,
+    /// The run directory, when it was kept after a success (`--keep`, or named by the caller;
+    /// a failure always keeps it and the error names it).
+    pub run_dir: Option<PathBuf>,
+    /// Wall time of its process, start to exit (s).
+    pub process_wall_s: f64,
+    /// The time limit it ran under (s).
+    pub time_limit_s: f64,
+    /// Its own time per bond (interaction) update, from its timers over its steps and bonds
+    /// (ns); None when it reported none.
+    pub ns_per_bond_step: Option<f64>,
+    /// Relative change of the deflection over its last chunk, for the codes whose stopping rule
+    /// reads it (LIGGGHTS, LAMMPS).
+    pub last_relative_change: Option<f64>,
+}
+
 impl RunResult {
+    /// The run directory kept after the run, if any.
+    pub fn run_dir(&self) -> Option<&std::path::Path> {
+        self.outside.as_ref().and_then(|o| o.run_dir.as_deref())
+    }
+
     pub fn total_time_s(&self) -> f64 {
         self.timings_s.iter().map(|(_, t)| t).sum()
     }

@@ -391,3 +391,44 @@ fn settings_are_validated_before_anything_runs() {
     assert!(err.contains("damping_ratio"), "{err}");
     assert!(!err.contains("run directory kept"), "{err}");
 }
+
+#[test]
+fn a_finished_run_names_the_code_that_produced_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("scene.toml");
+    std::fs::copy(fixtures().join("yade/three_balls/scene.toml"), &scene).unwrap();
+    let fakes = fixtures().join("esys");
+    let out = Command::new(env!("CARGO_BIN_EXE_bbr-dem"))
+        .arg("run")
+        .arg(&scene)
+        .args(["--engine", "esys", "--no-fields", "--out"])
+        .arg(dir.path().join("out"))
+        .env(esys::EXECUTABLE_ENV, fakes.join("fake_esysparticle"))
+        .env(esys::MPIRUN_ENV, fakes.join("fake_mpirun"))
+        .env("BBR_FAKE_ESYS_MODE", "ok")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/result.json")).unwrap())
+            .unwrap();
+    assert_eq!(r["convergence"]["steps"], 100);
+    let p = &r["provenance"];
+    assert_eq!(p["code"], "ESyS-Particle");
+    assert_eq!(p["version"], "2.3.5 (fake)");
+    assert_eq!(
+        p["executable"].as_str().map(PathBuf::from),
+        Some(fakes.join("fake_esysparticle"))
+    );
+    // One worker and its master: two ranks.
+    assert_eq!(p["mpi_ranks"], 2);
+    // ESyS's own time per bond update: relax_time_s 0.2 s over 100 steps x 2 bonds.
+    let ns = r["outside"]["ns_per_bond_step"].as_f64().unwrap();
+    assert!((ns / 1e6 - 1.0).abs() < 1e-12, "{ns}");
+    assert_eq!(r["outside"]["stop"], "converged");
+    // The soft supports' settlement (1e-8 m at both ends) is removed: the midspan deflection
+    // is the middle ball's 2e-6 m less that.
+    let d = r["deflection_m"].as_f64().unwrap();
+    assert!((d - 1.99e-6).abs() < 1e-18, "{d}");
+}

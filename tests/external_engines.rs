@@ -371,3 +371,173 @@ fn sigterm_during_a_yade_run_stops_its_group_and_names_the_kept_run_directory() 
     // The run directory sits in <test dir>/tmp/: remove the whole test dir.
     std::fs::remove_dir_all(run_dir.parent().unwrap().parent().unwrap()).unwrap();
 }
+
+// ---- every executable absolute; each run its own TMPDIR ------------------------------------------
+
+fn fixtures(code: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(code)
+}
+
+/// Copies `files` of tests/fixtures/`code` into `dir` (the fakes find their data beside them).
+fn copy_fixtures(code: &str, files: &[&str], dir: &Path) {
+    std::fs::create_dir_all(dir).unwrap();
+    for f in files {
+        let to = dir.join(f);
+        std::fs::copy(fixtures(code).join(f), &to).unwrap();
+    }
+}
+
+/// `bbr-dem run SCENE --engine ENGINE` in `cwd` with `env`; (exit code, stderr).
+fn run_in(cwd: &Path, scene: &Path, engine: &str, env: &[(&str, &str)]) -> (i32, String) {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_bbr-dem"));
+    cmd.current_dir(cwd)
+        .arg("run")
+        .arg(scene)
+        .args(["--engine", engine, "--no-fields", "--out", "out"])
+        .stdout(Stdio::null());
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    let out = cmd.output().unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// The fake LIGGGHTS or LAMMPS that replays the stored run of tiny.toml, copied into
+/// `tmp/fakebin` as `name`; returns the scene.
+fn replaying_fake(code: &str, script: &str, name: &str, tmp: &Path) -> PathBuf {
+    let bin = tmp.join("fakebin");
+    copy_fixtures(
+        code,
+        &["tiny.screen.txt", "tiny.positions.dump", "tiny.bonds.dump"],
+        &bin,
+    );
+    std::fs::copy(fixtures(code).join(script), bin.join(name)).unwrap();
+    fixtures(code).join("tiny.toml")
+}
+
+#[test]
+fn a_relative_engine_path_is_resolved_where_it_is_given() {
+    // Issue 32: the path was checked against the working directory, then run from the run
+    // directory, where it does not resolve (LIGGGHTS and LAMMPS exited 127 from stdbuf).
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = replaying_fake("liggghts", "fake_liggghts_ok.sh", "liggghts", tmp.path());
+    let (code, err) = run_in(
+        tmp.path(),
+        &scene,
+        "liggghts",
+        &[(liggghts::EXECUTABLE_ENV, "fakebin/liggghts")],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(tmp.path().join("out/result.json").is_file(), "{err}");
+
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = replaying_fake("lammps", "fake_lmp_ok.sh", "lmp", tmp.path());
+    let (code, err) = run_in(
+        tmp.path(),
+        &scene,
+        "lammps",
+        &[(bbr_dem::engine::lammps::EXECUTABLE_ENV, "fakebin/lmp")],
+    );
+    assert_eq!(code, 0, "{err}");
+}
+
+#[test]
+fn a_relative_path_entry_finds_an_engine_that_then_starts() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = replaying_fake("liggghts", "fake_liggghts_ok.sh", "liggghts", tmp.path());
+    let path = format!("fakebin:{}", std::env::var("PATH").unwrap_or_default());
+    let (code, err) = run_in(tmp.path(), &scene, "liggghts", &[("PATH", &path)]);
+    assert_eq!(code, 0, "{err}");
+}
+
+#[test]
+fn relative_yade_and_esys_paths_are_resolved_where_they_are_given() {
+    // YADE: a relative interpreter and library ("cannot start ... (YADE is not installed)").
+    let tmp = tempfile::tempdir().unwrap();
+    let bin = tmp.path().join("fakebin");
+    copy_fixtures("yade", &["fake_python_ok"], &bin);
+    copy_fixtures(
+        "yade/three_balls",
+        &["status.json", "displacements.csv", "bond_forces.csv"],
+        &bin.join("three_balls"),
+    );
+    copy_fixtures(
+        "yade/fake_lib/sleeps/yade",
+        &["__init__.py"],
+        &tmp.path().join("lib/yade"),
+    );
+    let scene = fixtures("yade/three_balls").join("scene.toml");
+    let (code, err) = run_in(
+        tmp.path(),
+        &scene,
+        "yade",
+        &[
+            (bbr_dem::engine::yade::PYTHON_ENV, "fakebin/fake_python_ok"),
+            (bbr_dem::engine::yade::LIB_ENV, "lib"),
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    // ESyS: relative esysparticle and mpirun (it ended "exit status 132 (killed or crashed)").
+    let tmp = tempfile::tempdir().unwrap();
+    copy_fixtures(
+        "esys",
+        &["fake_esysparticle", "fake_mpirun"],
+        &tmp.path().join("fakebin"),
+    );
+    let (code, err) = run_in(
+        tmp.path(),
+        &scene,
+        "esys",
+        &[
+            (
+                bbr_dem::engine::esys::EXECUTABLE_ENV,
+                "fakebin/fake_esysparticle",
+            ),
+            (bbr_dem::engine::esys::MPIRUN_ENV, "fakebin/fake_mpirun"),
+            ("BBR_FAKE_ESYS_MODE", "ok"),
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+}
+
+#[test]
+fn a_killed_mpirun_leaves_its_session_directory_in_the_run_directory() {
+    // Open MPI puts its session directory under $TMPDIR (ompi.HOST.UID/pid.N) and leaves it when
+    // killed. A fake mpirun does the same, then hangs past the time limit.
+    let tmp = tempfile::tempdir().unwrap();
+    let mpirun = script(
+        tmp.path(),
+        "fake-mpirun",
+        "echo \"$TMPDIR\" > tmpdir.txt\nmkdir -p \"$TMPDIR/ompi.fake.0/pid.$$\"\nexec sleep 60\n",
+    );
+    let engine = Liggghts {
+        executable: Some(hanging_engine(tmp.path(), true)),
+        mpirun: Some(mpirun),
+    };
+    let opts = RunOptions {
+        time_limit_s: 1.0,
+        mpi_ranks: 2,
+        run_dir: Some(tmp.path().join("run")),
+        ..Default::default()
+    };
+    let msg = engine.run(&model(), &opts).unwrap_err().to_string();
+    assert!(msg.contains("time limit of 1 s reached"), "{msg}");
+    let run = tmp.path().join("run");
+    let tmpdir = PathBuf::from(
+        std::fs::read_to_string(run.join("tmpdir.txt"))
+            .unwrap()
+            .trim(),
+    );
+    // Its own TMPDIR, absolute, inside the kept run directory: the session directory went there.
+    assert_eq!(tmpdir, run.join("tmp"));
+    let sessions: Vec<_> = std::fs::read_dir(tmpdir.join("ompi.fake.0"))
+        .unwrap()
+        .flatten()
+        .collect();
+    assert_eq!(sessions.len(), 1, "{sessions:?}");
+}

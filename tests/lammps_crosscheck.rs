@@ -56,7 +56,7 @@ fn both_methods_meet_the_static_solve_to_1e_6() {
             d[1],
             d[2],
             r.convergence.steps.unwrap(),
-            r.info["lammps_wall_s"].as_f64().unwrap()
+            r.outside.as_ref().unwrap().process_wall_s
         );
         assert!(d.iter().all(|&v| v <= 1e-6), "{method}: {d:?}");
     }
@@ -67,7 +67,7 @@ fn two_mpi_ranks_give_the_one_rank_answer_to_1e_9() {
     let m = small_central();
     for method in ["relax", "minimize"] {
         let (one, two) = (lammps(&m, method, 1), lammps(&m, method, 2));
-        assert_eq!(two.info["mpi_ranks"], 2);
+        assert_eq!(two.provenance.as_ref().unwrap().mpi_ranks, 2);
         let umax = one
             .displacement_m
             .iter()

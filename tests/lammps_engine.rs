@@ -2,15 +2,15 @@
 //! hand-checkable beams, the parser on the stored output of a real run (tests/fixtures/lammps/),
 //! and one fake install (a shell script in place of `lmp`) per failure mode. Needs only /bin/sh.
 
-use bbr_dem::engine::external::lammps_family::{self as family, Screen, Types};
+use bbr_dem::engine::external::lammps_family::{self as family, Plan, Screen, Settings, Types};
 use bbr_dem::engine::lammps::{self, Lammps};
-use bbr_dem::engine::liggghts::{Plan, Settings};
 use bbr_dem::engine::{self, Engine, RunOptions};
 use bbr_dem::error::Error;
 use bbr_dem::measure::Measures;
 use bbr_dem::model::law;
 use bbr_dem::model::spec::Scene;
 use bbr_dem::model::Model;
+use bbr_dem::result::Stop;
 use bbr_dem::testkit::Beam;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -203,8 +203,8 @@ fn real_screen_of_lammps_is_read() {
     assert_eq!(s.bonds, Some(m.bonds.len()));
     assert!(s.version.as_deref().unwrap().contains("29 Sep 2021"));
     assert!(s.errors.is_empty() && s.ended && s.warnings == 0);
-    let (reason, step) = s.done.clone().unwrap();
-    assert_eq!((reason.as_str(), step), ("converged", 500));
+    let (stop, step) = s.done.unwrap();
+    assert_eq!((stop, step), (Stop::Converged, 500));
     // Every step LAMMPS timed belongs to a chunk.
     assert_eq!(s.loop_steps, step);
     assert!(s.chunks.windows(2).all(|w| w[1].step > w[0].step));
@@ -279,7 +279,11 @@ fn a_run_reads_back_in_si_and_agrees_with_the_static_solve() {
     assert!(r.convergence.converged);
     assert_eq!(r.convergence.steps, Some(500));
     assert!(r.convergence.residual.unwrap() < 1e-8);
-    assert!(!r.info.contains_key("run_dir"));
+    assert!(r.run_dir().is_none());
+    // The version the fake's screen prints, and the fake itself, absolute.
+    let p = r.provenance.as_ref().unwrap();
+    assert!(p.version.contains("29 Sep 2021"), "{p:?}");
+    assert_eq!(Path::new(&p.executable), fixtures().join("fake_lmp_ok.sh"));
     // A second method: the geometrically exact static solve (Newton) of the same Model.
     let newton = engine::by_name("native-newton").unwrap();
     let n = engine::run(newton.as_ref(), &m, &RunOptions::default()).unwrap();

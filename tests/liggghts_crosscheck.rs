@@ -59,6 +59,7 @@ fn against_exact(method: &str) {
         assert!(r.convergence.converged);
         let (me, mx) = (Measures::of(&model, &r), Measures::of(&model, &exact));
         let dd = relative(me.deflection_m, mx.deflection_m);
+        let outside = r.outside.as_ref().unwrap();
         let ds = relative(me.sigma11_bottom_pa, mx.sigma11_bottom_pa);
         eprintln!(
             "{} {method}: {} steps, residual {:.2e}, last change {:.2e}, {:.1} ns/bond/step, \
@@ -66,9 +67,9 @@ fn against_exact(method: &str) {
             model.name,
             r.convergence.steps.unwrap(),
             r.convergence.residual.unwrap(),
-            r.info["last_relative_change"].as_f64().unwrap(),
-            r.info["ns_per_bond_step"].as_f64().unwrap(),
-            r.info["liggghts_wall_s"].as_f64().unwrap(),
+            outside.last_relative_change.unwrap(),
+            outside.ns_per_bond_step.unwrap(),
+            outside.process_wall_s,
         );
         assert!(dd < TOLERANCE, "{}: deflection off by {dd:e}", model.name);
         assert!(
@@ -96,7 +97,7 @@ fn two_mpi_ranks_give_the_one_process_answer() {
     for method in ["relax", "minimize"] {
         let one = run(&model, &[("method", method)], 1);
         let two = run(&model, &[("method", method)], 2);
-        assert_eq!(two.info["mpi_ranks"], 2);
+        assert_eq!(two.provenance.as_ref().unwrap().mpi_ranks, 2);
         let umax = one
             .displacement_m
             .iter()

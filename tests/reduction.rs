@@ -89,7 +89,10 @@ fn the_time_stepping_engines_run_the_plane_problem_row_exactly() {
     let exact = implicit::solve_with(&m, false).unwrap();
     let explicit = engine::by_name("native-explicit").unwrap();
     let row = engine::run(explicit.as_ref(), &m, &RunOptions::default()).unwrap();
-    assert_eq!(row.info["reduction"]["representatives"], 24 * 3);
+    let reduced = row.reduction.as_ref().unwrap();
+    // One row of 24 x 3 balls stepped, and its bonds: 23 x 3 along x, 24 x 2 along z.
+    assert_eq!(reduced.representatives, 24 * 3);
+    assert_eq!(reduced.bonds_stepped, Some(23 * 3 + 24 * 2));
     assert_eq!(row.displacement_m.len(), m.particles.len());
     let (a, b) = (Measures::of(&m, &row), Measures::of(&m, &exact));
     // The explicit run stops at residual 1e-7 of the load; its error in the measures is of
@@ -116,7 +119,7 @@ fn the_time_stepping_engines_run_the_plane_problem_row_exactly() {
         ..RunOptions::default()
     };
     let full = engine::run(explicit.as_ref(), &m, &opts).unwrap();
-    assert!(full.info.get("reduction").is_none());
+    assert!(full.reduction.is_none());
     let c = Measures::of(&m, &full);
     assert!((c.deflection_m / b.deflection_m - 1.0).abs() < 1e-5);
 }

@@ -96,7 +96,10 @@ fn report(name: &str, model: &Model, r: &RunResult, agreement: &str) {
         r.total_time_s(),
         t("yade relax"),
         r.convergence.steps.unwrap_or(0),
-        r.info["ns_per_interaction_step"].as_f64().unwrap_or(f64::NAN),
+        r.outside
+            .as_ref()
+            .and_then(|o| o.ns_per_bond_step)
+            .unwrap_or(f64::NAN),
         r.convergence.residual.unwrap_or(f64::NAN),
         r.info["dt_s"].as_f64().unwrap_or(f64::NAN),
         r.info["damping"],

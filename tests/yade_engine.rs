@@ -364,3 +364,30 @@ fn settings_are_validated_before_anything_runs() {
         assert!(e.to_string().contains("accepted"), "{e}");
     }
 }
+
+#[test]
+fn a_finished_run_names_the_code_that_produced_it() {
+    // A fake interpreter that "runs" the driver by copying the hand-written three-ball run.
+    let engine = Yade {
+        python: fixtures().join("fake_python_ok"),
+        lib_dir: fake_lib("sleeps"),
+    };
+    let r = engine.run(&three_balls(), &RunOptions::default()).unwrap();
+    assert!(r.convergence.converged);
+    assert_eq!(r.convergence.steps, Some(1200));
+    let p = r.provenance.as_ref().unwrap();
+    // status.json's yade_version; the interpreter that ran; no Debian package holds the fakes.
+    assert_eq!(p.code, "YADE");
+    assert_eq!(p.version, "2023.02a");
+    assert_eq!(Path::new(&p.executable), fixtures().join("fake_python_ok"));
+    assert_eq!(
+        (p.threads, p.mpi_ranks, p.package_version.as_deref()),
+        (1, 1, None)
+    );
+    // YADE's own time per interaction update: relax_time_s 0.5 s over 1200 steps x 2 bonds.
+    let o = r.outside.as_ref().unwrap();
+    let ns = o.ns_per_bond_step.unwrap();
+    assert!((ns / (0.5e9 / 2400.0) - 1.0).abs() < 1e-12, "{ns}");
+    assert_eq!(o.stop, bbr_dem::result::Stop::Converged);
+    assert!(r.run_dir().is_none());
+}

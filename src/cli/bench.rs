@@ -6,6 +6,7 @@
 //! (steps * bonds), undamped steps. Time to tolerance: steps after which the midspan deflection
 //! stays within `--error` of the converged answer (the same solver at `--reference-tolerance`).
 
+use crate::engine::external::Receipt;
 use crate::engine::RunOptions;
 use crate::error::{Error, Result};
 use crate::model::spec::Scene;
@@ -222,16 +223,16 @@ fn liggghts_reference(a: &ExplicitArgs) -> Result<()> {
     // Never converged within the steps: every run times the same number of steps.
     opts.settings.insert("tolerance".into(), "1e-15".into());
     let (ns, ratio) = paired(&m, a, || {
-        // The run stops at max_steps unconverged, which the engine reports as an error: the
-        // loop time is read from its screen output in a directory the bench owns.
+        // The run stops at max_steps unconverged, which the engine reports as an error: its
+        // own time per bond update is read from the receipt the runner leaves in every run
+        // directory, here one the bench owns.
         let dir = tempfile::Builder::new()
             .prefix("bbr-bench-liggghts-")
             .tempdir()
             .map_err(|e| Error::io(std::env::temp_dir(), e))?;
         opts.run_dir = Some(dir.path().to_path_buf());
         let outcome = engine.run(&m, &opts);
-        let ns = crate::engine::liggghts::Screen::read(dir.path())
-            .and_then(|sc| sc.ns_per_bond_step(m.bonds.len()));
+        let ns = Receipt::read(dir.path()).and_then(|r| r.ns_per_bond_step);
         ns.ok_or_else(|| {
             let kept = dir.keep();
             Error::Other(format!(
@@ -274,9 +275,8 @@ fn yade_reference(a: &ExplicitArgs) -> Result<()> {
     let (ns, ratio) = paired(&m, a, || {
         engine
             .run(&m, &opts)?
-            .info
-            .get("ns_per_interaction_step")
-            .and_then(|v| v.as_f64())
+            .outside
+            .and_then(|o| o.ns_per_bond_step)
             .ok_or_else(|| Error::Other("the YADE run reported no step time".into()))
     })?;
     println!(

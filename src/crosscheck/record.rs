@@ -85,11 +85,10 @@ impl RunRecord {
         let steps = result.convergence.steps;
         // A reduced run (the plane problem's row) steps fewer bonds than the model has.
         let stepped_bonds = result
-            .info
-            .get("reduction")
-            .and_then(|r| r.get("bonds_stepped"))
-            .and_then(|b| b.as_u64())
-            .map_or(model.bonds.len(), |b| b as usize);
+            .reduction
+            .as_ref()
+            .and_then(|r| r.bonds_stepped)
+            .unwrap_or(model.bonds.len());
         RunRecord {
             case: case.into(),
             engine: result.engine.clone(),
@@ -114,11 +113,7 @@ impl RunRecord {
             history: result.convergence.history.clone(),
             bonds: model.bonds.len(),
             particles: model.particles.len(),
-            run_dir: result
-                .info
-                .get("run_dir")
-                .and_then(|v| v.as_str())
-                .map(str::to_string),
+            run_dir: result.run_dir().map(|d| d.display().to_string()),
         }
     }
 

@@ -14,7 +14,7 @@ pub mod yade;
 
 use crate::error::{Error, Result};
 use crate::model::{BondModel, Model};
-use crate::result::{Kinematics, RunResult};
+use crate::result::{Kinematics, Reduced, RunResult};
 use crate::settings::SettingMap;
 use std::path::PathBuf;
 
@@ -205,14 +205,12 @@ pub fn run(engine: &dyn Engine, model: &Model, opts: &RunOptions) -> Result<RunR
         }
         Err(why) => {
             let mut result = engine.run(model, opts)?;
-            result.info.insert(
-                "reduction".into(),
-                serde_json::json!({
-                    "planes": [],
-                    "representatives": model.particles.len(),
-                    "notes": [format!("plane problem not used: {why}")],
-                }),
-            );
+            result.reduction = Some(Reduced {
+                planes: Vec::new(),
+                representatives: model.particles.len(),
+                bonds_stepped: None,
+                notes: vec![format!("plane problem not used: {why}")],
+            });
             Ok(result)
         }
     }

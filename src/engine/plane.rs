@@ -11,7 +11,7 @@
 
 use crate::model::law::BondForce;
 use crate::model::{Groups, Model, SectionBond};
-use crate::result::RunResult;
+use crate::result::{Reduced, RunResult};
 use std::collections::HashMap;
 
 /// Row 0 of a width-uniform beam as a model of its own, with the maps back to the full beam.
@@ -171,25 +171,21 @@ impl RowModel {
             .iter()
             .map(|k| k.map(|k| row.bond_forces[k]).unwrap_or_default())
             .collect::<Vec<BondForce>>();
-        let mut info = row.info;
-        info.insert(
-            "reduction".into(),
-            serde_json::json!({
-                "planes": ["rows across the width (plane problem)"],
-                "representatives": self.model.particles.len(),
-                "bonds_stepped": self.model.bonds.len(),
-                "notes": [format!(
-                    "the engine ran one row of {} balls with 1/{} of the load; every row moves alike",
-                    self.model.particles.len(),
-                    full.lattice.ny
-                )],
-            }),
-        );
+        let reduction = Some(Reduced {
+            planes: vec!["rows across the width (plane problem)".into()],
+            representatives: self.model.particles.len(),
+            bonds_stepped: Some(self.model.bonds.len()),
+            notes: vec![format!(
+                "the engine ran one row of {} balls with 1/{} of the load; every row moves alike",
+                self.model.particles.len(),
+                full.lattice.ny
+            )],
+        });
         RunResult {
             displacement_m,
             rotation_rad,
             bond_forces,
-            info,
+            reduction,
             ..row
         }
     }

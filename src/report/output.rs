@@ -4,7 +4,7 @@
 use crate::error::{Error, Result};
 use crate::measure::{self, Measures};
 use crate::model::Model;
-use crate::result::{Convergence, Kinematics, RunResult};
+use crate::result::{Convergence, Kinematics, OutsideRun, Provenance, Reduced, RunResult};
 use crate::theory::{relative_error, Theory};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
@@ -100,6 +100,12 @@ pub struct ResultFile {
     pub timings_s: serde_json::Map<String, serde_json::Value>,
     pub wall_time_s: f64,
     pub info: serde_json::Map<String, serde_json::Value>,
+    /// What was solved in place of the whole model, if anything.
+    pub reduction: Option<Reduced>,
+    /// An outside code's run: its stop, run directory and wall time.
+    pub outside: Option<OutsideRun>,
+    /// The outside code that produced the answer, as it reported itself.
+    pub provenance: Option<Provenance>,
     pub deflection_profile: Vec<(f64, f64)>,
 }
 
@@ -211,6 +217,9 @@ impl ResultFile {
             timings_s: timings,
             wall_time_s: wall,
             info: result.info.clone(),
+            reduction: result.reduction.clone(),
+            outside: result.outside.clone(),
+            provenance: result.provenance.clone(),
             deflection_profile: measures.deflection_profile.clone(),
         }
     }
@@ -282,27 +291,18 @@ impl ResultFile {
             self.reaction_right_n,
             pct(&e.reactions_vs_load)
         );
-        if let Some(red) = self.info.get("reduction") {
-            let planes: Vec<&str> = red["planes"]
-                .as_array()
-                .map(|a| a.iter().filter_map(|v| v.as_str()).collect())
-                .unwrap_or_default();
-            if planes.is_empty() {
+        if let Some(red) = &self.reduction {
+            if red.planes.is_empty() {
                 s += "  full model solved\n";
             } else {
                 s += &format!(
                     "  solved on {} of {} balls by symmetry: {} (exact; --full-model solves them all)\n",
-                    red["representatives"],
+                    red.representatives,
                     self.particles,
-                    planes.join(", ")
+                    red.planes.join(", ")
                 );
             }
-            for note in red["notes"]
-                .as_array()
-                .into_iter()
-                .flatten()
-                .filter_map(|v| v.as_str())
-            {
+            for note in &red.notes {
                 s += &format!("    {note}\n");
             }
         }

@@ -626,6 +626,8 @@ pub fn solve_with(model: &Model, reduce: bool) -> Result<RunResult> {
         },
         timings_s: timings,
         info,
+        reduction: Some(factored.reduction().into()),
+        outside: None,
         provenance: None,
     };
     if let Some(what) = result.first_non_finite() {

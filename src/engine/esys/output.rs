@@ -3,13 +3,24 @@
 
 use super::*;
 
+/// How the driver's relaxation ended (status.json's `outcome`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Outcome {
+    Converged,
+    /// max_steps reached.
+    NotConverged,
+    NonFinite,
+    /// A ball moved near half the Verlet distance, where ESyS's rebuild would drop the wall
+    /// bonds.
+    VerletExceeded,
+}
+
 /// status.json, written last by the driver.
 #[derive(Debug, Clone, Deserialize, Serialize)]
 pub struct Status {
     pub format: u32,
-    /// converged | not-converged (max_steps reached) | non-finite | verlet-exceeded (a ball
-    /// moved near half the Verlet distance, where ESyS's rebuild would drop the wall bonds)
-    pub outcome: String,
+    pub outcome: Outcome,
     pub converged: bool,
     pub steps: u64,
     /// Distance to rest: the relative change of the displacements over the last interval, over
@@ -80,7 +91,7 @@ pub fn read_output(model: &Model, dir: &Path) -> Result<Output> {
             None,
         ));
     }
-    if status.outcome == "verlet-exceeded" {
+    if status.outcome == Outcome::VerletExceeded {
         return Err(engine_error(
             format!(
                 "a ball moved {} m by step {}, near half of ESyS's Verlet distance \
@@ -96,7 +107,7 @@ pub fn read_output(model: &Model, dir: &Path) -> Result<Output> {
             None,
         ));
     }
-    if status.outcome == "non-finite" || !status.residual.is_some_and(f64::is_finite) {
+    if status.outcome == Outcome::NonFinite || !status.residual.is_some_and(f64::is_finite) {
         return Err(engine_error(
             format!(
                 "non-finite values: the run diverged by step {} (time step {:e} s); lower \

@@ -40,9 +40,11 @@ pub const COMMAND_FILE: &str = "command.txt";
 pub mod lammps_family;
 mod netns;
 mod process;
+mod runner;
 mod signals;
 pub use netns::*;
 pub use process::*;
+pub use runner::*;
 pub use signals::{group_alive, group_members};
 
 // ---- the run directory ------------------------------------------------------------------------
@@ -92,19 +94,14 @@ impl RunDir {
     }
 
     /// The end of a run done in this directory: on success the directory is kept when asked
-    /// (`--keep`) or named by the caller, and `info.run_dir` says where; on failure it is always
-    /// kept and the error names it.
-    pub fn finish(self, outcome: Result<RunResult>, keep: bool) -> Result<RunResult> {
+    /// (`--keep`) or named by the caller, and its path comes back; on failure it is always kept
+    /// and the error names it.
+    pub fn finish<T>(self, outcome: Result<T>, keep: bool) -> Result<(T, Option<PathBuf>)> {
         let engine = self.engine;
         match outcome {
-            Ok(mut result) => {
-                if keep || matches!(self.at, Where::Named(_)) {
-                    let kept = self.keep();
-                    result
-                        .info
-                        .insert("run_dir".into(), kept.display().to_string().into());
-                }
-                Ok(result)
+            Ok(value) => {
+                let kept = (keep || matches!(self.at, Where::Named(_))).then(|| self.keep());
+                Ok((value, kept))
             }
             Err(e) => Err(with_run_dir(engine, e, &self.keep())),
         }
@@ -236,17 +233,26 @@ pub fn is_executable(path: &Path) -> bool {
         .unwrap_or(false)
 }
 
-/// The first executable `name` on PATH.
+/// `path` made absolute against the working directory (symbolic links kept: an `mpirun` is
+/// known by its name). An engine starts in its run directory, where a relative path would not
+/// resolve, so every executable and file handed to one goes through here where it is checked.
+pub fn absolute(path: &Path) -> PathBuf {
+    std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf())
+}
+
+/// The first executable `name` on PATH, as an absolute path (a relative PATH entry is read
+/// against the working directory).
 pub fn on_path(name: &str) -> Option<PathBuf> {
     std::env::var_os("PATH").and_then(|paths| {
         std::env::split_paths(&paths)
             .map(|dir| dir.join(name))
             .find(|p| is_executable(p))
+            .map(|p| absolute(&p))
     })
 }
 
-/// The executable: an explicit path, else the environment variable `env`, else `name` on PATH;
-/// the error says how to install it (`install`) or where to point `env`.
+/// The executable, as an absolute path: an explicit path, else the environment variable `env`,
+/// else `name` on PATH; the error says how to install it (`install`) or where to point `env`.
 pub fn locate(
     explicit: Option<&Path>,
     env: &str,
@@ -257,7 +263,7 @@ pub fn locate(
         .map(|p| (p.to_path_buf(), "the engine's path".to_string()))
         .or_else(|| std::env::var_os(env).map(|v| (PathBuf::from(v), env.to_string())));
     match given {
-        Some((path, _)) if is_executable(&path) => Ok(path),
+        Some((path, _)) if is_executable(&path) => Ok(absolute(&path)),
         Some((path, from)) => Err(format!(
             "{name} not found: {} (from {from}) is not an executable file; install it with \
              `{install}` or point {env} at the executable",

@@ -10,6 +10,10 @@ pub(super) const GRACE: Duration = Duration::from_secs(2);
 /// How often the wait loop looks at the process, the interrupt flag and the output.
 pub(super) const POLL: Duration = Duration::from_millis(50);
 
+/// The TMPDIR of every process started here, inside its run directory (removed after the run
+/// when the code left it empty).
+pub const RUN_TMPDIR: &str = "tmp";
+
 /// How the engine's process ended.
 pub enum Ended {
     Exited(ExitStatus),
@@ -60,6 +64,11 @@ impl Process {
         for (k, v) in MPI_LOOPBACK_ENV {
             cmd.env(k, v);
         }
+        // A TMPDIR of its own inside the run directory: what the code leaves there (Open MPI's
+        // session directories `ompi.*`, even after a kill) stays with the run, not in /tmp.
+        let tmp = absolute(&dir.join(RUN_TMPDIR));
+        std::fs::create_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        cmd.env("TMPDIR", &tmp);
         // An mpirun gets the loopback-only network whatever the engine asked for.
         let program = Path::new(cmd.get_program());
         let mpi = program

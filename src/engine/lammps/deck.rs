@@ -112,19 +112,3 @@ pub fn deck(model: &Model, plan: &Plan, types: &Types) -> Result<String> {
     ];
     lammps_family::fill_template(TEMPLATE, "lammps_inputs/bbr_static.in.template", &values)
 }
-
-/// Writes the data file, the groups file and the deck into `dir`.
-pub fn write_inputs(dir: &Path, model: &Model, plan: &Plan, types: &Types) -> Result<()> {
-    for (name, text) in [
-        (DATA_FILE, lammps_family::data_file(model, types)),
-        (
-            GROUPS_FILE,
-            lammps_family::groups_file(types, plan.settings.method == Method::Minimize),
-        ),
-        (DECK_FILE, deck(model, plan, types)?),
-    ] {
-        let path = dir.join(name);
-        std::fs::write(&path, text).map_err(|e| Error::io(path, e))?;
-    }
-    Ok(())
-}

@@ -73,17 +73,3 @@ pub fn deck(model: &Model, plan: &Plan, types: &Types) -> Result<String> {
         &values,
     )
 }
-
-/// Writes the data file, the groups file and the deck into `dir`.
-pub fn write_inputs(dir: &Path, model: &Model, plan: &Plan, types: &Types) -> Result<()> {
-    let write = |name: &str, text: &str| {
-        let path = dir.join(name);
-        std::fs::write(&path, text).map_err(|e| Error::io(path, e))
-    };
-    write(DATA_FILE, &data_file(model, types))?;
-    write(
-        GROUPS_FILE,
-        &groups_file(types, plan.settings.method == Method::Minimize),
-    )?;
-    write(DECK_FILE, &deck(model, plan, types)?)
-}

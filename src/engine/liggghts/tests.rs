@@ -1,6 +1,8 @@
 use super::*;
-use crate::model::law::BondForce;
+use crate::error::Error;
+use crate::model::law::{self, BondForce};
 use crate::model::spec::Scene;
+use crate::result::{Convergence, Stop};
 use std::collections::HashMap;
 use std::collections::{BTreeSet, HashSet};
 use std::os::unix::process::ExitStatusExt;
@@ -36,7 +38,11 @@ fn opts(pairs: &[(&str, &str)]) -> RunOptions {
 }
 
 fn plan(model: &Model, pairs: &[(&str, &str)]) -> Plan {
-    Plan::of(model, &Settings::from_options(&opts(pairs)).unwrap()).unwrap()
+    Plan::of(
+        model,
+        &Settings::for_engine(ENGINE_NAME, &opts(pairs)).unwrap(),
+    )
+    .unwrap()
 }
 
 /// Section `name` of a LAMMPS data file: its non-empty lines up to the next section.
@@ -246,14 +252,13 @@ fn settings_are_validated_and_name_the_key() {
         (vec![("method", "relax"), ("dmax_m", "1e-6")], "dmax_m"),
     ];
     for (pairs, key) in bad {
-        let e = Settings::from_options(&opts(&pairs)).unwrap_err();
+        let e = Settings::for_engine(ENGINE_NAME, &opts(&pairs)).unwrap_err();
         assert_eq!(e.field(), Some(key), "{e}");
     }
-    let s = Settings::from_options(&opts(&[
-        ("method", "minimize"),
-        ("chunk", "50"),
-        ("dmax_m", "1e-7"),
-    ]))
+    let s = Settings::for_engine(
+        ENGINE_NAME,
+        &opts(&[("method", "minimize"), ("chunk", "50"), ("dmax_m", "1e-7")]),
+    )
     .unwrap();
     assert_eq!(s.method, Method::Minimize);
     assert_eq!(s.chunk, Some(50));
@@ -385,8 +390,8 @@ fn real_screen_output_is_read() {
     assert_eq!(s.bonds, Some(m.bonds.len()));
     assert!(s.version.as_deref().unwrap().contains("3.8.0"));
     assert!(s.errors.is_empty() && s.ended);
-    let (reason, step) = s.done.clone().unwrap();
-    assert_eq!(reason, "converged");
+    let (stop, step) = s.done.unwrap();
+    assert_eq!(stop, Stop::Converged);
     // Every step LIGGGHTS timed belongs to a chunk: the loop-time sum is the final step.
     assert_eq!(s.loop_steps, step);
     let last = *s.chunks.last().unwrap();
@@ -437,6 +442,8 @@ fn real_dumps_give_an_equilibrium_with_the_bond_law_convention() {
         convergence: Convergence::default(),
         timings_s: Vec::new(),
         info: Default::default(),
+        reduction: None,
+        outside: None,
         provenance: None,
     };
     let me = crate::measure::Measures::of(&m, &result);
@@ -656,8 +663,41 @@ fn a_run_reads_back_and_cleans_up_unless_kept() {
     assert!(r.convergence.converged);
     assert_eq!(r.convergence.steps, Some(480));
     assert!(r.convergence.residual.unwrap() < 1e-8);
-    assert!(!r.info.contains_key("run_dir"));
-    assert!(r.info["ns_per_bond_step"].as_f64().unwrap() > 0.0);
+    assert!(r.run_dir().is_none());
+    // The fake replays a real screen: its own time per bond update is the sum of its loop
+    // times over the steps they count and the 60 bonds, added up here from the lines.
+    let screen = fixture("tiny.screen.txt");
+    let (mut t, mut steps) = (0.0, 0.0);
+    for l in screen
+        .lines()
+        .filter_map(|l| l.strip_prefix("Loop time of "))
+    {
+        let w: Vec<&str> = l.split_whitespace().collect();
+        t += w[0].parse::<f64>().unwrap();
+        steps += w[5].parse::<f64>().unwrap();
+    }
+    assert_eq!(steps, 480.0);
+    let ns = t * 1e9 / (steps * m.bonds.len() as f64);
+    let outside = r.outside.as_ref().unwrap();
+    let got = outside.ns_per_bond_step.unwrap();
+    assert!((got - ns).abs() <= 1e-12 * ns, "{got} {ns}");
+    assert_eq!(outside.stop, Stop::Converged);
+    // The code as the screen names it, the fake's own path, one process.
+    let p = r.provenance.as_ref().unwrap();
+    let banner = screen
+        .lines()
+        .find(|l| l.starts_with("LIGGGHTS ("))
+        .unwrap();
+    assert_eq!(p.version, banner.trim());
+    assert_eq!(p.code, "LIGGGHTS");
+    assert_eq!(
+        Path::new(&p.executable),
+        fixtures().join("fake_liggghts_ok.sh")
+    );
+    assert_eq!(
+        (p.threads, p.mpi_ranks, p.package_version.as_deref()),
+        (1, 1, None)
+    );
     let kept = engine
         .run(
             &m,
@@ -667,7 +707,7 @@ fn a_run_reads_back_and_cleans_up_unless_kept() {
             },
         )
         .unwrap();
-    let dir = PathBuf::from(kept.info["run_dir"].as_str().unwrap());
+    let dir = kept.run_dir().unwrap().to_path_buf();
     assert!(dir.join(DECK_FILE).is_file() && dir.join(POSITIONS_FILE).is_file());
     std::fs::remove_dir_all(&dir).unwrap();
     assert_eq!(kept.displacement_m, r.displacement_m);

@@ -11,13 +11,13 @@
 //! same model (law, local damping, masses, dt, drive), so the first break should agree to the step.
 
 use super::Yade;
-use crate::engine::external::{self, Ended, Network, Process};
+use crate::engine::external::{self, Launch, OutsideCode};
+use crate::engine::{Capabilities, RunOptions};
 use crate::error::{Error, Result};
 use crate::model::spec::{BondSpec, LoadControl};
 use crate::model::{BondModel, Model};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
-use std::process::Command;
+use std::path::{Path, PathBuf};
 
 const SCRIPT: &str = include_str!("../../../yade_scripts/bbr_yade_failure.py");
 const SCRIPT_FILE: &str = "bbr_yade_failure.py";
@@ -57,7 +57,8 @@ pub struct YadeFailure {
 }
 
 /// Runs the model's failure history in YADE up to the first break (or `max_steps`), with local
-/// damping `damping`, step `dt_s` and the drive's start-up time `start_s`, in `dir` (kept).
+/// damping `damping`, step `dt_s` and the drive's start-up time `start_s`, in `dir` (kept), on
+/// the same runner as every outside run (`engine::external::execute`).
 pub fn first_break(
     model: &Model,
     dt_s: f64,
@@ -66,124 +67,172 @@ pub fn first_break(
     max_steps: u64,
     dir: &Path,
 ) -> Result<YadeFailure> {
-    let strength = model
-        .strength
-        .ok_or_else(|| Error::Other("the YADE failure cross-check needs [strength]".into()))?;
-    if strength.parallel_normal_pa.is_some() || strength.parallel_shear_pa.is_some() {
-        return Err(Error::Other(
-            "YADE's CohFrict has no moment-based strength: the cross-check takes contact bond \
-             strengths only"
-                .into(),
-        ));
-    }
-    let rate = match model.history.map(|h| h.control) {
-        Some(LoadControl::Displacement { rate_m_per_s }) => rate_m_per_s,
-        _ => {
-            return Err(Error::Other(
-                "the YADE failure cross-check drives the load balls: it needs control = \"displacement\""
-                    .into(),
-            ))
-        }
-    };
-    let y = Yade::from_env();
-    y.check_installed()?;
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    // The load balls are driven in z: blocked there, moved by their velocity.
-    let mut driven = model.clone();
-    for &p in &model.groups.load {
-        driven.fixed[p][2] = true;
-    }
-    // Local damping on the physical masses: the failure driver's own NewtonIntegrator.
-    let settings = super::Settings {
-        damping,
-        scheme: super::Scheme::Local,
-        mass_scaling: false,
-        ..Default::default()
-    };
-    super::export(
-        &driven,
-        &settings,
-        &super::Step::physical(&driven, dt_s),
-        dir,
-    )?;
-    let mut s = String::from("bond,normal_adhesion_n,shear_adhesion_n\n");
-    let huge = 1e100;
-    for (k, b) in model.bonds.iter().enumerate() {
-        let (kn_c, ks_c) = contact_share(model, k)?;
-        let st = &b.stiffness;
-        let na = strength
-            .contact_normal_n
-            .map_or(huge, |v| v * st.kn_n_per_m / kn_c);
-        let sa = match (strength.contact_shear_n, model.bond_model) {
-            (Some(v), BondModel::ParallelBond) => v * st.ks_n_per_m / ks_c,
-            _ => huge,
-        };
-        s += &format!("{k},{na:?},{sa:?}\n");
-    }
-    std::fs::write(dir.join("adhesion.csv"), s).map_err(|e| Error::io(dir, e))?;
-    let cfg = Config {
-        model: model.bond_model.name().into(),
+    let run = FailureRun {
+        yade: Yade::from_env(),
         dt_s,
         damping,
-        max_steps,
-        load_ids: model.groups.load.clone(),
-        deflection_ids: model.groups.deflection.clone(),
-        rate_m_per_s: rate,
         start_s,
-        tan_friction: strength.friction,
+        max_steps,
     };
-    let json = serde_json::to_string_pretty(&cfg).map_err(|e| Error::Other(e.to_string()))?;
-    std::fs::write(dir.join("failure.json"), json).map_err(|e| Error::io(dir, e))?;
-    super::write_driver(dir, SCRIPT_FILE, SCRIPT)?;
-    let mut cmd = Command::new(&y.python);
-    cmd.arg(SCRIPT_FILE)
-        .arg(".")
-        .env("BBR_YADE_LIB", &y.lib_dir)
-        .env("OMP_NUM_THREADS", "1");
-    let fail = |m: String| Error::Engine {
-        engine: "yade".into(),
-        message: m,
+    let opts = RunOptions {
         run_dir: Some(dir.to_path_buf()),
+        keep: true,
+        time_limit_s: TIME_LIMIT_S,
+        ..Default::default()
     };
-    external::clear_outputs(dir, &[RESULT_FILE])?;
-    let mut process = Process::start(
-        "yade",
-        cmd,
-        Network::Host,
-        dir,
-        "stdout.log",
-        "stderr.log",
-        "install YADE with `apt-get install yade`",
-    )
-    .map_err(|e| external::with_run_dir("yade", e, dir))?;
-    let status = match process.wait(TIME_LIMIT_S, || {})? {
-        Ended::Exited(status) => status,
-        Ended::TimeLimit => {
-            return Err(fail(format!(
-                "the failure driver ran past its time limit of {TIME_LIMIT_S} s and was stopped"
-            )))
+    external::execute(&run, model, &opts)
+}
+
+/// The failure driver as an outside code: what [`first_break`] was asked.
+struct FailureRun {
+    yade: Yade,
+    dt_s: f64,
+    damping: f64,
+    start_s: f64,
+    max_steps: u64,
+}
+
+/// What the failure driver is given.
+struct Job {
+    /// The model with its load balls driven (blocked in z, moved by their velocity).
+    driven: Model,
+    settings: super::Settings,
+    /// adhesion.csv: each interaction's normal and shear adhesion (N).
+    adhesion_csv: String,
+    config: Config,
+    lib_dir: PathBuf,
+}
+
+impl OutsideCode for FailureRun {
+    type Job = Job;
+    type Output = YadeFailure;
+
+    fn capabilities(&self) -> &'static Capabilities {
+        &super::CAPABILITIES
+    }
+    fn label(&self) -> &'static str {
+        "YADE"
+    }
+    fn install_hint(&self) -> &'static str {
+        super::INSTALL
+    }
+    fn outputs(&self) -> &'static [&'static str] {
+        &[RESULT_FILE]
+    }
+
+    fn prepare(&self, model: &Model, _opts: &RunOptions) -> Result<Launch<Job>> {
+        let strength = model
+            .strength
+            .ok_or_else(|| Error::Other("the YADE failure cross-check needs [strength]".into()))?;
+        if strength.parallel_normal_pa.is_some() || strength.parallel_shear_pa.is_some() {
+            return Err(Error::Other(
+                "YADE's CohFrict has no moment-based strength: the cross-check takes contact \
+                 bond strengths only"
+                    .into(),
+            ));
         }
-    };
-    if !status.success() {
-        return Err(fail(format!(
-            "the failure driver exited with {}: {}",
-            status,
-            external::tail(&dir.join("stderr.log"), 1, "", None)
-        )));
+        let rate = match model.history.map(|h| h.control) {
+            Some(LoadControl::Displacement { rate_m_per_s }) => rate_m_per_s,
+            _ => {
+                return Err(Error::Other(
+                    "the YADE failure cross-check drives the load balls: it needs control = \
+                     \"displacement\""
+                        .into(),
+                ))
+            }
+        };
+        let (_, lib_dir) = self.yade.check_installed()?;
+        // The load balls are driven in z: blocked there, moved by their velocity.
+        let mut driven = model.clone();
+        for &p in &model.groups.load {
+            driven.fixed[p][2] = true;
+        }
+        // Local damping on the physical masses: the failure driver's own NewtonIntegrator.
+        let settings = super::Settings {
+            damping: self.damping,
+            scheme: super::Scheme::Local,
+            mass_scaling: false,
+            ..Default::default()
+        };
+        let mut adhesion_csv = String::from("bond,normal_adhesion_n,shear_adhesion_n\n");
+        let huge = 1e100;
+        for (k, b) in model.bonds.iter().enumerate() {
+            let (kn_c, ks_c) = contact_share(model, k)?;
+            let st = &b.stiffness;
+            let na = strength
+                .contact_normal_n
+                .map_or(huge, |v| v * st.kn_n_per_m / kn_c);
+            let sa = match (strength.contact_shear_n, model.bond_model) {
+                (Some(v), BondModel::ParallelBond) => v * st.ks_n_per_m / ks_c,
+                _ => huge,
+            };
+            adhesion_csv += &format!("{k},{na:?},{sa:?}\n");
+        }
+        let config = Config {
+            model: model.bond_model.name().into(),
+            dt_s: self.dt_s,
+            damping: self.damping,
+            max_steps: self.max_steps,
+            load_ids: model.groups.load.clone(),
+            deflection_ids: model.groups.deflection.clone(),
+            rate_m_per_s: rate,
+            start_s: self.start_s,
+            tan_friction: strength.friction,
+        };
+        let job = Job {
+            driven,
+            settings,
+            adhesion_csv,
+            config,
+            lib_dir,
+        };
+        self.yade.launch(SCRIPT_FILE, job, 1, TIME_LIMIT_S, None)
     }
-    external::check_written(dir, RESULT_FILE).map_err(fail)?;
-    let path = dir.join(RESULT_FILE);
-    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-    let r: YadeFailure =
-        serde_json::from_str(&text).map_err(|e| fail(format!("first_break.json: {e}")))?;
-    if r.interactions_created != model.bonds.len() {
-        return Err(fail(format!(
-            "YADE made {} interactions for {} bonds",
-            r.interactions_created,
-            model.bonds.len()
-        )));
+
+    fn write_inputs(&self, job: &Job, _model: &Model, dir: &Path) -> Result<()> {
+        let step = super::Step::physical(&job.driven, self.dt_s);
+        super::export(&job.driven, &job.settings, &step, dir)?;
+        let write = |name: &str, text: &str| {
+            let p = dir.join(name);
+            std::fs::write(&p, text).map_err(|e| Error::io(&p, e))
+        };
+        write("adhesion.csv", &job.adhesion_csv)?;
+        let json =
+            serde_json::to_string_pretty(&job.config).map_err(|e| Error::Other(e.to_string()))?;
+        write("failure.json", &json)?;
+        super::write_driver(dir, SCRIPT_FILE, SCRIPT)
     }
-    Ok(r)
+
+    fn classify_exit(
+        &self,
+        job: &Job,
+        status: std::process::ExitStatus,
+        dir: &Path,
+    ) -> std::result::Result<(), String> {
+        super::driver_exit(status, dir, &job.lib_dir)
+    }
+
+    fn read(
+        &self,
+        _job: &Job,
+        model: &Model,
+        dir: &Path,
+        _ended: &external::Finished,
+    ) -> Result<YadeFailure> {
+        let fail = |m: String| external::engine_error("yade", m);
+        let path = dir.join(RESULT_FILE);
+        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+        let r: YadeFailure =
+            serde_json::from_str(&text).map_err(|e| fail(format!("{RESULT_FILE}: {e}")))?;
+        if r.interactions_created != model.bonds.len() {
+            return Err(fail(format!(
+                "YADE made {} interactions for {} bonds",
+                r.interactions_created,
+                model.bonds.len()
+            )));
+        }
+        Ok(r)
+    }
 }
 
 /// Contact part (kn_c, ks_c) of bond k (N/m): Eq. 4 for the parallel-bond model, the whole

@@ -3,13 +3,37 @@
 
 use super::*;
 
+/// How the driver's relaxation ended (status.json's `outcome`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Outcome {
+    Converged,
+    /// max_steps reached.
+    NotConverged,
+    /// The residual at its round-off floor (no new best over the last quarter of the run).
+    Stalled,
+    NonFinite,
+    /// YADE held another number of interactions than the model has bonds.
+    InteractionCount,
+}
+
+impl Outcome {
+    /// The stop of a run that has an answer; None for the outcomes that are errors.
+    pub fn stop(self) -> Option<Stop> {
+        match self {
+            Outcome::Converged => Some(Stop::Converged),
+            Outcome::NotConverged => Some(Stop::MaxSteps),
+            Outcome::Stalled => Some(Stop::Stalled),
+            Outcome::NonFinite | Outcome::InteractionCount => None,
+        }
+    }
+}
+
 /// status.json, written last by the driver.
 #[derive(Debug, Clone, Deserialize, Serialize)]
 pub struct Status {
     pub format: u32,
-    /// converged | not-converged (max_steps reached) | stalled (residual at its round-off floor)
-    /// | non-finite | interaction-count
-    pub outcome: String,
+    pub outcome: Outcome,
     pub converged: bool,
     pub steps: u64,
     pub residual: Option<f64>,
@@ -120,7 +144,7 @@ pub fn read_output(model: &Model, dir: &Path) -> Result<Output> {
             None,
         ));
     }
-    if status.outcome == "non-finite" {
+    if status.outcome == Outcome::NonFinite {
         return Err(engine_error(
             format!(
                 "non-finite values: the run diverged by step {} (time step {:e} s); lower \

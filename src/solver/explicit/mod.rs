@@ -478,6 +478,8 @@ fn solve_in_pool(
         },
         timings_s: timer.into_phases(),
         info,
+        reduction: None,
+        outside: None,
         provenance: None,
     };
     if let Some(what) = result.first_non_finite() {

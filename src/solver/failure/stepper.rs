@@ -607,6 +607,8 @@ impl<'a> Stepper<'a> {
             },
             timings_s: timer.into_phases(),
             info,
+            reduction: None,
+            outside: None,
             provenance: None,
         };
         if let Some(what) = result.first_non_finite() {

@@ -224,6 +224,8 @@ pub fn solve_detailed(model: &Model, settings: &Settings) -> Result<Solution> {
         },
         timings_s: timings,
         info,
+        reduction: Some(factored.reduction().into()),
+        outside: None,
         provenance: None,
     };
     if let Some(what) = result.first_non_finite() {

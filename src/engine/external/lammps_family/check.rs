@@ -94,7 +94,7 @@ pub fn check_screen(
             last_lines(&dir.join(SCREEN_FILE), 3)
         ),
         )),
-        Some((reason, step)) if reason != "converged" => {
+        Some((stop, step)) if !stop.converged() => {
             let last = screen
                 .chunks
                 .last()
@@ -105,7 +105,7 @@ pub fn check_screen(
                     )
                 })
                 .unwrap_or_default();
-            let what = if reason == "stalled" {
+            let what = if *stop == Stop::Stalled {
                 "the minimizer stopped making progress (try a smaller --set dmax_m)"
             } else {
                 "max_steps reached (raise --set max_steps)"
@@ -173,15 +173,4 @@ pub fn check_run_options(opts: &RunOptions) -> Result<()> {
         ));
     }
     Ok(())
-}
-
-/// The progress line of a run: a spinner on stderr, or hidden.
-pub fn progress_line(show: bool) -> indicatif::ProgressBar {
-    if !show {
-        return indicatif::ProgressBar::hidden();
-    }
-    let bar = indicatif::ProgressBar::new_spinner();
-    bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
-    bar.enable_steady_tick(std::time::Duration::from_millis(200));
-    bar
 }

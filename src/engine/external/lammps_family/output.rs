@@ -20,8 +20,8 @@ pub struct Screen {
     pub errors: Vec<String>,
     pub warnings: usize,
     pub chunks: Vec<Chunk>,
-    /// (reason, step) of `BBR-DONE`: converged, max-steps or stalled.
-    pub done: Option<(String, u64)>,
+    /// (how the loop stopped, step) of `BBR-DONE converged|max-steps|stalled STEP`.
+    pub done: Option<(Stop, u64)>,
     /// `BBR-END`: the deck ran to its last line.
     pub ended: bool,
     /// Counts read_data reports.
@@ -78,10 +78,14 @@ impl Screen {
                 s.chunks.push(chunk);
             } else if let Some(rest) = t.strip_prefix("BBR-DONE ") {
                 let mut w = rest.split_whitespace();
-                if let (Some(reason), Some(step)) =
-                    (w.next(), w.next().and_then(|v| v.parse().ok()))
-                {
-                    s.done = Some((reason.to_string(), step));
+                let stop = match w.next() {
+                    Some("converged") => Some(Stop::Converged),
+                    Some("max-steps") => Some(Stop::MaxSteps),
+                    Some("stalled") => Some(Stop::Stalled),
+                    _ => None,
+                };
+                if let (Some(stop), Some(step)) = (stop, w.next().and_then(|v| v.parse().ok())) {
+                    s.done = Some((stop, step));
                 }
             } else if t == "BBR-END" {
                 s.ended = true;

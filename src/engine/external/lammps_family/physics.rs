@@ -22,7 +22,7 @@ pub fn residual_floor_estimate(model: &Model, load_norm_n: f64) -> f64 {
 }
 
 /// Mass the viscous gamma is given for; other atom types get `scale` = their mass over it.
-pub(super) fn reference_mass_kg(model: &Model) -> f64 {
+pub fn reference_mass_kg(model: &Model) -> f64 {
     model.particles.first().map(|p| p.mass_kg).unwrap_or(1.0)
 }
 

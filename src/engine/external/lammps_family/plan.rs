@@ -1,5 +1,5 @@
-//! The `--set` settings of a LIGGGHTS run and the plan (method, time step, damping, chunks) derived
-//! from them and the model.
+//! The `--set` settings of a LIGGGHTS or LAMMPS run and the plan (method, time step, damping,
+//! chunks, line-search limit) derived from them and the model, in SI.
 
 use super::*;
 
@@ -55,11 +55,8 @@ pub struct Settings {
 }
 
 impl Settings {
-    pub fn from_options(opts: &RunOptions) -> Result<Settings> {
-        Settings::for_engine(ENGINE_NAME, opts)
-    }
-
-    /// [`Settings::from_options`] for `engine` (LAMMPS takes the same settings), named in errors.
+    /// Reads and validates `--set` values for `engine` (named in errors); every rejection names
+    /// the key and the accepted range.
     pub fn for_engine(engine: &str, opts: &RunOptions) -> Result<Settings> {
         opts.settings.check_keys(engine, SETTING_KEYS)?;
         let method = match opts
@@ -208,4 +205,4 @@ impl Plan {
 }
 
 /// Neighbour skin of the deck in lattice spacings.
-pub(super) const SKIN_OVER_SPACING: f64 = 0.1;
+pub const SKIN_OVER_SPACING: f64 = 0.1;
