@@ -228,10 +228,19 @@ fn execute_with<C: OutsideCode, T>(
     let engine = code.capabilities().name;
     let mut timer = Timer::start();
     let launch = code.prepare(model, opts)?;
+    let package = package_version(&launch.package_file);
     timer.lap("prepare");
     let dir = RunDir::create(engine, opts, &format!("bbr-dem-{engine}-"))?;
-    let outcome = run_in(code, &launch, model, dir.path(), opts.progress, timer)
-        .and_then(|(output, facts)| finish(output, facts));
+    let outcome = run_in(
+        code,
+        &launch,
+        package,
+        model,
+        dir.path(),
+        opts.progress,
+        timer,
+    )
+    .and_then(|(output, facts)| finish(output, facts));
     dir.finish(outcome, opts.keep)
 }
 
@@ -239,6 +248,7 @@ fn execute_with<C: OutsideCode, T>(
 fn run_in<C: OutsideCode>(
     code: &C,
     launch: &Launch<C::Job>,
+    package_version: Option<String>,
     model: &Model,
     dir: &Path,
     show_progress: bool,
@@ -257,7 +267,7 @@ fn run_in<C: OutsideCode>(
     let provenance = Provenance {
         code: code.label().into(),
         version: reported.version,
-        package_version: package_version(&launch.package_file),
+        package_version,
         executable: launch.executable.display().to_string(),
         threads: launch.threads,
         mpi_ranks: launch.mpi_ranks,
@@ -534,8 +544,27 @@ pub fn driver_exit(
 // ---- provenance -----------------------------------------------------------------------------------
 
 /// The version of the Debian package that holds `file` (`dpkg-query -S`, then `-W`), when a
-/// package holds it.
+/// package holds it. Looked up once per file and remembered (`dpkg-query -S` reads every
+/// package's file list: a few tenths of a second).
 pub fn package_version(file: &Path) -> Option<String> {
+    type Known = std::collections::HashMap<PathBuf, Option<String>>;
+    static KNOWN: Mutex<Option<Known>> = Mutex::new(None);
+    if let Some(v) = KNOWN
+        .lock()
+        .ok()
+        .and_then(|k| k.as_ref().and_then(|m| m.get(file).cloned()))
+    {
+        return v;
+    }
+    let v = query_package_version(file);
+    if let Ok(mut k) = KNOWN.lock() {
+        k.get_or_insert_with(Known::new)
+            .insert(file.to_path_buf(), v.clone());
+    }
+    v
+}
+
+fn query_package_version(file: &Path) -> Option<String> {
     let query = |args: &[&std::ffi::OsStr]| -> Option<String> {
         let out = Command::new("dpkg-query")
             .args(args)
