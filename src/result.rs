@@ -169,6 +169,9 @@ pub struct OutsideRun {
     /// Relative change of the deflection over its last chunk, for the codes whose stopping rule
     /// reads it (LIGGGHTS, LAMMPS).
     pub last_relative_change: Option<f64>,
+    /// It ran in a network namespace whose only interface is loopback (every mpirun, where the
+    /// system allows one).
+    pub loopback_namespace: bool,
 }
 
 impl RunResult {

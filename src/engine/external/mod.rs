@@ -1,16 +1,19 @@
-//! Running outside codes (YADE, LIGGGHTS and the engines after them): one copy of the run
-//! directory, the process, its time limit and the errors, for every external engine.
+//! Running outside codes (YADE, LIGGGHTS, LAMMPS, ESyS-Particle and the ones after them): one
+//! runner for every code ([`run`], runner.rs), which a code drives through the small hooks of
+//! [`OutsideCode`], and the plumbing it uses:
 //!
 //! - [`RunDir`]: a temp directory (deleted on success unless `--keep`) or the one the caller
 //!   named; kept on every failure, and the error names it ([`RunDir::finish`]).
 //! - [`clear_outputs`] removes what an earlier run left under the names this run will read, and
 //!   [`check_written`] refuses a file older than this run's start stamp (the mtime of
 //!   `command.txt`, written just before the start, on the same clock as the outputs' mtimes).
-//! - [`Process`]: the engine starts in its own process group with stdin closed and stdout and
-//!   stderr going to files in the run directory (no pipe, so nothing can block on one). When the
-//!   engine's first process ends, whatever it left behind in its group is killed; on the time
-//!   limit, an error, a drop or an interrupt the whole group gets SIGTERM, then SIGKILL after a
-//!   grace period.
+//! - [`locate`] and [`on_path`] find an executable and make it absolute ([`absolute`]): the
+//!   process starts in its run directory, where a relative path would not resolve.
+//! - [`Process`]: the engine starts in its own process group with stdin closed, stdout and
+//!   stderr going to files in the run directory (no pipe, so nothing can block on one) and
+//!   TMPDIR inside the run directory ([`RUN_TMPDIR`]). When the engine's first process ends,
+//!   whatever it left behind in its group is killed; on the time limit, an error, a drop or an
+//!   interrupt the whole group gets SIGTERM, then SIGKILL after a grace period.
 //! - Every process is started with Open MPI's byte transports on shared memory and its
 //!   out-of-band channel on `lo` ([`MPI_LOOPBACK_ENV`]), and every `mpirun` in a network
 //!   namespace of its own that holds only loopback ([`Network::LoopbackOnly`], netns.rs): Open

@@ -24,7 +24,7 @@ pub enum Network {
     /// binds, even 0.0.0.0 and [::], is reachable from this machine only. For every `mpirun`.
     /// Needs user namespaces (or root); where the kernel refuses them the run falls back to
     /// the host network with [`MPI_LOOPBACK_ENV`] only, and says so on stderr and in
-    /// `info.network`.
+    /// `RunResult.outside.loopback_namespace` (false).
     LoopbackOnly,
 }
 

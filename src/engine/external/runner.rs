@@ -71,6 +71,8 @@ pub struct Finished {
     pub wall_s: f64,
     /// The last progress line it printed.
     pub last: Option<Progress>,
+    /// It ran in a loopback-only network namespace.
+    pub loopback_namespace: bool,
 }
 
 /// The raw answer a code wrote, read back in bbr-dem's conventions, and how its loop ended.
@@ -191,6 +193,7 @@ pub struct Facts {
     /// The code as it was started, with the version it reported.
     pub provenance: Provenance,
     pub ns_per_bond_step: Option<f64>,
+    pub loopback_namespace: bool,
 }
 
 /// The phase the process's wall time is recorded under in [`Facts::phases_s`].
@@ -306,6 +309,7 @@ fn run_in<C: OutsideCode>(
         time_limit_s: launch.time_limit_s,
         provenance,
         ns_per_bond_step: reported.ns_per_bond_step,
+        loopback_namespace: finished.loopback_namespace,
     };
     Ok((output, facts))
 }
@@ -371,6 +375,7 @@ fn run_process<C: OutsideCode>(
                 status,
                 wall_s,
                 last,
+                loopback_namespace: process.network_isolated(),
             })
         }
         Ended::TimeLimit => {
@@ -468,6 +473,7 @@ fn result_of<C: OutsideCode>(code: &C, a: Answer, facts: Facts) -> Result<RunRes
             time_limit_s: facts.time_limit_s,
             ns_per_bond_step: facts.ns_per_bond_step,
             last_relative_change: a.last_relative_change,
+            loopback_namespace: facts.loopback_namespace,
         }),
         provenance: Some(facts.provenance),
     };
