@@ -76,11 +76,11 @@ pub struct RunResult {
     pub info: serde_json::Map<String, serde_json::Value>,
     /// What was solved when it was less than the whole model (mirror planes, the plane problem's
     /// row), or why the whole model was solved; None when nothing was tried.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reduction: Option<Reduced>,
     /// The run of an outside code (None for the native engines): how its loop stopped, its
     /// run directory, its wall time and its own time per bond update.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub outside: Option<OutsideRun>,
     /// What produced the answer: the outside code's own version, its executable, threads and
     /// ranks (None for the native engines, whose provenance is bbr-dem's own).
@@ -97,6 +97,7 @@ pub struct Provenance {
     /// The version the code printed (its banner or version call); empty when it printed none.
     pub version: String,
     /// The Debian package version of the code, when it came from a package (`dpkg-query`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub package_version: Option<String>,
     /// The absolute path of the executable (or interpreter) that ran.
     pub executable: String,
@@ -116,6 +117,7 @@ pub struct Reduced {
     pub representatives: usize,
     /// Bonds stepped, when the engine ran a smaller model than the one measured (the plane
     /// problem's row); None: the model's own bonds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bonds_stepped: Option<usize>,
     /// Why a reduction was not used, or how it was.
     pub notes: Vec<String>,
@@ -158,6 +160,7 @@ pub struct OutsideRun {
     pub stop: Stop,
     /// The run directory, when it was kept after a success (`--keep`, or named by the caller;
     /// a failure always keeps it and the error names it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub run_dir: Option<PathBuf>,
     /// Wall time of its process, start to exit (s).
     pub process_wall_s: f64,
@@ -165,9 +168,11 @@ pub struct OutsideRun {
     pub time_limit_s: f64,
     /// Its own time per bond (interaction) update, from its timers over its steps and bonds
     /// (ns); None when it reported none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ns_per_bond_step: Option<f64>,
     /// Relative change of the deflection over its last chunk, for the codes whose stopping rule
     /// reads it (LIGGGHTS, LAMMPS).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub last_relative_change: Option<f64>,
     /// It ran in a network namespace whose only interface is loopback (every mpirun, where the
     /// system allows one).

@@ -431,4 +431,21 @@ fn a_finished_run_names_the_code_that_produced_it() {
     // is the middle ball's 2e-6 m less that.
     let d = r["deflection_m"].as_f64().unwrap();
     assert!((d - 1.99e-6).abs() < 1e-18, "{d}");
+    // No null anywhere (a value the run does not have is left out, never written as null).
+    fn nulls(v: &serde_json::Value, at: &str, out: &mut Vec<String>) {
+        match v {
+            serde_json::Value::Null => out.push(at.to_string()),
+            serde_json::Value::Array(a) => a
+                .iter()
+                .enumerate()
+                .for_each(|(k, x)| nulls(x, &format!("{at}[{k}]"), out)),
+            serde_json::Value::Object(o) => o
+                .iter()
+                .for_each(|(k, x)| nulls(x, &format!("{at}.{k}"), out)),
+            _ => {}
+        }
+    }
+    let mut found = Vec::new();
+    nulls(&r, "", &mut found);
+    assert!(found.is_empty(), "nulls in result.json: {found:?}");
 }

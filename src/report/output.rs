@@ -101,10 +101,13 @@ pub struct ResultFile {
     pub wall_time_s: f64,
     pub info: serde_json::Map<String, serde_json::Value>,
     /// What was solved in place of the whole model, if anything.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub reduction: Option<Reduced>,
     /// An outside code's run: its stop, run directory and wall time.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub outside: Option<OutsideRun>,
     /// The outside code that produced the answer, as it reported itself.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub provenance: Option<Provenance>,
     pub deflection_profile: Vec<(f64, f64)>,
 }

@@ -486,11 +486,15 @@ fn result_of<C: OutsideCode>(code: &C, a: Answer, facts: Facts) -> Result<RunRes
     }
 }
 
-/// The map of a `serde_json::json!({...})` object, for an [`Answer`]'s `info` (empty for any
-/// other value).
+/// The map of a `serde_json::json!({...})` object, for an [`Answer`]'s `info`, without the
+/// entries that are null (a value the run does not have: result.json holds no null); empty for
+/// any other value.
 pub fn shown(value: serde_json::Value) -> serde_json::Map<String, serde_json::Value> {
     match value {
-        serde_json::Value::Object(m) => m,
+        serde_json::Value::Object(mut m) => {
+            m.retain(|_, v| !v.is_null());
+            m
+        }
         _ => serde_json::Map::new(),
     }
 }
