@@ -51,7 +51,7 @@ fn the_plane_problem_gives_the_full_3d_answer() {
     // 1 row of balls solved, all 5 rows compared; rotations too.
     let m = model("model=\"parallel-bond\"\nalpha=1.0941", 30, 5, 4);
     let reduced = implicit::solve_with(&m, true).unwrap();
-    assert_eq!(reduced.info["reduction"]["representatives"], 15 * 4);
+    assert_eq!(reduced.reduction.as_ref().unwrap().representatives, 15 * 4);
     let full = implicit::solve_with(&m, false).unwrap();
     assert!(max_rel(&reduced.displacement_m, &full.displacement_m) < 1e-9);
     let (ra, rb) = (reduced.rotation_rad.unwrap(), full.rotation_rad.unwrap());
@@ -71,11 +71,9 @@ fn a_broken_symmetry_falls_back_to_the_full_model() {
     let mut m = model("model=\"parallel-bond\"\nalpha=1.0941", 12, 3, 3);
     m.bonds[5].stiffness = m.bonds[5].stiffness.scaled(3.0);
     let r = implicit::solve(&m).unwrap();
-    assert_eq!(
-        r.info["reduction"]["planes"].as_array().map(|a| a.len()),
-        Some(0)
-    );
-    let notes = r.info["reduction"]["notes"].to_string();
+    let reduced = r.reduction.as_ref().unwrap();
+    assert!(reduced.planes.is_empty());
+    let notes = reduced.notes.join("; ");
     assert!(notes.contains("stiffness"), "{notes}");
 }
 
