@@ -11,8 +11,9 @@
 //!    the run directory, its own TMPDIR there, Open MPI on loopback (and every mpirun in a
 //!    loopback-only network), the time limit, the interrupt; `progress` reads its stdout between
 //!    polls for the progress line and for the time-limit message.
-//! 4. `classify_exit`, then every output it wrote checked against the start stamp
-//!    ([`check_written`]), then `read`.
+//! 4. `reported` (the version the code printed, its own time per bond update) into
+//!    [`RECEIPT_FILE`], whatever the outcome; `classify_exit`; every output it wrote checked
+//!    against the start stamp ([`check_written`]); `read`.
 //! 5. [`run`] makes the [`RunResult`]: convergence from the code's [`Stop`] (the only place an
 //!    outside code's stop decides it), the typed [`OutsideRun`], the [`Provenance`], the check
 //!    that every number is finite.
@@ -607,3 +608,6 @@ fn query_package_version(file: &Path) -> Option<String> {
         package.as_ref(),
     ])
 }
+
+#[cfg(test)]
+mod tests;
