@@ -259,6 +259,8 @@ pub fn solve_law(
         },
         timings_s: timings,
         info,
+        reduction: Some(factored.reduction().into()),
+        outside: None,
         provenance: None,
     };
     if let Some(what) = result.first_non_finite() {
