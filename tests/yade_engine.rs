@@ -46,7 +46,14 @@ fn exporter_writes_every_ball_bond_and_load_exactly() {
         let m = beam(kind, 5, 2, 3);
         let dir = tempfile::tempdir().unwrap();
         let settings = Settings::default();
-        yade::export(&m, &settings, &yade::Step::physical(&m, 1.5e-7), dir.path()).unwrap();
+        yade::export(
+            &m,
+            &settings,
+            &yade::Step::physical(&m, 1.5e-7),
+            0.0,
+            dir.path(),
+        )
+        .unwrap();
 
         let (h, balls) = read_csv(&dir.path().join("balls.csv"));
         assert_eq!(h[0], "id");

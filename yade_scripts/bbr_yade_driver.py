@@ -168,11 +168,21 @@ def main(run_dir):
     # ---- loads and the residual ------------------------------------------------------------
     _, loads = read_csv(os.path.join(run_dir, "loads.csv"))
     load_sq = 0.0
+    load_rows = []
     for row in loads:
         f = [float(v) for v in row[1:4]]
+        load_rows.append((int(row[0]), f))
         O.forces.setPermF(int(row[0]), Vector3(*f))
         load_sq += sum(c * c for c in f)
     load_norm = math.sqrt(load_sq) or 1.0  # an unloaded beam: absolute residual
+    # The load's smooth ramp t/T - sin(2 pi t/T)/(2 pi) (native-explicit's), set before every
+    # step's force pass until it ends; no convergence is declared before then.
+    ramp_s = float(settings.get("ramp_s", 0.0))
+    RAMP.update(rows=load_rows, ramp_s=ramp_s, Vector3=Vector3)
+    ramper = W.PyRunner(command="ramp_load()", iterPeriod=1, dead=ramp_s <= 0.0)
+    O.engines = [ramper] + O.engines
+    if ramp_s > 0.0:
+        ramp_load()
 
     # Free DOFs per ball: (id, translational axes, rotational axes, 1/R).
     free = []
@@ -222,6 +232,8 @@ def main(run_dir):
         if not (math.isfinite(res) and math.isfinite(d)):
             run["outcome"] = OUTCOME_NON_FINITE
             O.pause()
+        elif O.time < ramp_s:
+            pass
         elif res <= tol:
             run["outcome"] = OUTCOME_CONVERGED
             O.pause()
@@ -291,6 +303,27 @@ def main(run_dir):
 
 
 CHECK = None
+
+RAMP = {"rows": [], "ramp_s": 0.0, "Vector3": None}
+
+
+def ramp_load():
+    """The load at the next step's time on the ramp; the ramp's runner stops itself at its end."""
+    O = __import__("yade").Omega()
+    T = RAMP["ramp_s"]
+    t = O.time + O.dt
+    if t >= T:
+        factor = 1.0
+    else:
+        u = t / T
+        factor = u - math.sin(2.0 * math.pi * u) / (2.0 * math.pi)
+    V = RAMP["Vector3"]
+    for k, f in RAMP["rows"]:
+        O.forces.setPermF(k, V(factor * f[0], factor * f[1], factor * f[2]))
+    if factor == 1.0:
+        for e in O.engines:
+            if getattr(e, "command", "") == "ramp_load()":
+                e.dead = True
 
 # Kinetic damping (M. R. Barnes, "Form finding and analysis of tension structures by dynamic
 # relaxation", Int. J. Space Structures 14 (1999) 89-104): the undamped run goes on while the

@@ -40,6 +40,7 @@ use std::time::{Duration, Instant, SystemTime};
 /// start stamp that every output read back must not predate.
 pub const COMMAND_FILE: &str = "command.txt";
 
+pub mod floor;
 pub mod lammps_family;
 mod netns;
 mod process;

@@ -20,12 +20,22 @@ pub struct DriverSettings {
     pub check_interval: u64,
     /// Balls whose mean downward displacement is the midspan deflection (history only).
     pub deflection_ids: Vec<usize>,
+    /// The load's smooth ramp (s): t/T - sin(2 pi t/T)/(2 pi) of it at time t < T; 0 applies it
+    /// at once.
+    #[serde(default)]
+    pub ramp_s: f64,
 }
 
 /// Writes the run directory: settings.json, balls.csv, bonds.csv, loads.csv and the driver.
 /// Numbers are written in Rust's shortest round-trip form, so python reads the same doubles.
 /// The balls carry `step`'s masses and inertias (physical or scaled), settings.json its step.
-pub fn export(model: &Model, settings: &Settings, step: &Step, dir: &Path) -> Result<()> {
+pub fn export(
+    model: &Model,
+    settings: &Settings,
+    step: &Step,
+    ramp_s: f64,
+    dir: &Path,
+) -> Result<()> {
     // A named run directory may hold the output of an earlier run: never read that back.
     external::clear_outputs(dir, OUTPUT_FILES)?;
     let central = model.bond_model == BondModel::Central;
@@ -42,6 +52,7 @@ pub fn export(model: &Model, settings: &Settings, step: &Step, dir: &Path) -> Re
         max_steps: settings.max_steps,
         check_interval: settings.check_interval,
         deflection_ids: model.groups.deflection.clone(),
+        ramp_s,
     };
     let json = serde_json::to_string_pretty(&driver).map_err(|e| Error::Other(e.to_string()))?;
     write_file(&dir.join("settings.json"), json.as_bytes())?;

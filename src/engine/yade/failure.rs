@@ -191,7 +191,7 @@ impl OutsideCode for FailureRun {
 
     fn write_inputs(&self, job: &Job, _model: &Model, dir: &Path) -> Result<()> {
         let step = super::Step::physical(&job.driven, self.dt_s);
-        super::export(&job.driven, &job.settings, &step, dir)?;
+        super::export(&job.driven, &job.settings, &step, 0.0, dir)?;
         let write = |name: &str, text: &str| {
             let p = dir.join(name);
             std::fs::write(&p, text).map_err(|e| Error::io(&p, e))

@@ -65,6 +65,7 @@ pub const OUTPUT_FILES: &[&str] = &["status.json", "displacements.csv", "bond_fo
 
 /// Names accepted by `--set` for this engine.
 pub const SETTING_KEYS: &[&str] = &[
+    "ramp_periods",
     "scheme",
     "mass_scaling",
     "tolerance",

@@ -6,6 +6,10 @@ use super::*;
 /// What a YADE run is set up with before anything is written.
 pub struct Job {
     pub settings: Settings,
+    /// The tolerance the settings asked for, where the round-off floor raised it.
+    pub requested_tolerance: Option<f64>,
+    /// The load's ramp (s), 0 without one.
+    pub ramp_s: f64,
     pub step: Step,
     /// The bound of the highest frequency (rad/s), shown in `info`.
     pub omega_max_bound_rad_s: f64,
@@ -98,9 +102,28 @@ impl OutsideCode for Yade {
     }
 
     fn prepare(&self, model: &Model, opts: &RunOptions) -> Result<Launch<Job>> {
-        let settings = Settings::from_options(opts)?;
+        let mut settings = Settings::for_model(opts, model)?;
         let (_, lib_dir) = self.check_installed()?;
+        let load_norm_n = model
+            .loads
+            .iter()
+            .map(|(_, f)| crate::model::law::dot(*f, *f))
+            .sum::<f64>()
+            .sqrt();
+        let floor = FLOOR_FACTOR * external::floor::residual_floor_estimate(model, load_norm_n);
+        let requested_tolerance = (settings.tolerance < floor).then_some(settings.tolerance);
+        settings.tolerance = settings.tolerance.max(floor);
         let step = Step::of(model, &settings);
+        let ramp_s = if settings.ramp_periods > 0.0 {
+            let mode = crate::solver::modes::lowest_symmetric_omega(
+                model,
+                &step.mass_kg,
+                &step.inertia_kg_m2,
+            )?;
+            settings.ramp_periods * 2.0 * std::f64::consts::PI / mode.omega_rad_s
+        } else {
+            0.0
+        };
         let work = work_estimate(model, &settings, &step);
         let time_limit_s = work.time_limit_s(opts.time_limit_s);
         if opts.progress {
@@ -113,6 +136,8 @@ impl OutsideCode for Yade {
         }
         let job = Job {
             settings,
+            requested_tolerance,
+            ramp_s,
             step,
             omega_max_bound_rad_s: max_frequency_bound_rad_s(model),
             work,
@@ -128,7 +153,7 @@ impl OutsideCode for Yade {
     }
 
     fn write_inputs(&self, job: &Job, model: &Model, dir: &Path) -> Result<()> {
-        export(model, &job.settings, &job.step, dir)
+        export(model, &job.settings, &job.step, job.ramp_s, dir)
     }
 
     fn progress(&self, _job: &Job, line: &str) -> Option<external::Progress> {
@@ -190,6 +215,9 @@ impl OutsideCode for Yade {
             "kinetic_restarts": st.kinetic_restarts,
             "dt_safety": settings.dt_safety,
             "tolerance": settings.tolerance,
+            "tolerance_requested": job.requested_tolerance,
+            "ramp_s": job.ramp_s,
+            "ramp_periods": settings.ramp_periods,
             "max_steps": settings.max_steps,
             "check_interval": settings.check_interval,
             "threads": settings.threads,
@@ -200,9 +228,21 @@ impl OutsideCode for Yade {
             "last_check_step": ended.last.map(|p| p.step),
         });
         let criterion = format!(
-            "|unbalanced force on free DOFs| / |load| (moments over R) <= {:e}, checked every {} \
-             steps (YADE, {}{}){}",
+            "|unbalanced force on free DOFs| / |load| (moments over R) <= {:e}{}{}, checked every \
+             {} steps (YADE, {}{}){}",
             settings.tolerance,
+            match job.requested_tolerance {
+                Some(t) => format!(
+                    " (raised from {t:e} to {FLOOR_FACTOR} x the residual's round-off floor at \
+                     this load)"
+                ),
+                None => String::new(),
+            },
+            if job.ramp_s > 0.0 {
+                format!(", the load ramped over {:.3e} s", job.ramp_s)
+            } else {
+                String::new()
+            },
             settings.check_interval,
             match settings.scheme {
                 Scheme::Local => format!("local damping {}", settings.damping),

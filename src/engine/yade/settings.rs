@@ -45,7 +45,23 @@ pub struct Settings {
     pub check_interval: u64,
     /// OpenMP threads of YADE (OMP_NUM_THREADS).
     pub threads: u64,
+    /// The load's smooth ramp from zero, in periods of the first bending mode with the run's
+    /// masses (native-explicit's `ramp_periods`); 0 applies it at once. No convergence is
+    /// declared before it ends.
+    pub ramp_periods: f64,
 }
+
+/// The parallel bond's default ramp (periods of the first mode with the run's masses): a sudden
+/// load sends the incremental law's answer off its quasi-static path (kinetic damping: -2.2e-6 in
+/// deflection and -1.4e-5 in sigma11 on compare/scenes/beams/beam_a.toml, 0.8 and 0.2 of the
+/// law's path-dependent part there); ramped over one period it ends 0.09 and 0.06 of that part
+/// away, over half a period 0.24 in deflection (docs/SOLVERS.md).
+pub const PARALLEL_RAMP_PERIODS: f64 = 1.0;
+
+/// A tolerance below this many times the residual's round-off floor at the run's load
+/// (`external::floor`, measured at 0.2-2 times the estimate) is raised to it: the run could only
+/// stall there, at a residual that depends on the CPU's rounding.
+pub const FLOOR_FACTOR: f64 = 4.0;
 
 impl Default for Settings {
     fn default() -> Self {
@@ -58,6 +74,7 @@ impl Default for Settings {
             dt_safety: 0.95,
             check_interval: 50,
             threads: 1,
+            ramp_periods: 0.0,
         }
     }
 }
@@ -96,7 +113,22 @@ impl Settings {
                 1_000_000,
             )?,
             threads: opts.settings.integer("threads", d.threads, 1, 256)?,
+            ramp_periods: opts
+                .settings
+                .real("ramp_periods", d.ramp_periods, 0.0, 1000.0)?,
         })
+    }
+
+    /// The settings of a run of `model`: as `from_options`, with the parallel bond's default
+    /// ramp ([`PARALLEL_RAMP_PERIODS`]) where none is given.
+    pub fn for_model(opts: &RunOptions, model: &Model) -> Result<Settings> {
+        let mut s = Settings::from_options(opts)?;
+        if model.bond_model == BondModel::ParallelBond
+            && !opts.settings.contains_key("ramp_periods")
+        {
+            s.ramp_periods = PARALLEL_RAMP_PERIODS;
+        }
+        Ok(s)
     }
 
     /// The local damping coefficient the integrator applies: D for the local scheme, 0 for the
