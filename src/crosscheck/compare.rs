@@ -149,7 +149,7 @@ pub fn engine_rows(case: &Case, a: &RunRecord, b: &RunRecord, hold: &Hold) -> Ve
                 sensitivity, path, ..
             } => {
                 let typed = case.tolerance.get(&m).copied();
-                let path_part = path.map(|(total, quasi)| path_part(total, quasi, m));
+                let path_part = path.map(|(total, quasi)| path_part(total, quasi));
                 let derived = tolerance::derived(case, *sensitivity, a, b, m, path_part);
                 let d = derived.as_ref().ok().map(|d| d.value);
                 let extra = match (typed, &derived) {
@@ -191,24 +191,35 @@ pub fn engine_rows(case: &Case, a: &RunRecord, b: &RunRecord, hold: &Hold) -> Ve
     rows
 }
 
-/// The law's path-dependent part of measure `m`: (total - quasi-static) / quasi-static.
-fn path_part(
-    total: Option<&RunRecord>,
-    quasi: Option<&RunRecord>,
-    m: Measure,
-) -> Result<f64, String> {
-    let value = |r: Option<&RunRecord>| {
+/// The law's path-dependent part on this beam: the largest |total - quasi-static| / quasi-static
+/// over the deflection and both layers' sigma11. A stepped path's departure from the quasi-static
+/// one moves every measure by a share of the path dependence of the whole beam, not of the
+/// measure's own (which can be near zero where the others are not: compare/beams.toml's beam_d
+/// has 5e-8 in deflection and 3.7e-7 in sigma11, and native-explicit's ramped path is 6.5e-8 off
+/// in deflection).
+fn path_part(total: Option<&RunRecord>, quasi: Option<&RunRecord>) -> Result<f64, String> {
+    let value = |r: Option<&RunRecord>, m: Measure| {
         r.filter(|r| r.status == RunStatus::Ran && r.converged == Some(true))
             .and_then(|r| r.measure(m))
     };
-    match (value(total), value(quasi)) {
-        (Some(t), Some(q)) if q != 0.0 => Ok((t - q) / q),
-        _ => Err(
-            "the path term needs the total law's solve and the quasi-static path, and \
-                  one of them did not run or converge"
-                .into(),
-        ),
+    let mut part: Option<f64> = None;
+    for m in [
+        Measure::Deflection,
+        Measure::Sigma11Bottom,
+        Measure::Sigma11Top,
+    ] {
+        match (value(total, m), value(quasi, m)) {
+            (Some(t), Some(q)) if q != 0.0 => {
+                part = Some(part.unwrap_or(0.0).max(((t - q) / q).abs()));
+            }
+            _ => {}
+        }
     }
+    part.ok_or_else(|| {
+        "the path term needs the total law's solve and the quasi-static path, and one of them \
+         did not run or converge"
+            .into()
+    })
 }
 
 /// Rows holding one engine's measures against the closed forms.

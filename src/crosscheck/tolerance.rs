@@ -15,13 +15,14 @@
 //!
 //! An engine that steps the incremental (path-dependent) parallel bond reaches the static answer
 //! of its own loading path, not the quasi-static one it is held to. Its tolerance adds a path
-//! term, [`PATH_SHARE`] of the law's path-dependent part on this beam: the distance between the
-//! quasi-static answer and the total law's path-independent one (native-incremental against
-//! native-newton, both run in the case). The share is measured, not derived: native-explicit's
+//! term, [`PATH_SHARE`] of the law's path-dependent part on this beam: the largest relative
+//! distance, over the deflection and the two layers' sigma11, between the quasi-static answer and
+//! the total law's path-independent one (native-incremental against native-newton, both run in
+//! the case). The share is measured, not derived: native-explicit's
 //! default scheme (FIRE 2.0, the load ramped over half a period of the first mode) ends within
-//! 0.063 of that part from the quasi-static answer in sigma11 on the seven beams of
-//! compare/beams.toml (in deflection, where the part is small, within the convergence term), and
-//! a sudden load ends 1-4 times the part away (docs/SOLVERS.md).
+//! 0.063 of that part from the quasi-static answer on the seven beams of compare/beams.toml, and
+//! YADE's (kinetic damping, the load ramped over one period) within 0.09; a sudden load ends 1-4
+//! times the part away (docs/SOLVERS.md).
 
 use super::record::RunRecord;
 use super::suite::{Case, Regime};

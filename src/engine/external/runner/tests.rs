@@ -16,6 +16,7 @@ const TOY: Capabilities = Capabilities {
     uses_mpi: false,
     external: true,
     static_solve: false,
+    parallel_law: None,
 };
 
 /// A code that runs `script` under /bin/sh and reads `out.txt` ("STEPS") back as a run of
@@ -97,6 +98,7 @@ impl OutsideCode for Toy {
             stop: Stop::MaxSteps,
             steps,
             residual: ended.last.map(|p| p.residual),
+            residual_kind: crate::result::ResidualKind::Force,
             history: Vec::new(),
             criterion: format!("toy{}", stop_note(Stop::MaxSteps, steps, "")),
             phases_s: vec![("toy inside".into(), 0.0)],
