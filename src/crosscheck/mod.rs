@@ -10,6 +10,7 @@ pub mod provenance;
 pub mod record;
 pub mod reference;
 pub mod report;
+pub mod schedule;
 pub mod suite;
 pub mod summary;
 pub mod tolerance;
@@ -439,7 +440,7 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
         }
     }
     // Engines the suite marks not applicable get a record (with the reason) like the others.
-    let jobs: Vec<(usize, String)> = cases
+    let mut jobs: Vec<(usize, String)> = cases
         .iter()
         .enumerate()
         .filter(|(k, _)| models[*k].is_some())
@@ -452,6 +453,22 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
                 .map(move |e| (k, e))
         })
         .collect();
+    // Longest first, so that the slots end together; the estimates also give the ETA.
+    let estimates = schedule::Estimates::from_previous(&opts.final_out, &suite.name);
+    let mut timed: Vec<((usize, String), f64)> = jobs
+        .into_iter()
+        .map(|(k, e)| {
+            let t = models[k]
+                .as_ref()
+                .map_or(0.0, |m| estimates.of(cases[k], m, &e));
+            ((k, e), t)
+        })
+        .collect();
+    schedule::longest_first(&mut timed);
+    let estimate_s: Vec<f64> = timed.iter().map(|j| j.1).collect();
+    jobs = timed.into_iter().map(|j| j.0).collect();
+    let left = Mutex::new(estimate_s.clone());
+    let slots = opts.jobs.max(1).min(jobs.len().max(1));
     let state = Mutex::new(Report {
         suite: suite.name.clone(),
         description: suite.description.clone(),
@@ -475,10 +492,21 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
+    let eta = |left: &[f64]| {
+        format!(
+            "ETA ~{:.0} s{}",
+            schedule::eta_s(left, slots),
+            if estimates.from_history() {
+                " (from the last report)"
+            } else {
+                ""
+            }
+        )
+    };
     let next = AtomicUsize::new(0);
     let write_error: Mutex<Option<Error>> = Mutex::new(None);
     std::thread::scope(|scope| {
-        for _ in 0..opts.jobs.max(1).min(jobs.len().max(1)) {
+        for _ in 0..slots {
             scope.spawn(|| loop {
                 let k = next.fetch_add(1, Ordering::SeqCst);
                 let Some((ci, engine_name)) = jobs.get(k) else {
@@ -488,7 +516,8 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
                 let Some(model) = models[*ci].as_ref() else {
                     continue;
                 };
-                bar.set_message(format!("{} / {}", case.id, engine_name));
+                let eta_now = eta(&left.lock().unwrap_or_else(|p| p.into_inner()));
+                bar.set_message(format!("{} / {}  {eta_now}", case.id, engine_name));
                 let run_dir = opts
                     .out
                     .join("runs")
@@ -511,6 +540,7 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
                     *write_error.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
                 }
                 drop(rep);
+                left.lock().unwrap_or_else(|p| p.into_inner())[k] = 0.0;
                 bar.inc(1);
             });
         }
