@@ -59,7 +59,7 @@ pub struct Convergence {
     pub residual_kind: ResidualKind,
     /// The engine's own estimate of its answer's relative error where it has one beyond the
     /// residual (a path extrapolation's), None otherwise.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error_estimate: Option<f64>,
 }
 

@@ -397,6 +397,11 @@ fn run_in(cwd: &Path, scene: &Path, engine: &str, env: &[(&str, &str)]) -> (i32,
         .arg(scene)
         .args(["--engine", engine, "--no-fields", "--out", "out"])
         .stdout(Stdio::null());
+    if engine == "yade" {
+        // The hand-written three-ball fixture is one ball wide: it has no first mode (it turns
+        // about its axis) to time the parallel bond's default load ramp by.
+        cmd.args(["--set", "ramp_periods=0"]);
+    }
     for (k, v) in env {
         cmd.env(k, v);
     }

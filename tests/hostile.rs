@@ -241,26 +241,33 @@ fn suite_text(cases: &[(&str, &str, &str)]) -> String {
     t
 }
 
-/// A suite must check what it says: one engine with an engine tolerance, an engine twice, and
-/// a case held to nothing are refused with the field named.
+/// A suite must check what it says: a tolerance on a case of exact solves only, an engine
+/// twice, and a case held to nothing are refused with the field named. One stepping engine alone
+/// is a check: it is held to its reference (native-implicit in the linear regime), which the case
+/// runs without naming it, to a derived tolerance when it types none.
 #[test]
 fn a_suite_that_compares_nothing_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     write_scene(dir.path(), "b.toml", "b", [12, 2, 2], "0.1");
     let tol = "tolerance = { deflection = 1e-5 }";
+    for engines in [
+        r#"["native-explicit"]"#,
+        r#"["native-implicit", "native-explicit"]"#,
+    ] {
+        for t in [tol, ""] {
+            let text = suite_text(&[("a", engines, t)]);
+            let s = Suite::from_toml(&text, "s.toml", dir.path());
+            assert!(s.is_ok(), "{engines} {t}: {:?}", s.err());
+        }
+    }
     for (engines, t, field) in [
-        (r#"["native-explicit"]"#, tol, "case[0].tolerance"),
         (r#"["native-implicit"]"#, tol, "case[0].tolerance"),
         (
             r#"["native-explicit", "native-explicit"]"#,
             tol,
             "case[0].engines",
         ),
-        (
-            r#"["native-implicit", "native-explicit"]"#,
-            "",
-            "case[0].theory",
-        ),
+        (r#"["native-implicit"]"#, "", "case[0].engines"),
     ] {
         let text = suite_text(&[("a", engines, t)]);
         let e = Suite::from_toml(&text, "s.toml", dir.path()).unwrap_err();

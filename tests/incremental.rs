@@ -86,8 +86,10 @@ fn the_increment_error_is_first_order() {
 fn it_is_the_limit_of_ever_slower_explicit_loading() {
     // native-explicit with physical masses and critical viscous damping, the load ramped over
     // 3, 10 and 30 periods of the first mode, stopped at 1e-11: its answer approaches the
-    // quasi-static path as the ramp slows, and at 30 periods is within 1e-8 of it. The gap to the
-    // total law (native-newton) is 10-1000 times larger: the test can tell the two laws apart.
+    // quasi-static path as the ramp slows, by a gap that falls as 1/T (measured: x 1/3.1 from 10
+    // to 30 periods), whose extrapolation to an infinitely slow ramp is the path within 2e-9.
+    // The gap to the total law (native-newton) is 10-1000 times larger: the test can tell the two
+    // laws apart.
     for m in [
         beam(40, 5, 4, 0.0005, &parallel(1.0941, 0.75), 0.1),
         beam(31, 2, 5, 0.00037, &parallel(0.3, 0.5), 0.1),
@@ -96,6 +98,7 @@ fn it_is_the_limit_of_ever_slower_explicit_loading() {
         let total = measures(&m, &run(&m, "native-newton", &[]));
         let law_gap = rel(total, reference);
         let mut last = [f64::INFINITY; 3];
+        let (mut ten, mut thirty) = ([0.0; 3], [0.0; 3]);
         for periods in ["3", "10", "30"] {
             let r = run(
                 &m,
@@ -117,10 +120,20 @@ fn it_is_the_limit_of_ever_slower_explicit_loading() {
                     last[k]
                 );
             }
+            ten = thirty;
+            thirty = err;
             last = err.map(f64::abs);
         }
         for k in 0..3 {
-            assert!(last[k] < 1e-8, "measure {k}: {:e} at 30 periods", last[k]);
+            // Richardson in 1/T from 10 and 30 periods.
+            let limit = (30.0 * thirty[k] - 10.0 * ten[k]) / 20.0;
+            assert!(
+                limit.abs() < 2e-9,
+                "measure {k}: {limit:e} from the path at an infinitely slow ramp ({:e} at 10 \
+                 periods, {:e} at 30)",
+                ten[k],
+                thirty[k]
+            );
             assert!(
                 law_gap[k].abs() > 10.0 * last[k],
                 "measure {k}: the law gap {:e} does not stand out of {:e}",
@@ -133,15 +146,33 @@ fn it_is_the_limit_of_ever_slower_explicit_loading() {
 
 #[test]
 fn at_vanishing_load_it_is_the_small_strain_solve() {
+    // Its gap to the exact small-strain solve is the beam's geometric nonlinearity: linear in the
+    // load (measured 5.2e-3 x the load scale in the deflection of the first beam), so it vanishes
+    // with the load. From 1e-4 to 1e-6 of the load the gap per unit load stays the same to 1e-3
+    // (a gap from the increments or the solver's tolerance would not scale so).
     for m in [
         beam(31, 2, 5, 0.00037, &parallel(0.3, 0.5), 0.37),
         beam(24, 3, 4, 0.0005, &parallel(2.0, 1.0), 0.2),
     ] {
-        let small = m.with_load_scale(1e-6);
-        let a = measures(&small, &run(&small, "native-incremental", &[]));
-        let b = measures(&small, &run(&small, "native-implicit", &[]));
-        for (k, e) in rel(a, b).iter().enumerate() {
-            assert!(e.abs() < 1e-9, "measure {k}: {e:e}");
+        let gap = |scale: f64| {
+            let small = m.with_load_scale(scale);
+            let a = measures(&small, &run(&small, "native-incremental", &[]));
+            let b = measures(&small, &run(&small, "native-implicit", &[]));
+            rel(a, b).map(|e| e / scale)
+        };
+        let (at4, at6) = (gap(1e-4), gap(1e-6));
+        for k in 0..3 {
+            assert!(
+                at6[k].abs() < 1e-2,
+                "measure {k}: {:e} per unit load",
+                at6[k]
+            );
+            assert!(
+                (at6[k] - at4[k]).abs() < 1e-3 * at4[k].abs() + 2e-4,
+                "measure {k}: {:e} per unit load at 1e-4 of it, {:e} at 1e-6",
+                at4[k],
+                at6[k]
+            );
         }
     }
 }

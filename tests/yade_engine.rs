@@ -249,6 +249,8 @@ fn cli_run(env: &[(&str, &Path)], extra: &[&str]) -> (i32, String) {
         .arg(&scene)
         .args(["--engine", "yade", "--no-fields", "--out"])
         .arg(dir.path().join("out"))
+        // The three-ball fixture is one ball wide: no first mode to time the default ramp by.
+        .args(["--set", "ramp_periods=0"])
         .args(extra);
     for (k, v) in env {
         cmd.env(k, v);
@@ -379,7 +381,10 @@ fn a_finished_run_names_the_code_that_produced_it() {
         python: fixtures().join("fake_python_ok"),
         lib_dir: fake_lib("sleeps"),
     };
-    let r = engine.run(&three_balls(), &RunOptions::default()).unwrap();
+    // One ball wide: no first mode to time the parallel bond's default load ramp by.
+    let mut opts = RunOptions::default();
+    opts.settings.insert("ramp_periods".into(), "0".into());
+    let r = engine.run(&three_balls(), &opts).unwrap();
     assert!(r.convergence.converged);
     assert_eq!(r.convergence.steps, Some(1200));
     let p = r.provenance.as_ref().unwrap();

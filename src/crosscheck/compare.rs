@@ -1,9 +1,10 @@
 //! Rows of the agreement report: engine against engine (or the exact solve), and engine against
 //! theory, each PASS, FAIL or INFO with the tolerance it was held to.
 
+use super::case::{Case, Regime, TheoryCheck};
 use super::record::{RunRecord, RunStatus};
 use super::reference::Reference;
-use super::suite::{Case, Regime, TheoryCheck, MEASURES};
+use super::suite::MEASURES;
 use super::tolerance;
 use crate::measure::sensitivity::Sensitivity;
 use crate::measure::Measure;

@@ -1,6 +1,7 @@
 //! The cross-check: every scene of a suite on every engine named for it, measured by one piece of
 //! Rust code, compared engine against engine and against theory, written as an agreement report.
 
+pub mod case;
 pub mod compare;
 pub mod diff;
 pub mod html;

@@ -12,7 +12,7 @@
 //! different laws, the references against each other, two engines of the same reference) are
 //! shown as information: the law gaps.
 
-use super::suite::{Case, Regime};
+use super::case::{Case, Regime};
 use crate::engine::{self, Capabilities};
 use crate::model::BondModel;
 use crate::result::{Kinematics, ParallelLaw};

@@ -7,7 +7,7 @@
 //! run, or a native static solve (rough figures from the main job: the ordering only needs their
 //! ranks to be right).
 
-use super::suite::Case;
+use super::case::Case;
 use super::Report;
 use crate::engine;
 use crate::model::Model;

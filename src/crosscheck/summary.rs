@@ -2,11 +2,11 @@
 //! and the provenance lines of a report: one content for report.md and report.html, each
 //! rendering it in its own markup.
 
+use super::case::Regime;
 use super::compare::{reference_record, Verdict};
 use super::plots::{history_end, HistoryEnd};
 use super::provenance;
 use super::record::{RunRecord, RunStatus};
-use super::suite::Regime;
 use super::{CaseReport, Report};
 use crate::measure::Measure;
 

@@ -24,8 +24,8 @@
 //! YADE's (kinetic damping, the load ramped over one period) within 0.09; a sudden load ends 1-4
 //! times the part away (docs/SOLVERS.md).
 
+use super::case::{Case, Regime};
 use super::record::RunRecord;
-use super::suite::{Case, Regime};
 use crate::measure::sensitivity::Sensitivity;
 use crate::result::{Kinematics, ResidualKind};
 
