@@ -41,8 +41,13 @@ pub trait PathLaw: Sync {
     /// path is solved at several increment sizes and extrapolated; without state one level of
     /// `first_increments` increments is the exact answer.
     fn stateful(&self) -> bool;
-    fn bond(&self, c: &IncrementalConst, start: [End; 2], end: [End; 2], shear: [f64; 3])
-        -> IncrementalOut;
+    fn bond(
+        &self,
+        c: &IncrementalConst,
+        start: [End; 2],
+        end: [End; 2],
+        shear: [f64; 3],
+    ) -> IncrementalOut;
 }
 
 /// The incremental parallel bond (`incremental_law`): native-explicit's and YADE's.

@@ -29,6 +29,7 @@
 //! Stop: |residual| / |load| <= tolerance on the free DOFs of the full model (moments over the
 //! ball radius), per load increment.
 
+pub mod esys_law;
 pub mod forces;
 pub mod incremental;
 pub mod incremental_law;
