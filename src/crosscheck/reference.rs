@@ -191,12 +191,17 @@ mod tests {
         // The incremental law's engines to its quasi-static path.
         assert_eq!(of("native-explicit").unwrap().engine, "native-incremental");
         assert_eq!(of("yade").unwrap().engine, "native-incremental");
+        // ESyS to the static answer of its rotational bond.
+        assert_eq!(of("esys").unwrap().engine, "native-esys-law");
         // A reference is held to nothing.
         assert_eq!(of("native-newton"), None);
-        // The run adds the reference the case did not name.
+        // The run adds the references the case did not name.
         assert_eq!(
             added_references(&c, pb),
-            vec!["native-incremental".to_string()]
+            vec![
+                "native-incremental".to_string(),
+                "native-esys-law".to_string()
+            ]
         );
         let without_newton = case(Regime::Full, &["yade"]);
         // ... and the total law's solve, whose gap to the quasi-static path sizes the path term.

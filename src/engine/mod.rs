@@ -3,6 +3,7 @@
 //! that the shared `measure` code reads.
 
 pub mod esys;
+pub mod esys_law;
 pub mod external;
 pub mod incremental;
 pub mod lammps;
@@ -109,6 +110,7 @@ pub const ENGINES: &[&Capabilities] = &[
     &native::EXPLICIT,
     &newton::CAPABILITIES,
     &incremental::CAPABILITIES,
+    &esys_law::CAPABILITIES,
     &yade::CAPABILITIES,
     &liggghts::CAPABILITIES,
     &lammps::CAPABILITIES,
