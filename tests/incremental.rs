@@ -34,7 +34,11 @@ fn run(model: &Model, engine: &str, settings: &[(&str, &str)]) -> RunResult {
     }
     let e = engine::by_name(engine).unwrap();
     let r = engine::run(e.as_ref(), model, &o).unwrap();
-    assert!(r.convergence.converged, "{engine}: {}", r.convergence.criterion);
+    assert!(
+        r.convergence.converged,
+        "{engine}: {}",
+        r.convergence.criterion
+    );
     r
 }
 
@@ -145,7 +149,10 @@ fn at_vanishing_load_it_is_the_small_strain_solve() {
 #[test]
 fn on_the_central_lattice_it_is_native_newton() {
     let m = beam(31, 3, 4, 0.0005, "model = \"central\"", 0.1);
-    let a = measures(&m, &run(&m, "native-incremental", &[("first_increments", "3")]));
+    let a = measures(
+        &m,
+        &run(&m, "native-incremental", &[("first_increments", "3")]),
+    );
     let b = measures(&m, &run(&m, "native-newton", &[]));
     for (k, e) in rel(a, b).iter().enumerate() {
         assert!(e.abs() < 1e-10, "measure {k}: {e:e}");
