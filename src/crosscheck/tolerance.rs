@@ -10,8 +10,10 @@
 //! effect, ~1e-3 at the paper's load), e the runs' own error estimates (a path extrapolation's),
 //! g = max |u_j - u_i| / L0 of the small-strain answer where a geometrically exact engine is held
 //! to the small-strain solve (the relative size of the second-order terms), and 1e-12 the
-//! rounding of the measures. A run whose residual is not an unbalanced force (ESyS's distance to
-//! rest) gets no derived tolerance: its case must type one.
+//! rounding of the measures. A run whose residual is a change of displacement (ESyS's distance
+//! to rest, r ~ max |du_i| / max |u_i|) has c = D_m r instead, D_m the measure's bound per unit
+//! change of displacement (`Sensitivity::per_displacement`); that r is the stop's estimate of the
+//! remaining error from the first mode's decay, not a bound, and the tolerance is as good as it.
 //!
 //! An engine that steps the incremental (path-dependent) parallel bond reaches the static answer
 //! of its own loading path, not the quasi-static one it is held to. Its tolerance adds a path
@@ -45,7 +47,7 @@ pub const LOOSE_FACTOR: f64 = 10.0;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Derived {
     pub value: f64,
-    /// 2 S (r_a + r_b).
+    /// 2 (c_a + c_b): what the two residuals can move the measure by.
     pub convergence: f64,
     /// e_a + e_b.
     pub estimates: f64,
@@ -76,15 +78,37 @@ impl Derived {
 
 /// Why a run's residual cannot bound its measures (None: it can).
 pub fn unusable_residual(r: &RunRecord) -> Option<String> {
-    match (r.residual, r.residual_kind) {
-        (None, _) => Some(format!("{} reported no residual", r.engine)),
-        (Some(_), ResidualKind::DisplacementChange) => Some(format!(
-            "{}'s residual is a change of displacement, not an unbalanced force",
-            r.engine
-        )),
-        (Some(v), _) if !v.is_finite() => Some(format!("{}'s residual is not finite", r.engine)),
+    match r.residual {
+        None => Some(format!("{} reported no residual", r.engine)),
+        Some(v) if !v.is_finite() => Some(format!("{}'s residual is not finite", r.engine)),
         _ => None,
     }
+}
+
+/// What a run's residual can move `measure` by (relative): S_m r for an unbalanced force, D_m r
+/// for a change of displacement.
+fn convergence_term(
+    s: &Sensitivity,
+    r: &RunRecord,
+    measure: crate::measure::Measure,
+) -> Result<f64, String> {
+    if let Some(why) = unusable_residual(r) {
+        return Err(why);
+    }
+    let residual = r.residual.unwrap_or(0.0);
+    let per = match r.residual_kind {
+        ResidualKind::Force => s.of_measure(measure),
+        ResidualKind::DisplacementChange => s.per_displacement.of_measure(measure),
+    };
+    let per = per.ok_or_else(|| match r.residual_kind {
+        ResidualKind::Force => format!("{measure} is zero at this load: no relative bound"),
+        ResidualKind::DisplacementChange => format!(
+            "{measure} is zero at this load or depends on the rotations: {}'s change of \
+             displacement does not bound it",
+            r.engine
+        ),
+    })?;
+    Ok(per * residual)
 }
 
 /// The tolerance derived for `a` held to the reference `b` on `measure` (None, with the reason,
@@ -100,16 +124,8 @@ pub fn derived(
 ) -> Result<Derived, String> {
     let s =
         sensitivity.ok_or_else(|| "the case's sensitivities could not be computed".to_string())?;
-    let sm = s
-        .of_measure(measure)
-        .ok_or_else(|| format!("{measure} is zero at this load: no relative bound"))?;
-    for r in [a, b] {
-        if let Some(why) = unusable_residual(r) {
-            return Err(why);
-        }
-    }
-    let (ra, rb) = (a.residual.unwrap_or(0.0), b.residual.unwrap_or(0.0));
-    let convergence = SAFETY * sm * (ra + rb);
+    let convergence =
+        SAFETY * (convergence_term(s, a, measure)? + convergence_term(s, b, measure)?);
     let estimates = a.error_estimate.unwrap_or(0.0) + b.error_estimate.unwrap_or(0.0);
     let geometric = if case.regime == Regime::Linear
         && a.kinematics != b.kinematics

@@ -10,6 +10,13 @@
 //!   |dm| / |m| <= S_m |R| / |f|,  S_m = |(z_u, R z_theta)| |f| / |m|.
 //! The bound is sharp for a residual shaped like z; a damped relaxation's residual is dominated
 //! by its slowest mode, the first bending mode, which is close to it for the deflection.
+//!
+//! A run that stops on a change of displacement instead (ESyS's distance to rest: an estimate r
+//! of max |du_i| / max |u_i| over the displacement components) bounds the same linear measures by
+//! |dm| = |g_u . du| <= |g_u|_1 max |du_i|, so
+//!   |dm| / |m| <= D_m r,  D_m = |g_u|_1 max |u_i| / |m|,
+//! for a measure whose gradient has no rotation part (the deflection; sigma11 of a layer, whose
+//! section bonds run along x so that their x force is their normal force); None otherwise.
 
 use crate::error::Result;
 use crate::model::law::{self, bond_stiffness_matrix};
@@ -29,6 +36,31 @@ pub struct Sensitivity {
     /// The largest |u_j - u_i| / L0 over the bonds of the small-strain answer at the model's
     /// load: the size of the second-order terms small strain leaves out (relative).
     pub strain_size: f64,
+    /// Per measure, D_m above: the bound per unit relative change of displacement.
+    #[serde(default)]
+    pub per_displacement: PerDisplacement,
+}
+
+/// D_m per measure (None: the measure is zero, or its gradient has a rotation part).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct PerDisplacement {
+    pub deflection: Option<f64>,
+    pub sigma11_bottom: Option<f64>,
+    pub sigma11_top: Option<f64>,
+    pub stiffness_eq14: Option<f64>,
+}
+
+impl PerDisplacement {
+    /// The bound of a measure.
+    pub fn of_measure(&self, m: super::Measure) -> Option<f64> {
+        use super::Measure::*;
+        match m {
+            Deflection => self.deflection,
+            Sigma11Bottom => self.sigma11_bottom,
+            Sigma11Top => self.sigma11_top,
+            StiffnessEq14 => self.stiffness_eq14,
+        }
+    }
 }
 
 impl Sensitivity {
@@ -75,7 +107,30 @@ impl Sensitivity {
             }
             Some(sq.sqrt() * load_norm / value.abs())
         };
-        let d = bound(&deflection_gradient(model), deflection);
+        let largest_u = u
+            .iter()
+            .flat_map(|v| v.iter())
+            .fold(0.0f64, |a, x| a.max(x.abs()));
+        let per_displacement = |g: &Gradient, value: f64| -> Option<f64> {
+            let l1 = |v: &[[f64; 3]]| {
+                v.iter()
+                    .flat_map(|x| x.iter())
+                    .map(|x| x.abs())
+                    .sum::<f64>()
+            };
+            let (gu, gt) = (l1(&g.force), l1(&g.moment));
+            if value == 0.0 || !value.is_finite() || gt > 1e-9 * gu {
+                return None;
+            }
+            Some(gu * largest_u / value.abs())
+        };
+        let (gd, gb, gt) = (
+            deflection_gradient(model),
+            sigma11_gradient(model, 0, rotations),
+            sigma11_gradient(model, nz - 1, rotations),
+        );
+        let d = bound(&gd, deflection);
+        let dd = per_displacement(&gd, deflection);
         let strain_size = model
             .bonds
             .iter()
@@ -86,10 +141,16 @@ impl Sensitivity {
             .fold(0.0f64, f64::max);
         Ok(Sensitivity {
             deflection: d,
-            sigma11_bottom: bound(&sigma11_gradient(model, 0, rotations), layers[0]),
-            sigma11_top: bound(&sigma11_gradient(model, nz - 1, rotations), layers[nz - 1]),
+            sigma11_bottom: bound(&gb, layers[0]),
+            sigma11_top: bound(&gt, layers[nz - 1]),
             stiffness_eq14: d,
             strain_size,
+            per_displacement: PerDisplacement {
+                deflection: dd,
+                sigma11_bottom: per_displacement(&gb, layers[0]),
+                sigma11_top: per_displacement(&gt, layers[nz - 1]),
+                stiffness_eq14: dd,
+            },
         })
     }
 }
@@ -262,6 +323,69 @@ mod tests {
             assert!(
                 dd >= 0.99 * bound && dd <= 1.01 * bound,
                 "{bond}: attained {dd:e}, bound {bound:e}"
+            );
+        }
+    }
+
+    /// The displacement bound must hold for a change of any shape with max |du_i| = r max |u_i|
+    /// (rotations changed at will), and be attained by du = r max |u| sign(g).
+    #[test]
+    fn a_change_of_displacement_moves_each_measure_by_at_most_its_bound() {
+        use rand::{RngExt, SeedableRng};
+        for bond in [
+            "model = \"central\"",
+            "model = \"parallel-bond\"\nalpha = 1.0",
+        ] {
+            let m = beam(bond);
+            let s = Sensitivity::of(&m).unwrap();
+            let factored = Factored::with_reduction(&m, false).unwrap();
+            let (u0, r0) = factored.solve_forces(&m, &load_forces(&m, 1.0), None, 1.0);
+            let largest = u0
+                .iter()
+                .flat_map(|v| v.iter())
+                .fold(0.0f64, |a, x| a.max(x.abs()));
+            let measures = |u: &[[f64; 3]], r: Option<&[[f64; 3]]>| {
+                let layers = super::super::sigma11_layers(&m, &law::bond_forces(&m, u, r));
+                [
+                    super::super::midspan_deflection_m(&m, u),
+                    layers[0],
+                    layers[layers.len() - 1],
+                ]
+            };
+            let base = measures(&u0, r0.as_deref());
+            let p = &s.per_displacement;
+            let bounds = [p.deflection, p.sigma11_bottom, p.sigma11_top].map(Option::unwrap);
+            let r = 1e-3;
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+            for _ in 0..20 {
+                let du: Vec<[f64; 3]> = u0
+                    .iter()
+                    .map(|_| [0; 3].map(|_| rng.random_range(-1.0..1.0) * r * largest))
+                    .collect();
+                let dr: Option<Vec<[f64; 3]>> = r0.as_ref().map(|r0| {
+                    r0.iter()
+                        .map(|_| [0; 3].map(|_| rng.random_range(-1.0..1.0)))
+                        .collect()
+                });
+                let moved = measures(&du, dr.as_deref());
+                for k in 0..3 {
+                    assert!(
+                        (moved[k] / base[k]).abs() <= bounds[k] * r * (1.0 + 1e-9),
+                        "{bond}: measure {k} moved {:e}, bound {:e}",
+                        moved[k] / base[k],
+                        bounds[k] * r
+                    );
+                }
+            }
+            // The deflection's worst change: every ball of its group down by r max |u|.
+            let mut du = vec![[0.0; 3]; u0.len()];
+            for &q in &m.groups.deflection {
+                du[q][2] = r * largest * base[0].signum() * -1.0;
+            }
+            let moved = measures(&du, None)[0] / base[0];
+            assert!(
+                (moved.abs() / (bounds[0] * r) - 1.0).abs() < 1e-9,
+                "{bond}: {moved:e}"
             );
         }
     }
