@@ -20,11 +20,13 @@
 //! term, [`PATH_SHARE`] of the law's path-dependent part on this beam: the largest relative
 //! distance, over the deflection and the two layers' sigma11, between the quasi-static answer and
 //! the total law's path-independent one (native-incremental against native-newton, both run in
-//! the case). The share is measured, not derived: native-explicit's
-//! default scheme (FIRE 2.0, the load ramped over half a period of the first mode) ends within
-//! 0.063 of that part from the quasi-static answer on the seven beams of compare/beams.toml, and
-//! YADE's (kinetic damping, the load ramped over one period) within 0.09; a sudden load ends 1-4
-//! times the part away (docs/SOLVERS.md).
+//! the case). The share is measured, not derived: on the seven beams of compare/beams.toml
+//! native-explicit's default scheme (FIRE 2.0, the load ramped over half a period of the first
+//! mode) ends within 0.062 of that part from the quasi-static answer and YADE's (kinetic damping,
+//! the load ramped over one period) within 0.09, except where the part is below what the
+//! residuals move (beam_d, 3.7e-7); a sudden load ends 3.7-8.5 times the part away for
+//! native-explicit and 0.18-0.27 times for YADE (docs/SOLVERS.md, "Keeping the incremental law's
+//! path").
 
 use super::case::{Case, Regime};
 use super::record::RunRecord;
