@@ -47,7 +47,7 @@
 use super::incremental::PathLaw;
 use super::incremental_law::{quaternion, End, IncrementalConst, IncrementalOut};
 use crate::model::law::{add, cross, dot, scale, sub, BondForce};
-use crate::model::{Bond, Model};
+use crate::model::Model;
 
 /// ESyS-Particle's rotational bond as a path law: a total law (no state).
 pub struct EsysRotational;
@@ -166,23 +166,6 @@ pub fn esys_bond(c: &IncrementalConst, end: [End; 2]) -> IncrementalOut {
     }
 }
 
-/// The law's constants of bond `b` of `model` (ESyS's normalK, shearK, torsionK and half its
-/// bendingK: KN, KS, KT, KB).
-pub fn constants_of(model: &Model, b: &Bond) -> IncrementalConst {
-    let n = model.bond_normal(b);
-    let s = &b.stiffness;
-    IncrementalConst {
-        d: [0, 1, 2].map(|a| n[a] * b.rest_length_m),
-        l0: b.rest_length_m,
-        ri: model.particles[b.i].radius_m,
-        rj: model.particles[b.j].radius_m,
-        kn: s.kn_n_per_m,
-        ks: s.ks_n_per_m,
-        kb: s.kb_nm_per_rad,
-        kt: s.kt_nm_per_rad,
-    }
-}
-
 /// Every parallel bond's force and spring moment under ESyS's law at displacements `disp` (m)
 /// and total rotation vectors `rot` (rad): an ESyS run's motion read with the law ESyS ran.
 pub fn esys_bond_forces(model: &Model, disp: &[[f64; 3]], rot: &[[f64; 3]]) -> Vec<BondForce> {
@@ -195,7 +178,7 @@ pub fn esys_bond_forces(model: &Model, disp: &[[f64; 3]], rot: &[[f64; 3]]) -> V
                 u: disp[p],
                 theta: rot[p],
             });
-            let out = esys_bond(&constants_of(model, b), end);
+            let out = esys_bond(&IncrementalConst::of(model, b), end);
             BondForce {
                 force_on_i_n: out.force_on_i,
                 moment_on_i_nm: out.spring,
@@ -357,7 +340,7 @@ mod tests {
             if !kinds.insert(axis) {
                 continue;
             }
-            let c = constants_of(&m, b);
+            let c = IncrementalConst::of(&m, b);
             let k = bond_stiffness_matrix(&m, b, 6);
             let h = 1e-6 * c.l0;
             let scale_k = k.iter().flatten().fold(0.0f64, |a, v| a.max(v.abs()));

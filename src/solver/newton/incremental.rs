@@ -285,21 +285,7 @@ fn report_of(levels: &[Level], error_estimate: f64, observed_order: Option<f64>)
 /// Per class, the incremental law's constants.
 fn constants(model: &Model, net: &Network) -> Vec<IncrementalConst> {
     (0..net.class_count())
-        .map(|c| {
-            let b = &model.bonds[net.class_bond(c)];
-            let n = model.bond_normal(b);
-            let s = &b.stiffness;
-            IncrementalConst {
-                d: [0, 1, 2].map(|a| n[a] * b.rest_length_m),
-                l0: b.rest_length_m,
-                ri: model.particles[b.i].radius_m,
-                rj: model.particles[b.j].radius_m,
-                kn: s.kn_n_per_m,
-                ks: s.ks_n_per_m,
-                kb: s.kb_nm_per_rad,
-                kt: s.kt_nm_per_rad,
-            }
-        })
+        .map(|c| IncrementalConst::of(model, &model.bonds[net.class_bond(c)]))
         .collect()
 }
 

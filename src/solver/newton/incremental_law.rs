@@ -37,6 +37,25 @@ pub struct IncrementalConst {
     pub kt: f64,
 }
 
+impl IncrementalConst {
+    /// The constants of bond `b` of `model`: its reference vector, its balls' radii and its
+    /// KN, KS, KB, KT (ESyS's normalK, shearK, half its bendingK and torsionK are the same).
+    pub fn of(model: &crate::model::Model, b: &crate::model::Bond) -> IncrementalConst {
+        let n = model.bond_normal(b);
+        let s = &b.stiffness;
+        IncrementalConst {
+            d: [0, 1, 2].map(|a| n[a] * b.rest_length_m),
+            l0: b.rest_length_m,
+            ri: model.particles[b.i].radius_m,
+            rj: model.particles[b.j].radius_m,
+            kn: s.kn_n_per_m,
+            ks: s.ks_n_per_m,
+            kb: s.kb_nm_per_rad,
+            kt: s.kt_nm_per_rad,
+        }
+    }
+}
+
 /// One end of a bond at one state: displacement (m) and total rotation vector (rad).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct End {
