@@ -380,7 +380,7 @@ mod tests {
             // The deflection's worst change: every ball of its group down by r max |u|.
             let mut du = vec![[0.0; 3]; u0.len()];
             for &q in &m.groups.deflection {
-                du[q][2] = r * largest * base[0].signum() * -1.0;
+                du[q][2] = -(r * largest * base[0].signum());
             }
             let moved = measures(&du, None)[0] / base[0];
             assert!(
