@@ -10,12 +10,16 @@ Reads (written by src/engine/esys/export.rs, numbers as shortest round-trip deci
                  8 loaded)
   bonds.csv      bond,i,j,group        (group: row of groups.csv)
   groups.csv     group,normal_k,shear_k,torsion_k,bending_k   (ESyS's own inputs, scaling off)
+  start.csv      id,ux_m,uy_m,uz_m   (only for a warm start, settings.json's warm_start: the
+                 central lattice)
 Writes (repr floats), then status.json last:
   displacements.csv  id,ux_m,uy_m,uz_m,rx_rad,ry_rad,rz_rad   (current - initial position; the
                      rotation vector of the current orientation quaternion)
   status.json        outcome, converged, steps, residual, wall force, times, history (ESyS's
                      midspan deflection) and support_history (the mean u_z of the two support
                      rows at the same steps, the settlement bbr-dem removes from both)
+                     and for a warm start start_residual (the first step's unbalanced force on
+                     the free components at the start, from the velocities it left)
 Prints "bbr-esys progress step=... residual=... deflection_m=..." lines on stdout.
 
 Why it is built this way (docs/ENGINES.md): ESyS has no per-component fixity and no per-particle
@@ -244,11 +248,29 @@ def main(run_dir):
     steps = 0
     res = float("inf")
     # Step 1 with the load wall in place (its group bonds the tagged balls), then pull it away.
+    # Every ball is at rest at its initial position then, so nothing moves in this step.
     sim.runTimeStep()
     steps = 1
-    sim.moveWallBy("load", Vec3(0.0, 0.0, -distance))
-    wall_moved = -distance
+    start = read_start(run_dir, len(balls)) if settings.get("warm_start", False) else None
+    # The load wall goes to its distance from the loaded balls' mean position: at the start's.
+    start_uz = sum(start[k][2] for k in load_ids) / len(load_ids) if start else 0.0
+    sim.moveWallBy("load", Vec3(0.0, 0.0, start_uz - distance))
+    wall_moved = start_uz - distance
     force_res = float("inf")
+    if start is not None:
+        # The bonds and walls exist (made on the undeformed geometry, their rest state the
+        # lattice's): the balls move to the start, at rest, and one step there gives ESyS's own
+        # unbalanced force at the start from the velocities it leaves (its LinDamping solves
+        # v1 = dt (F - c m v1) / m from rest, so F = m v1 (1 + c dt) / dt).
+        for k, row in enumerate(balls):
+            x = [float(v) for v in row[1:4]]
+            sim.moveParticleTo(k, Vec3(x[0] + start[k][0], x[1] + start[k][1], x[2] + start[k][2]))
+        sim.runTimeStep()
+        steps = 2
+        status["start_residual"] = finite_or_none(start_residual(
+            sim, balls, settings["dt_s"], visc, abs(load_n) / math.sqrt(len(load_ids))))
+        say("phase", name="warm-start", start_residual=fmt(status["start_residual"] or float("nan")),
+            elapsed_s="%.3f" % (time.time() - START))
     while steps < max_steps:
         n = min(check_interval, max_steps - steps)
         for _ in range(n):
@@ -304,6 +326,40 @@ def main(run_dir):
     with open(tmp, "w") as f:
         json.dump(status, f)
     os.replace(tmp, os.path.join(run_dir, "status.json"))
+
+
+HELD_BITS = ((1, 2), (2, 0), (4, 1))  # (tag bit, component): z-support, x-pin, y-pin
+
+
+def read_start(run_dir, n):
+    """start.csv's displacement per ball (m), in id order."""
+    _, rows = read_csv(os.path.join(run_dir, "start.csv"))
+    if len(rows) != n:
+        raise ValueError("start.csv has %d rows, balls.csv %d" % (len(rows), n))
+    out = []
+    for k, row in enumerate(rows):
+        if int(row[0]) != k:
+            raise ValueError("start.csv row %d has id %s" % (k + 1, row[0]))
+        u = tuple(float(v) for v in row[1:4])
+        if not all(math.isfinite(c) for c in u):
+            raise ValueError("start.csv row %d is not finite: %s" % (k + 1, row[1:4]))
+        out.append(u)
+    return out
+
+
+def start_residual(sim, balls, dt, visc, load_norm):
+    """|unbalanced force on the free components| / |load| of the step just run from rest: the
+    force of each component from the velocity it left, m v (1 + c dt) / dt; the components a
+    wall holds (tags of balls.csv) are left out, as bbr-dem's residual leaves out held DOFs."""
+    tags = [int(row[6]) for row in balls]
+    s = 0.0
+    for p in sim.getParticleList():
+        k = p.getId()
+        v = p.getLinearVelocity()
+        f = [p.getMass() * v[c] * (1.0 + visc * dt) / dt for c in range(3)]
+        held = [c for bit, c in HELD_BITS if tags[k] & bit]
+        s += sum(f[c] * f[c] for c in range(3) if c not in held)
+    return math.sqrt(s) / load_norm
 
 
 if __name__ == "__main__":

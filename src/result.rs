@@ -222,6 +222,15 @@ pub struct OutsideRun {
     /// It ran in a network namespace whose only interface is loopback (every mpirun, where the
     /// system allows one).
     pub loopback_namespace: bool,
+    /// Warm starts only: the code's own unbalanced force at its first configuration, before any
+    /// motion, over |load| (at another engine's answer, the force disagreement of the two: a
+    /// check of its own).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start_residual: Option<f64>,
+    /// Warm starts only: how far it moved from the start, max |u_final - u_start| / max
+    /// |u_final| over the balls.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub moved_from_start: Option<f64>,
 }
 
 impl RunResult {

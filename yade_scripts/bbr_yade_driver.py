@@ -7,11 +7,14 @@ Reads (written by src/engine/yade.rs, numbers as shortest round-trip decimals):
   balls.csv      id,x_m,y_m,z_m,radius_m,mass_kg,inertia_kg_m2,blocked   (blocked: YADE blockedDOFs)
   bonds.csv      bond,i,j,kn_n_per_m,ks_n_per_m,kr_nm_per_rad,ktw_nm_per_rad
   loads.csv      id,fx_n,fy_n,fz_n
+  start.csv      id,ux_m,uy_m,uz_m   (only for a warm start: settings.json's warm_start)
 Writes (repr floats, full precision), then status.json last:
   displacements.csv  id,ux_m,uy_m,uz_m,rx_rad,ry_rad,rz_rad     (state.displ(), state.rot())
   bond_forces.csv    bond,id1,id2, normalForce, shearForce, moment_bending, moment_twist (x,y,z each)
                      exactly as YADE holds them (interaction id1 -> id2; the Rust side converts)
-  status.json        outcome, converged, steps, residual, wall times, history, interaction counts
+  status.json        outcome, converged, steps, residual, wall times, history, interaction counts,
+                     and for a warm start start_residual (the residual at the start, before any
+                     motion)
 Prints progress lines "bbr-yade progress step=... residual=... deflection_m=... elapsed_s=..." on
 stdout for the Rust side.
 
@@ -24,6 +27,8 @@ Why it is built this way (facts measured on YADE 2023.02a, see docs/ENGINES.md):
 - YADE's own criteria do not fit (unbalancedForce keeps the support reactions): convergence is
   |unbalanced force on the free DOFs| / |load| (moments over R) <= tolerance, decided here;
 - a NaN blow-up does not raise in YADE: the residual and every written value are checked here.
+- a warm start makes the interactions on the undeformed geometry (unp as above), then moves each
+  body to refPos + u: the rest state stays the lattice's and displ() stays relative to it.
 """
 
 import json
@@ -207,6 +212,12 @@ def main(run_dir):
 
     KINETIC.update(utils=utils, free=free, dt=O.dt, dt_max=O.dt)
     deflection_ids = settings["deflection_ids"]
+    blocked_dofs = {b.id: b.state.blockedDOFs for b in O.bodies}
+    if settings.get("warm_start", False):
+        if ramp_s > 0.0:
+            raise ValueError("settings.json: a warm start with a load ramp (ramp_s > 0)")
+        status["start_residual"] = finite_or_none(
+            warm_start(run_dir, O, Vector3, n_balls, residual, freezer, restarter, blocked_dofs))
 
     def deflection():
         return -sum(O.bodies[k].state.displ()[2] for k in deflection_ids) / len(deflection_ids)
@@ -245,7 +256,6 @@ def main(run_dir):
     CHECK = check
     checker = W.PyRunner(command="run_check()", iterPeriod=settings["check_interval"])
     O.engines = O.engines + [checker]
-    blocked_dofs = {b.id: b.state.blockedDOFs for b in O.bodies}
     run_start = time.time()
     resumed = 0
     while True:
@@ -300,6 +310,37 @@ def main(run_dir):
         outcome = OUTCOME_NON_FINITE
         status["converged"] = False
     finish(run_dir, status, outcome, setup_s, run_s, O)
+
+
+def warm_start(run_dir, O, Vector3, n_balls, residual, freezer, restarter, blocked_dofs):
+    """Moves every body to refPos + start.csv's displacement (the interactions exist already, made
+    on the undeformed geometry, so their rest state is the lattice's), then makes one force pass
+    with every ball frozen: the residual it returns is YADE's own at the start, before any motion.
+    Velocities are zero and the blocked DOFs are restored afterwards."""
+    _, rows = read_csv(os.path.join(run_dir, "start.csv"))
+    if len(rows) != n_balls:
+        raise ValueError("start.csv has %d rows, settings.json says %d" % (len(rows), n_balls))
+    for k, row in enumerate(rows):
+        if int(row[0]) != k:
+            raise ValueError("start.csv row %d has id %s (ids must be 0..n-1 in order)" % (k, row[0]))
+        u = [float(v) for v in row[1:4]]
+        if not all(math.isfinite(c) for c in u):
+            raise ValueError("start.csv row %d is not finite: %s" % (k, row[1:4]))
+        st = O.bodies[k].state
+        st.pos = st.refPos + Vector3(*u)
+    was_dead = restarter.dead
+    restarter.dead = True
+    freezer.dead = False
+    O.step()
+    res = residual()
+    freezer.dead = True
+    restarter.dead = was_dead
+    for b in O.bodies:
+        b.state.blockedDOFs = blocked_dofs[b.id]
+        b.state.vel = (0, 0, 0)
+        b.state.angVel = (0, 0, 0)
+    say("phase", name="warm-start", start_residual=fmt(res), elapsed_s="%.3f" % (time.time() - START))
+    return res
 
 
 CHECK = None

@@ -54,6 +54,11 @@ pub struct RunArgs {
     /// (with native-newton: the exact curve and its geometric stiffening). 1 to 1000.
     #[arg(long, allow_negative_numbers = true)]
     pub load_steps: Option<i64>,
+    /// Run this engine first (its default settings) and start --engine at its answer instead of
+    /// at rest (e.g. native-newton); the engine must take a warm start (docs/WARM_START.md).
+    #[arg(long, value_name = "ENGINE",
+          value_parser = clap::builder::PossibleValuesParser::new(crate::engine::ENGINE_NAMES))]
+    pub warm_from: Option<String>,
     /// Exit 0 even when the engine's convergence criterion is not met (a fixed number of steps,
     /// a dynamics run); the result is marked not converged either way. Without it such a run
     /// exits with status 3.
@@ -99,7 +104,7 @@ pub fn main(a: RunArgs) -> Result<i32> {
     }
     timer.lap("build model");
     let eng = engine::by_name(&a.engine)?;
-    let opts = RunOptions {
+    let mut opts = RunOptions {
         keep: a.keep,
         run_dir: None,
         time_limit_s: a.time_limit,
@@ -107,7 +112,17 @@ pub fn main(a: RunArgs) -> Result<i32> {
         mpi_ranks: a.mpi,
         full_model: a.full_model,
         settings: crate::settings::SettingMap::parse(&a.settings)?,
+        warm_start: None,
     };
+    if let Some(from) = &a.warm_from {
+        let (start, wall_s) = warm_start(from, eng.as_ref(), &model, &opts)?;
+        timer.lap(&format!("warm start: {from}"));
+        eprintln!(
+            "warm start: {from} solved in {wall_s:.2} s; {} starts at its answer",
+            eng.name()
+        );
+        opts.warm_start = Some(start);
+    }
     let result = engine::run(eng.as_ref(), &model, &opts)?;
     let mut after = Timer::start();
     let measures = Measures::of(&model, &result);
@@ -157,6 +172,21 @@ pub fn main(a: RunArgs) -> Result<i32> {
         }
         println!("  files in {}", a.out.display());
     }
+    if let (Some(from), Some(o)) = (&a.warm_from, &result.outside) {
+        if !a.json {
+            println!(
+                "  warm start           from {from}: {}'s own residual there {}, moved {} of \
+                 its answer",
+                eng.name(),
+                o.start_residual
+                    .map(|r| format!("{r:.3e}"))
+                    .unwrap_or_else(|| "not reported".into()),
+                o.moved_from_start
+                    .map(|r| format!("{r:.3e}"))
+                    .unwrap_or_else(|| "-".into())
+            );
+        }
+    }
     if let Some(note) = replaced {
         eprintln!("{note}");
     }
@@ -173,6 +203,41 @@ pub fn main(a: RunArgs) -> Result<i32> {
         &result.convergence,
         a.accept_unconverged,
     ))
+}
+
+/// The start `--warm-from ENGINE` gives `target`: ENGINE's answer of `model` (run with its
+/// default settings, the rest of `opts` as given) and its wall time (s). Refused before that
+/// run when `target` cannot take a warm start of this model, and after it when the answer did
+/// not meet its own criterion.
+fn warm_start(
+    from: &str,
+    target: &dyn engine::Engine,
+    model: &Model,
+    opts: &RunOptions,
+) -> Result<(engine::WarmStart, f64)> {
+    engine::refuse_warm_start(target.capabilities(), model)?;
+    let source = engine::by_name(from)?;
+    let source_opts = RunOptions {
+        keep: false,
+        settings: Default::default(),
+        mpi_ranks: if source.capabilities().uses_mpi {
+            opts.mpi_ranks
+        } else {
+            1
+        },
+        ..opts.clone()
+    };
+    let clock = std::time::Instant::now();
+    let answer = engine::run(source.as_ref(), model, &source_opts)?;
+    let wall_s = clock.elapsed().as_secs_f64();
+    if let Some(why) = answer.convergence.not_converged_reason() {
+        return Err(Error::input(
+            "--warm-from",
+            engine::warm::FIELD,
+            format!("{from}'s answer is no start: {why}"),
+        ));
+    }
+    Ok((engine::WarmStart::of(&answer), wall_s))
 }
 
 /// For a geometrically exact answer on the reduced model: how far it is from the small-strain

@@ -273,6 +273,7 @@ pub fn run_engine(
             .get(engine_name)
             .map(|m| m.clone().into_iter().collect())
             .unwrap_or_default(),
+        warm_start: None,
     };
     let start = std::time::Instant::now();
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {

@@ -26,6 +26,7 @@ pub const CAPABILITIES: Capabilities = Capabilities {
     external: false,
     static_solve: true,
     parallel_law: Some(ParallelLaw::Incremental),
+    warm_start: false,
 };
 
 /// `--set` keys native-incremental reads.

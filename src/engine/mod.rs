@@ -10,6 +10,7 @@ pub mod liggghts;
 pub mod native;
 pub mod newton;
 pub mod plane;
+pub mod warm;
 pub mod work;
 pub mod yade;
 
@@ -18,6 +19,7 @@ use crate::model::{BondModel, Model};
 use crate::result::{Kinematics, ParallelLaw, Reduced, RunResult};
 use crate::settings::SettingMap;
 use std::path::PathBuf;
+pub use warm::WarmStart;
 
 /// Settings common to every engine run.
 #[derive(Debug, Clone)]
@@ -37,6 +39,8 @@ pub struct RunOptions {
     pub full_model: bool,
     /// Engine-specific settings (`--set key=value`), read and validated by the engine.
     pub settings: SettingMap,
+    /// Start at this configuration instead of at rest (capability `warm_start`); None: cold.
+    pub warm_start: Option<WarmStart>,
 }
 
 impl Default for RunOptions {
@@ -49,6 +53,7 @@ impl Default for RunOptions {
             mpi_ranks: 1,
             full_model: false,
             settings: SettingMap::default(),
+            warm_start: None,
         }
     }
 }
@@ -101,6 +106,10 @@ pub struct Capabilities {
     /// The parallel-bond law it runs (None where it runs no parallel bond, or in small strain
     /// where the laws agree): at full load its answer is that law's.
     pub parallel_law: Option<ParallelLaw>,
+    /// It can start from a given configuration (`RunOptions::warm_start`): its balls placed at
+    /// the displacements (and rotations) given, at rest, with the bonds' rest state the
+    /// undeformed lattice.
+    pub warm_start: bool,
 }
 
 /// Every engine, in the order `--engine` lists them. Adding an engine is one line here.
@@ -200,12 +209,28 @@ pub fn run(engine: &dyn Engine, model: &Model, opts: &RunOptions) -> Result<RunR
         message: format!("cannot run this scene: {why}"),
         run_dir: None,
     })?;
+    let checked;
+    let opts = match &opts.warm_start {
+        Some(w) => {
+            refuse_warm_start(caps, model)?;
+            checked = RunOptions {
+                warm_start: Some(w.checked_for(model, caps.name)?),
+                ..opts.clone()
+            };
+            &checked
+        }
+        None => opts,
+    };
     if opts.full_model || caps.reduces_itself {
         return engine.run(model, opts);
     }
     match plane::RowModel::of(model) {
         Ok(row) => {
-            let result = engine.run(&row.model, opts)?;
+            let row_opts = RunOptions {
+                warm_start: opts.warm_start.as_ref().map(|w| row.warm_start(w)),
+                ..opts.clone()
+            };
+            let result = engine.run(&row.model, &row_opts)?;
             Ok(row.expand(model, result))
         }
         Err(why) => {
@@ -219,6 +244,44 @@ pub fn run(engine: &dyn Engine, model: &Model, opts: &RunOptions) -> Result<RunR
             Ok(result)
         }
     }
+}
+
+/// Why `caps` cannot start `model` from a given configuration, if it cannot: the engine cannot
+/// be given one, the scene's bonds can break (a failure path), or its parallel bond is
+/// incremental there (that law's answer depends on the path, so a start at another law's answer
+/// is not a start on its own path). Each refusal names `warm_start`.
+pub fn refuse_warm_start(caps: &Capabilities, model: &Model) -> Result<()> {
+    let refuse = |why: String| Err(Error::input(warm::OPTION, warm::FIELD, why));
+    if !caps.warm_start {
+        let able: Vec<&str> = ENGINES
+            .iter()
+            .filter(|c| c.warm_start)
+            .map(|c| c.name)
+            .collect();
+        return refuse(format!(
+            "{} cannot start from a given configuration (engines that can: {})",
+            caps.name,
+            able.join(", ")
+        ));
+    }
+    if model.is_failure_scene() {
+        return refuse(format!(
+            "{} cannot warm-start a scene with bond strengths or a loading history: its answer \
+             follows the path (accepted: a scene without them)",
+            caps.name
+        ));
+    }
+    if model.bond_model == BondModel::ParallelBond
+        && caps.parallel_law == Some(ParallelLaw::Incremental)
+    {
+        return refuse(format!(
+            "{} runs the incremental parallel-bond law, whose answer depends on its load path: a \
+             start at another answer is not on that path (docs/WARM_START.md; accepted: a cold \
+             start, or the central lattice)",
+            caps.name
+        ));
+    }
+    Ok(())
 }
 
 #[cfg(test)]

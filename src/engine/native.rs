@@ -18,6 +18,7 @@ pub const IMPLICIT: Capabilities = Capabilities {
     external: false,
     static_solve: true,
     parallel_law: None,
+    warm_start: false,
 };
 
 /// The explicit solver's registry row.
@@ -32,6 +33,7 @@ pub const EXPLICIT: Capabilities = Capabilities {
     external: false,
     static_solve: false,
     parallel_law: Some(ParallelLaw::Incremental),
+    warm_start: true,
 };
 
 /// Exact static solve with a sparse Cholesky factorization (small strain).
@@ -67,6 +69,17 @@ impl Engine for Explicit {
             return failure::solve_as_engine(model, &s, &opts.settings, &opts.control());
         }
         let s = explicit::Settings::for_model(&opts.settings, explicit::NAME, model.bond_model)?;
-        explicit::solve(model, &s, &opts.control())
+        match &opts.warm_start {
+            Some(w) => explicit::solve_from(
+                model,
+                &s,
+                &opts.control(),
+                explicit::Start {
+                    displacement_m: &w.displacement_m,
+                    rotation_rad: w.rotation_rad.as_deref(),
+                },
+            ),
+            None => explicit::solve(model, &s, &opts.control()),
+        }
     }
 }

@@ -21,6 +21,7 @@ pub const CAPABILITIES: Capabilities = Capabilities {
     external: false,
     static_solve: true,
     parallel_law: Some(ParallelLaw::Total),
+    warm_start: false,
 };
 
 /// `--set` keys native-newton reads.

@@ -11,6 +11,7 @@
 
 use crate::model::law::BondForce;
 use crate::model::{Groups, Model, SectionBond};
+use super::WarmStart;
 use crate::result::{Reduced, RunResult};
 use std::collections::HashMap;
 
@@ -19,6 +20,8 @@ pub struct RowModel {
     pub model: Model,
     /// Full particle -> its row-0 copy in `model`.
     particle_of: Vec<usize>,
+    /// Row particle -> the full beam's particle it is.
+    full_of: Vec<usize>,
     /// Full bond -> the row-0 bond it copies; None for bonds along y.
     bond_of: Vec<Option<usize>>,
 }
@@ -36,9 +39,11 @@ impl RowModel {
         let mut sub_of = vec![usize::MAX; full.particles.len()];
         let mut particles = Vec::new();
         let mut fixed = Vec::new();
+        let mut full_of = Vec::new();
         for (p, part) in full.particles.iter().enumerate() {
             if part.grid[1] == 0 {
                 sub_of[p] = particles.len();
+                full_of.push(p);
                 particles.push(*part);
                 // The out-of-plane DOFs vanish in a plane problem; holding them also keeps the
                 // row from turning about its own support line.
@@ -156,8 +161,32 @@ impl RowModel {
         Ok(RowModel {
             model,
             particle_of,
+            full_of,
             bond_of,
         })
+    }
+
+    /// A warm start of the full beam as the row's: the values of the row's own balls, with the
+    /// out-of-plane components the row holds (u_y, r_x, r_z) at zero, as the row starts them.
+    pub fn warm_start(&self, full: &WarmStart) -> WarmStart {
+        // The DOFs the row holds besides the beam's own: 1, 3, 5 (see `of`).
+        let pick = |v: &[[f64; 3]], zero: &[usize]| -> Vec<[f64; 3]> {
+            self.full_of
+                .iter()
+                .map(|&p| {
+                    let mut x = v[p];
+                    for &a in zero {
+                        x[a] = 0.0;
+                    }
+                    x
+                })
+                .collect()
+        };
+        WarmStart {
+            displacement_m: pick(&full.displacement_m, &[1]),
+            rotation_rad: full.rotation_rad.as_deref().map(|r| pick(r, &[0, 2])),
+            from_engine: full.from_engine.clone(),
+        }
     }
 
     /// The full beam's answer from the row's: every row moves as row 0, y-bonds carry nothing.
@@ -221,6 +250,40 @@ mod tests {
         assert!((load - 0.1).abs() < 1e-15);
         assert_eq!(m.groups.supports.len(), 2);
         assert_eq!(m.groups.section.len(), 3);
+    }
+
+    #[test]
+    fn the_rows_warm_start_is_its_own_balls_values_in_plane() {
+        let full = model("model=\"parallel-bond\"\nalpha=1.0");
+        let row = RowModel::of(&full).unwrap();
+        // A start whose every value names its ball: u = (p, p + 0.5, -p) um, r = (p, -p, 2p) urad.
+        let n = full.particles.len();
+        let w = WarmStart {
+            displacement_m: (0..n)
+                .map(|p| [p as f64 * 1e-6, (p as f64 + 0.5) * 1e-6, -(p as f64) * 1e-6])
+                .collect(),
+            rotation_rad: Some(
+                (0..n)
+                    .map(|p| [p as f64 * 1e-6, -(p as f64) * 1e-6, 2.0 * p as f64 * 1e-6])
+                    .collect(),
+            ),
+            from_engine: "native-newton".into(),
+        };
+        let r = row.warm_start(&w);
+        assert_eq!(r.displacement_m.len(), row.model.particles.len());
+        for (k, part) in row.model.particles.iter().enumerate() {
+            // The full beam's ball at the same place (row 0 keeps the positions).
+            let p = full
+                .particles
+                .iter()
+                .position(|q| q.position_m == part.position_m)
+                .unwrap();
+            assert_eq!(full.particles[p].grid[1], 0);
+            let f = p as f64 * 1e-6;
+            assert_eq!(r.displacement_m[k], [f, 0.0, -f]);
+            assert_eq!(r.rotation_rad.as_ref().unwrap()[k], [0.0, -f, 0.0]);
+        }
+        assert_eq!(r.from_engine, "native-newton");
     }
 
     #[test]

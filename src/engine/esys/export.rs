@@ -57,6 +57,10 @@ pub struct DriverSettings {
     pub support_left_ids: Vec<usize>,
     #[serde(default)]
     pub support_right_ids: Vec<usize>,
+    /// The balls start at start.csv's displacements (a warm start; the central lattice only):
+    /// bonds and walls are made on the undeformed geometry, the balls moved after one step there.
+    #[serde(default)]
+    pub warm_start: bool,
 }
 
 /// The driver's settings for `model` as `carry` maps it.
@@ -146,13 +150,40 @@ pub fn driver_settings(
         deflection_ids: model.groups.deflection.clone(),
         support_left_ids: support_rows(model).left,
         support_right_ids: support_rows(model).right,
+        warm_start: false,
     }
 }
 
 /// Writes the run directory. Numbers are written in Rust's shortest round-trip form, so python
 /// reads the same doubles.
 pub fn export(model: &Model, carry: &Carry, driver: &DriverSettings, dir: &Path) -> Result<()> {
+    export_from(model, carry, driver, None, dir)
+}
+
+/// The warm start's displacements, beside balls.csv.
+pub const START_FILE: &str = "start.csv";
+
+/// [`export`], with start.csv (`id,ux_m,uy_m,uz_m`, one row per ball) when the run starts at
+/// the displacements `start` (m); settings.json then says `warm_start`.
+pub fn export_from(
+    model: &Model,
+    carry: &Carry,
+    driver: &DriverSettings,
+    start: Option<&[[f64; 3]]>,
+    dir: &Path,
+) -> Result<()> {
     external::clear_outputs(dir, OUTPUT_FILES)?;
+    let driver = &DriverSettings {
+        warm_start: start.is_some(),
+        ..driver.clone()
+    };
+    if let Some(u) = start {
+        let mut s = String::from("id,ux_m,uy_m,uz_m\n");
+        for (id, x) in u.iter().enumerate() {
+            s += &format!("{id},{:?},{:?},{:?}\n", x[0], x[1], x[2]);
+        }
+        write_file(&dir.join(START_FILE), s.as_bytes())?;
+    }
     let json = serde_json::to_string_pretty(driver).map_err(|e| Error::Other(e.to_string()))?;
     write_file(&dir.join("settings.json"), json.as_bytes())?;
     let mut s = String::from("id,x_m,y_m,z_m,radius_m,mass_kg,tag\n");

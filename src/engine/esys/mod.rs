@@ -117,6 +117,7 @@ pub const CAPABILITIES: Capabilities = Capabilities {
     external: true,
     static_solve: false,
     parallel_law: Some(ParallelLaw::EsysRotational),
+    warm_start: true,
 };
 
 impl Engine for Esys {

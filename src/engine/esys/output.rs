@@ -47,6 +47,10 @@ pub struct Status {
     /// `history` (rows of [`support_rows`]).
     #[serde(default)]
     pub support_history: Vec<(u64, Option<f64>, Option<f64>)>,
+    /// For a warm start: the unbalanced force of the first step from rest at the start, on the
+    /// free components (the velocities it left, m v (1 + c dt) / dt), over |load|.
+    #[serde(default)]
+    pub start_residual: Option<f64>,
     pub setup_time_s: f64,
     pub relax_time_s: f64,
     pub wall_time_s: f64,

@@ -14,6 +14,8 @@ pub struct Job {
     pub driver: DriverSettings,
     /// The run's limit as asked (`--time-limit`), named beside the plan's.
     pub asked_time_limit_s: f64,
+    /// The displacement each ball starts at (m), for a warm start; None: at rest.
+    pub start: Option<Vec<[f64; 3]>>,
 }
 
 impl Esys {
@@ -59,6 +61,17 @@ impl OutsideCode for Esys {
         // Not installed: refused before anything else.
         let (esys, mpirun) = self.executables()?;
         let carry = carry(model).map_err(|m| engine_error(m, None))?;
+        if opts.warm_start.is_some() && model.bond_model == BondModel::ParallelBond {
+            // LsmMpi moves a particle (moveParticleTo) but has no call that turns one once
+            // the bonds exist, and a rotational bond made on turned spheres would take their
+            // orientation as its rest state.
+            return Err(Error::input(
+                crate::engine::warm::OPTION,
+                crate::engine::warm::FIELD,
+                "esys cannot warm-start the parallel bond: ESyS-Particle 2.3.5 sets no particle's \
+                 orientation once its bonds exist (accepted: a cold start, or the central lattice)",
+            ));
+        }
         let plan = Plan::of(model, &settings, opts)?;
         let workers = opts.mpi_ranks.max(1);
         let driver = driver_settings(model, &carry, &settings, &plan, workers);
@@ -82,12 +95,13 @@ impl OutsideCode for Esys {
                 workers,
                 driver,
                 asked_time_limit_s: opts.time_limit_s,
+                start: opts.warm_start.as_ref().map(|w| w.displacement_m.clone()),
             },
         })
     }
 
     fn write_inputs(&self, job: &Job, model: &Model, dir: &Path) -> Result<()> {
-        export(model, &job.carry, &job.driver, dir)
+        export_from(model, &job.carry, &job.driver, job.start.as_deref(), dir)
     }
 
     fn progress(&self, _job: &Job, line: &str) -> Option<external::Progress> {
@@ -226,6 +240,7 @@ impl OutsideCode for Esys {
                 ("esys relax".into(), st.relax_time_s),
             ],
             last_relative_change: None,
+            start_residual: st.start_residual,
             info: external::shown(info),
         })
     }

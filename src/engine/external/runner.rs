@@ -95,6 +95,9 @@ pub struct Answer {
     pub phases_s: Vec<(String, f64)>,
     /// Relative change of the deflection over its last chunk (the LAMMPS family).
     pub last_relative_change: Option<f64>,
+    /// Its own unbalanced force at its first configuration, before any motion, over |load|, as
+    /// it printed it; the runner keeps it for a warm start ([`OutsideRun::start_residual`]).
+    pub start_residual: Option<f64>,
     /// What is only shown (result.json's `info`).
     pub info: serde_json::Map<String, serde_json::Value>,
 }
@@ -211,8 +214,17 @@ pub fn run<C: OutsideCode<Output = Answer>>(
     let (mut result, kept) = execute_with(code, model, opts, |answer, facts| {
         result_of(code, answer, facts)
     })?;
+    let moved = opts
+        .warm_start
+        .as_ref()
+        .and_then(|w| w.moved_from_start(&result.displacement_m));
     if let Some(o) = result.outside.as_mut() {
         o.run_dir = kept;
+        if opts.warm_start.is_some() {
+            o.moved_from_start = moved;
+        } else {
+            o.start_residual = None;
+        }
     }
     Ok(result)
 }
@@ -479,6 +491,8 @@ fn result_of<C: OutsideCode>(code: &C, a: Answer, facts: Facts) -> Result<RunRes
             ns_per_bond_step: facts.ns_per_bond_step,
             last_relative_change: a.last_relative_change,
             loopback_namespace: facts.loopback_namespace,
+            start_residual: a.start_residual,
+            moved_from_start: None,
         }),
         provenance: Some(facts.provenance),
     };

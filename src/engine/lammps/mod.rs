@@ -82,6 +82,7 @@ pub const CAPABILITIES: Capabilities = Capabilities {
     external: true,
     static_solve: false,
     parallel_law: None,
+    warm_start: true,
 };
 
 impl Engine for Lammps {

@@ -64,6 +64,7 @@ pub fn deck(model: &Model, plan: &Plan, types: &Types) -> Result<String> {
         ("ghost_cutoff_m", num(1.5 * max_r0.max(d))),
         ("skin_m", num(SKIN_OVER_SPACING * d)),
         ("load_norm_n", num(plan.load_norm_n)),
+        ("start_deflection_m", num(plan.start_deflection_m)),
         ("method_setup", method_setup),
         ("advance", advance),
     ];

@@ -24,6 +24,10 @@ pub struct DriverSettings {
     /// at once.
     #[serde(default)]
     pub ramp_s: f64,
+    /// The balls start at start.csv's displacements (a warm start), the interactions made on
+    /// the undeformed geometry first.
+    #[serde(default)]
+    pub warm_start: bool,
 }
 
 /// Writes the run directory: settings.json, balls.csv, bonds.csv, loads.csv and the driver.
@@ -34,6 +38,19 @@ pub fn export(
     settings: &Settings,
     step: &Step,
     ramp_s: f64,
+    dir: &Path,
+) -> Result<()> {
+    export_from(model, settings, step, ramp_s, None, dir)
+}
+
+/// [`export`], with start.csv (`id,ux_m,uy_m,uz_m`, one row per ball) when the run starts at
+/// the displacements `start` (m).
+pub fn export_from(
+    model: &Model,
+    settings: &Settings,
+    step: &Step,
+    ramp_s: f64,
+    start: Option<&[[f64; 3]]>,
     dir: &Path,
 ) -> Result<()> {
     // A named run directory may hold the output of an earlier run: never read that back.
@@ -53,6 +70,7 @@ pub fn export(
         check_interval: settings.check_interval,
         deflection_ids: model.groups.deflection.clone(),
         ramp_s,
+        warm_start: start.is_some(),
     };
     let json = serde_json::to_string_pretty(&driver).map_err(|e| Error::Other(e.to_string()))?;
     write_file(&dir.join("settings.json"), json.as_bytes())?;
@@ -91,8 +109,18 @@ pub fn export(
         s += &format!("{id},{:?},{:?},{:?}\n", f[0], f[1], f[2]);
     }
     write_file(&dir.join("loads.csv"), s.as_bytes())?;
+    if let Some(u) = start {
+        let mut s = String::from("id,ux_m,uy_m,uz_m\n");
+        for (id, x) in u.iter().enumerate() {
+            s += &format!("{id},{:?},{:?},{:?}\n", x[0], x[1], x[2]);
+        }
+        write_file(&dir.join(START_FILE), s.as_bytes())?;
+    }
     write_driver(dir, DRIVER_FILE, DRIVER_SOURCE)
 }
+
+/// The warm start's displacements, beside balls.csv.
+pub const START_FILE: &str = "start.csv";
 
 pub(super) fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
     std::fs::write(path, bytes).map_err(|e| Error::io(path, e))

@@ -182,6 +182,7 @@ pub const CAPABILITIES: Capabilities = Capabilities {
     external: true,
     static_solve: false,
     parallel_law: Some(ParallelLaw::Incremental),
+    warm_start: true,
 };
 
 impl Engine for Yade {

@@ -52,6 +52,10 @@ pub struct Status {
     pub history: Vec<(u64, Option<f64>)>,
     #[serde(default)]
     pub residual_history: Vec<(u64, Option<f64>)>,
+    /// The residual at the start's configuration before any motion (a force pass with every
+    /// ball frozen), for a warm start; None from rest.
+    #[serde(default)]
+    pub start_residual: Option<f64>,
     pub setup_time_s: f64,
     pub relax_time_s: f64,
     pub wall_time_s: f64,

@@ -16,6 +16,8 @@ pub struct Job {
     pub work: work::Work,
     /// YADE's library directory (absolute), named when `import yade` fails.
     pub lib_dir: PathBuf,
+    /// The displacement each ball starts at (m), for a warm start; None: at rest.
+    pub start: Option<Vec<[f64; 3]>>,
 }
 
 impl Yade {
@@ -124,6 +126,16 @@ impl OutsideCode for Yade {
         } else {
             0.0
         };
+        if opts.warm_start.is_some() && ramp_s > 0.0 {
+            return Err(Error::input(
+                "--set",
+                "ramp_periods",
+                format!(
+                    "{} with a warm start, which starts loaded (accepted: 0 with warm_start)",
+                    settings.ramp_periods
+                ),
+            ));
+        }
         let work = work_estimate(model, &settings, &step);
         let time_limit_s = work.time_limit_s(opts.time_limit_s);
         if opts.progress {
@@ -142,6 +154,7 @@ impl OutsideCode for Yade {
             omega_max_bound_rad_s: max_frequency_bound_rad_s(model),
             work,
             lib_dir,
+            start: opts.warm_start.as_ref().map(|w| w.displacement_m.clone()),
         };
         self.launch(
             DRIVER_FILE,
@@ -153,7 +166,14 @@ impl OutsideCode for Yade {
     }
 
     fn write_inputs(&self, job: &Job, model: &Model, dir: &Path) -> Result<()> {
-        export(model, &job.settings, &job.step, job.ramp_s, dir)
+        export_from(
+            model,
+            &job.settings,
+            &job.step,
+            job.ramp_s,
+            job.start.as_deref(),
+            dir,
+        )
     }
 
     fn progress(&self, _job: &Job, line: &str) -> Option<external::Progress> {
@@ -280,6 +300,7 @@ impl OutsideCode for Yade {
                 ("yade write".into(), write_s),
             ],
             last_relative_change: None,
+            start_residual: st.start_residual,
             info: external::shown(info),
         })
     }

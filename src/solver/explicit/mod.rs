@@ -135,7 +135,42 @@ pub fn plan(model: &Model, s: &Settings) -> Result<StepPlan> {
 /// whose bonds can break or whose load follows a history is `solver::failure`'s, and refused.
 pub fn solve(model: &Model, s: &Settings, ctl: &Control) -> Result<RunResult> {
     // On a pool worker: see `solve_observed`.
-    rayon::scope(|_| solve_in_pool(model, s, ctl, None))
+    rayon::scope(|_| solve_in_pool(model, s, ctl, None, None))
+}
+
+/// Where a run starts instead of at rest (a warm start): per particle, the displacement (m) and,
+/// for rotational DOFs, the rotation vector (rad); the velocities are zero.
+#[derive(Debug, Clone, Copy)]
+pub struct Start<'a> {
+    pub displacement_m: &'a [[f64; 3]],
+    pub rotation_rad: Option<&'a [[f64; 3]]>,
+}
+
+/// [`solve`] from `start` instead of from rest. The load is applied at once: a ramp from zero
+/// would start the loaded configuration unloaded, so `ramp_periods` must be 0.
+pub fn solve_from(model: &Model, s: &Settings, ctl: &Control, start: Start) -> Result<RunResult> {
+    if start.displacement_m.len() != model.particles.len() {
+        return Err(Error::input(
+            "--warm-from",
+            "warm_start",
+            format!(
+                "{} displacements for {} balls (accepted: one per ball)",
+                start.displacement_m.len(),
+                model.particles.len()
+            ),
+        ));
+    }
+    if s.ramp_periods > 0.0 {
+        return Err(Error::input(
+            "--set",
+            "ramp_periods",
+            format!(
+                "{} with a warm start, which starts loaded (accepted: 0 with warm_start)",
+                s.ramp_periods
+            ),
+        ));
+    }
+    rayon::scope(|_| solve_in_pool(model, s, ctl, None, Some(start)))
 }
 
 /// What an observer sees after every force pass.
@@ -165,7 +200,7 @@ pub fn solve_observed(
     // The time loop runs on a worker of the pool, so that its parallel passes start there: a
     // pass started from outside the pool wakes a worker and puts the caller to sleep, twice per
     // pass, which cost 20 % of the run on a one-thread pool on this machine (perf).
-    rayon::scope(|_| solve_in_pool(model, s, ctl, Some(observer)))
+    rayon::scope(|_| solve_in_pool(model, s, ctl, Some(observer), None))
 }
 
 /// The solve; without an observer the kinetic energy is summed only on the steps that read it.
@@ -174,6 +209,7 @@ fn solve_in_pool(
     s: &Settings,
     ctl: &Control,
     mut observer: Option<&mut (dyn FnMut(&Sample) + Send)>,
+    start: Option<Start>,
 ) -> Result<RunResult> {
     // Only scenes that can break or load in time take the failure solver's general contact
     // list (`solver::failure`); the intact static lattice keeps the fixed bond families below.
@@ -198,7 +234,10 @@ fn solve_in_pool(
     let ramp_s = ramp_duration_s(model, s, &plan)?;
     let threads = rayon::current_num_threads();
     let mut forces = Forces::new(layout, n, rotations, threads);
-    let mut st = State::at_rest(n, rotations);
+    let mut st = match start {
+        Some(w) => State::at(w.displacement_m, w.rotation_rad, rotations),
+        None => State::at_rest(n, rotations),
+    };
     timer.lap("setup");
 
     let dt = plan.dt_s;

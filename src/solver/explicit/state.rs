@@ -54,6 +54,35 @@ impl State {
         }
     }
 
+    /// At rest at the displacements `u` (m) and, with rotations, the orientations of the
+    /// rotation vectors `rotation` (rad) per particle: a warm start. The last step's
+    /// displacement and rotation are zero, as at rest.
+    pub fn at(u: &[[f64; 3]], rotation: Option<&[[f64; 3]]>, rotations: bool) -> State {
+        let n = u.len();
+        let mut st = State::at_rest(n, rotations);
+        for (p, x) in u.iter().enumerate() {
+            for a in 0..3 {
+                st.u[a][p] = x[a];
+            }
+        }
+        if let (true, Some(r)) = (rotations, rotation) {
+            for (p, theta) in r.iter().enumerate() {
+                let t = (theta[0] * theta[0] + theta[1] * theta[1] + theta[2] * theta[2]).sqrt();
+                // exp of the rotation vector: (cos t/2, sin(t/2) theta / t).
+                let (w, s) = if t == 0.0 {
+                    (1.0, 0.5)
+                } else {
+                    ((0.5 * t).cos(), (0.5 * t).sin() / t)
+                };
+                st.q[0][p] = w;
+                for a in 0..3 {
+                    st.q[a + 1][p] = s * theta[a];
+                }
+            }
+        }
+        st
+    }
+
     /// Rotation vector (axis times angle, rad) of particle p's orientation.
     pub fn rotation_vector(&self, p: usize) -> [f64; 3] {
         let (mut w, mut v) = (self.q[0][p], [self.q[1][p], self.q[2][p], self.q[3][p]]);

@@ -135,8 +135,23 @@ pub fn num(v: f64) -> String {
 }
 
 /// The data file: atoms `id mol type x y z` (LIGGGHTS's atom_style molecular, LAMMPS's bond),
-/// ids 1-based, all balls in molecule 1, every value in `types.units`.
+/// ids 1-based, all balls in molecule 1, every value in `types.units`; the atoms at the model's
+/// positions.
 pub fn data_file(model: &Model, types: &Types) -> String {
+    data_file_from(model, types, None)
+}
+
+/// [`data_file`] with the atoms at the model's positions plus `start` (m, one per ball: a warm
+/// start) when given. The bond coefficients are the same either way: r0 per bond type is the
+/// undeformed lattice's, whatever the atoms' positions.
+pub fn data_file_from(model: &Model, types: &Types, start: Option<&[[f64; 3]]>) -> String {
+    let position = |p: usize| -> [f64; 3] {
+        let x = model.particles[p].position_m;
+        match start {
+            Some(u) => law::add(x, u[p]),
+            None => x,
+        }
+    };
     let u = types.units;
     let n = model.particles.len();
     let mut out = String::with_capacity(80 * (n + model.bonds.len()) + 1024);
@@ -155,15 +170,9 @@ pub fn data_file(model: &Model, types: &Types) -> String {
     let _ = writeln!(out, "{} bond types\n", types.bond_coeffs.len());
     let d = model.lattice.spacing_m;
     for (a, name) in ["x", "y", "z"].iter().enumerate() {
-        let lo = model
-            .particles
-            .iter()
-            .map(|p| p.position_m[a])
-            .fold(f64::INFINITY, f64::min);
-        let hi = model
-            .particles
-            .iter()
-            .map(|p| p.position_m[a])
+        let lo = (0..n).map(|p| position(p)[a]).fold(f64::INFINITY, f64::min);
+        let hi = (0..n)
+            .map(|p| position(p)[a])
             .fold(f64::NEG_INFINITY, f64::max);
         let _ = writeln!(
             out,
@@ -187,8 +196,8 @@ pub fn data_file(model: &Model, types: &Types) -> String {
         );
     }
     out += "\nAtoms\n\n";
-    for (p, part) in model.particles.iter().enumerate() {
-        let x = part.position_m;
+    for p in 0..n {
+        let x = position(p);
         let _ = writeln!(
             out,
             "{} 1 {} {} {} {}",

@@ -24,6 +24,8 @@ pub struct Screen {
     pub done: Option<(Stop, u64)>,
     /// `BBR-END`: the deck ran to its last line.
     pub ended: bool,
+    /// `BBR-START residual`: fnorm / |load| at the configuration read, before any motion.
+    pub start_residual: Option<f64>,
     /// Counts read_data reports.
     pub atoms: Option<usize>,
     pub bonds: Option<usize>,
@@ -87,6 +89,8 @@ impl Screen {
                 if let (Some(stop), Some(step)) = (stop, w.next().and_then(|v| v.parse().ok())) {
                     s.done = Some((stop, step));
                 }
+            } else if let Some(rest) = t.strip_prefix("BBR-START ") {
+                s.start_residual = number(rest.trim());
             } else if t == "BBR-END" {
                 s.ended = true;
             } else if (t.starts_with("LIGGGHTS (") || t.starts_with("LAMMPS ("))

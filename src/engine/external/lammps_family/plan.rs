@@ -129,6 +129,10 @@ pub struct Plan {
     pub load_norm_n: f64,
     /// [`residual_floor_estimate`] of this model and load.
     pub residual_floor: f64,
+    /// The midspan deflection of the configuration the run starts from (m): 0 from rest, the
+    /// warm start's otherwise. The deck's displacements are from its start, so its deflection
+    /// adds this to stay the model's.
+    pub start_deflection_m: f64,
 }
 
 impl Plan {
@@ -162,6 +166,7 @@ impl Plan {
                     dmax_m: None,
                     load_norm_n,
                     residual_floor,
+                    start_deflection_m: 0.0,
                 })
             }
             Method::Minimize => {
@@ -198,6 +203,7 @@ impl Plan {
                     dmax_m: Some(settings.dmax_m.unwrap_or(auto_dmax)),
                     load_norm_n,
                     residual_floor,
+                    start_deflection_m: 0.0,
                 })
             }
         }

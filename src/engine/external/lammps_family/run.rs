@@ -18,6 +18,8 @@ pub struct Job {
     pub plan: Plan,
     /// Atom and bond types, in the deck's units.
     pub types: Types,
+    /// The displacement each atom starts at (m), for a warm start; None: at rest.
+    pub start: Option<Vec<[f64; 3]>>,
 }
 
 impl Family {
@@ -89,7 +91,11 @@ impl OutsideCode for Family {
         // Nothing to run without the code (and mpirun): said before anything else.
         let (argv, exe) = self.command(opts.mpi_ranks)?;
         let units = (self.code.units)(model)?;
-        let plan = Plan::of(model, &settings)?;
+        let mut plan = Plan::of(model, &settings)?;
+        let start = opts.warm_start.as_ref().map(|w| {
+            plan.start_deflection_m = w.deflection_m(model);
+            w.displacement_m.clone()
+        });
         Ok(Launch {
             argv,
             env: Vec::new(),
@@ -108,6 +114,7 @@ impl OutsideCode for Family {
             job: Job {
                 plan,
                 types: Types::in_units(model, units),
+                start,
             },
         })
     }
@@ -115,7 +122,7 @@ impl OutsideCode for Family {
     fn write_inputs(&self, job: &Job, model: &Model, dir: &Path) -> Result<()> {
         let (plan, types) = (&job.plan, &job.types);
         for (name, text) in [
-            (DATA_FILE, data_file(model, types)),
+            (DATA_FILE, data_file_from(model, types, job.start.as_deref())),
             (
                 GROUPS_FILE,
                 groups_file(types, plan.settings.method == Method::Minimize),
@@ -255,6 +262,7 @@ impl OutsideCode for Family {
             criterion,
             phases_s: Vec::new(),
             last_relative_change: last.map(|c| c.change),
+            start_residual: screen.start_residual,
             info,
         })
     }

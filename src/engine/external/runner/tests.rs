@@ -17,6 +17,7 @@ const TOY: Capabilities = Capabilities {
     external: true,
     static_solve: false,
     parallel_law: None,
+    warm_start: true,
 };
 
 /// A code that runs `script` under /bin/sh and reads `out.txt` ("STEPS") back as a run of
@@ -103,6 +104,7 @@ impl OutsideCode for Toy {
             criterion: format!("toy{}", stop_note(Stop::MaxSteps, steps, "")),
             phases_s: vec![("toy inside".into(), 0.0)],
             last_relative_change: None,
+            start_residual: None,
             info: shown(serde_json::json!({ "shown": 1, "absent": null })),
         })
     }
