@@ -27,6 +27,7 @@ pub const CAPABILITIES: Capabilities = Capabilities {
     external: false,
     static_solve: true,
     parallel_law: Some(ParallelLaw::EsysRotational),
+    warm_start: false,
 };
 
 /// `--set` keys native-esys-law reads.
