@@ -9,9 +9,9 @@
 //! stiffness bound lacks the y-bonds' share). The row's answer is copied to every row and the
 //! y-bonds get zero force, so the measures are computed on the full beam as for any engine.
 
+use super::WarmStart;
 use crate::model::law::BondForce;
 use crate::model::{Groups, Model, SectionBond};
-use super::WarmStart;
 use crate::result::{Reduced, RunResult};
 use std::collections::HashMap;
 

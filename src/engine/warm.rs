@@ -46,9 +46,8 @@ impl WarmStart {
 
     /// Every value times `factor` (a deliberately wrong start, in tests).
     pub fn scaled(&self, factor: f64) -> WarmStart {
-        let scale = |v: &[[f64; 3]]| -> Vec<[f64; 3]> {
-            v.iter().map(|x| x.map(|c| c * factor)).collect()
-        };
+        let scale =
+            |v: &[[f64; 3]]| -> Vec<[f64; 3]> { v.iter().map(|x| x.map(|c| c * factor)).collect() };
         WarmStart {
             displacement_m: scale(&self.displacement_m),
             rotation_rad: self.rotation_rad.as_deref().map(scale),
@@ -95,7 +94,10 @@ impl WarmStart {
             Error::input(
                 OPTION,
                 FIELD,
-                format!("{engine} cannot start from {}'s answer: {why}", self.from_engine),
+                format!(
+                    "{engine} cannot start from {}'s answer: {why}",
+                    self.from_engine
+                ),
             )
         };
         let n = model.particles.len();
@@ -138,7 +140,11 @@ impl WarmStart {
             if v.iter().any(|c| !c.is_finite()) {
                 return Err(refuse(format!(
                     "the {} of {} is not finite ({v:?}; accepted: finite values)",
-                    if first == 0 { "displacement" } else { "rotation" },
+                    if first == 0 {
+                        "displacement"
+                    } else {
+                        "rotation"
+                    },
                     model.describe_particle(k % n)
                 )));
             }
@@ -220,7 +226,10 @@ mod tests {
         let moved = w
             .moved_from_start(&[[0.0, 0.0, -1.0], [0.0, 0.03, -1.96]])
             .unwrap();
-        assert!((moved - 0.05 / 1.96f64.hypot(0.03)).abs() < 1e-15, "{moved}");
+        assert!(
+            (moved - 0.05 / 1.96f64.hypot(0.03)).abs() < 1e-15,
+            "{moved}"
+        );
         assert_eq!(w.moved_from_start(&[[0.0; 3], [0.0; 3]]), None);
         assert_eq!(w.scaled(2.0).displacement_m[1], [0.0, 0.0, -4.0]);
     }

@@ -107,7 +107,10 @@ pub fn deck(model: &Model, plan: &Plan, types: &Types) -> Result<String> {
         // The skin LIGGGHTS's deck uses, on which the plan bounds the line-search step.
         ("skin", num(0.1 * d / u.length_m)),
         ("load_norm", num(plan.load_norm_n / u.force_n)),
-        ("start_deflection", num(plan.start_deflection_m / u.length_m)),
+        (
+            "start_deflection",
+            num(plan.start_deflection_m / u.length_m),
+        ),
         ("method_setup", method_setup),
         ("advance", advance),
     ];

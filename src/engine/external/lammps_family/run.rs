@@ -122,7 +122,10 @@ impl OutsideCode for Family {
     fn write_inputs(&self, job: &Job, model: &Model, dir: &Path) -> Result<()> {
         let (plan, types) = (&job.plan, &job.types);
         for (name, text) in [
-            (DATA_FILE, data_file_from(model, types, job.start.as_deref())),
+            (
+                DATA_FILE,
+                data_file_from(model, types, job.start.as_deref()),
+            ),
             (
                 GROUPS_FILE,
                 groups_file(types, plan.settings.method == Method::Minimize),
