@@ -127,10 +127,10 @@ pub fn added_references(case: &Case, bond_model: BondModel) -> Vec<String> {
 }
 
 /// The pairs held to a tolerance, (engine, its reference), and the pairs only shown.
-pub fn pairs(
-    case: &Case,
-    bond_model: BondModel,
-) -> (Vec<(String, Reference)>, Vec<(String, String)>) {
+pub type Pairs = (Vec<(String, Reference)>, Vec<(String, String)>);
+
+/// The pairs held to a tolerance, (engine, its reference), and the pairs only shown.
+pub fn pairs(case: &Case, bond_model: BondModel) -> Pairs {
     let engines = engines_to_run(case, bond_model);
     let held: Vec<(String, Reference)> = engines
         .iter()
