@@ -205,7 +205,9 @@ fn the_decks_add_the_starts_deflection_back_and_print_the_start_residual() {
             .parse()
             .unwrap();
         assert_eq!(offset * length, by_hand, "{line}");
-        let run0 = deck.find("run             0\n").expect("run 0 before the loop");
+        let run0 = deck
+            .find("run             0\n")
+            .expect("run 0 before the loop");
         let start = deck.find("BBR-START ${residual}").unwrap();
         let loop_ = deck.find("label           chunk_loop").unwrap();
         assert!(run0 < start && start < loop_);
@@ -219,10 +221,23 @@ fn yade_is_given_start_csv_beside_the_undeformed_balls() {
     let dir = tempfile::tempdir().unwrap();
     let settings = yade::Settings::default();
     let step = yade::Step::physical(&m, 1e-7);
-    yade::export_from(&m, &settings, &step, 0.0, Some(&w.displacement_m), dir.path()).unwrap();
+    yade::export_from(
+        &m,
+        &settings,
+        &step,
+        0.0,
+        Some(&w.displacement_m),
+        dir.path(),
+    )
+    .unwrap();
     let balls = std::fs::read_to_string(dir.path().join("balls.csv")).unwrap();
     for (line, p) in balls.lines().skip(1).zip(&m.particles) {
-        let x: Vec<f64> = line.split(',').skip(1).take(3).map(|v| v.parse().unwrap()).collect();
+        let x: Vec<f64> = line
+            .split(',')
+            .skip(1)
+            .take(3)
+            .map(|v| v.parse().unwrap())
+            .collect();
         // The undeformed geometry: the interactions are made there.
         assert_eq!(x, p.position_m.to_vec());
     }
@@ -232,19 +247,17 @@ fn yade_is_given_start_csv_beside_the_undeformed_balls() {
         assert_eq!(row[0], k as f64);
         assert_eq!(row[1..4], w.displacement_m[k]);
     }
-    let s: yade::DriverSettings = serde_json::from_str(
-        &std::fs::read_to_string(dir.path().join("settings.json")).unwrap(),
-    )
-    .unwrap();
+    let s: yade::DriverSettings =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("settings.json")).unwrap())
+            .unwrap();
     assert!(s.warm_start);
     // Cold: no start, and settings.json says so.
     let cold = tempfile::tempdir().unwrap();
     yade::export(&m, &settings, &step, 0.0, cold.path()).unwrap();
     assert!(!cold.path().join("start.csv").exists());
-    let s: yade::DriverSettings = serde_json::from_str(
-        &std::fs::read_to_string(cold.path().join("settings.json")).unwrap(),
-    )
-    .unwrap();
+    let s: yade::DriverSettings =
+        serde_json::from_str(&std::fs::read_to_string(cold.path().join("settings.json")).unwrap())
+            .unwrap();
     assert!(!s.warm_start);
 }
 
@@ -259,10 +272,9 @@ fn esys_is_given_start_csv_and_walls_on_the_undeformed_beam() {
     let driver = esys::driver_settings(&m, &carry, &settings, &plan, 1);
     let dir = tempfile::tempdir().unwrap();
     esys::export_from(&m, &carry, &driver, Some(&w.displacement_m), dir.path()).unwrap();
-    let written: esys::DriverSettings = serde_json::from_str(
-        &std::fs::read_to_string(dir.path().join("settings.json")).unwrap(),
-    )
-    .unwrap();
+    let written: esys::DriverSettings =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("settings.json")).unwrap())
+            .unwrap();
     assert!(written.warm_start);
     // The walls where the cold run has them: on the undeformed supports and load balls.
     assert_eq!(written.walls, driver.walls);
@@ -320,7 +332,9 @@ mod outside {
 
     /// max |a - b| over the balls / max |b|.
     fn gap(a: &RunResult, b: &RunResult) -> f64 {
-        WarmStart::of(a).moved_from_start(&b.displacement_m).unwrap()
+        WarmStart::of(a)
+            .moved_from_start(&b.displacement_m)
+            .unwrap()
     }
 
     /// `engine` on `model` cold, from native-newton's answer, and from that answer x 1.01: each
@@ -339,7 +353,11 @@ mod outside {
                 ..Default::default()
             };
             let r = engine::run(e.as_ref(), model, &opts).unwrap();
-            assert!(r.convergence.converged, "{engine_name}: {:?}", r.convergence);
+            assert!(
+                r.convergence.converged,
+                "{engine_name}: {:?}",
+                r.convergence
+            );
             r
         };
         let cold = run(None);
@@ -374,7 +392,9 @@ mod outside {
             steps(&hot),
             steps(&cold)
         );
-        let start = o(&hot).start_residual.expect("the warm run's start residual");
+        let start = o(&hot)
+            .start_residual
+            .expect("the warm run's start residual");
         assert!(start < 1e-6, "{engine_name}: start residual {start:e}");
         let wrong = o(&off).start_residual.expect("the wrong start's residual");
         assert!(
@@ -383,7 +403,10 @@ mod outside {
         );
         // It moved about 1/101 of the answer back.
         let moved = o(&off).moved_from_start.unwrap();
-        assert!((0.5e-2..2e-2).contains(&moved), "{engine_name}: moved {moved:e}");
+        assert!(
+            (0.5e-2..2e-2).contains(&moved),
+            "{engine_name}: moved {moved:e}"
+        );
     }
 
     #[test]
