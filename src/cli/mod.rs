@@ -7,6 +7,7 @@ mod crosscheck;
 mod fail;
 mod fit;
 mod load_steps;
+mod mutate;
 mod run;
 mod study;
 
@@ -41,6 +42,13 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// Run a cross-check suite on every engine it names; write the agreement report.
     Crosscheck(crosscheck::CrosscheckArgs),
+    /// Plant faults in what each outside engine of a suite reads or returns, run the suite once
+    /// per fault, and write the table of what it caught (mutations.md, mutations.json).
+    Mutate(mutate::MutateArgs),
+    /// The wrapper `mutate` puts in front of an outside code: plants a fault in the run
+    /// directory, then runs the real program.
+    #[command(hide = true)]
+    Plant(mutate::PlantArgs),
     /// Fit Generalized Maxwell / Burgers / Generalized Kelvin models to BBR data (Tables 2-3,
     /// Figs. 6-7); write fit.json, fit.csv, fit.svg and one <model>.json per model.
     Fit(fit::FitArgs),
@@ -105,6 +113,8 @@ pub fn dispatch(cli: Cli) -> crate::Result<i32> {
         Command::Fail(a) => fail::main(a),
         Command::Bench(a) => bench::main(a),
         Command::Crosscheck(a) => crosscheck::main(a),
+        Command::Mutate(a) => mutate::main(a),
+        Command::Plant(a) => mutate::plant_main(a),
         Command::Fit(a) => fit::main(a),
         Command::Bbr(a) => bbr::main(a),
         Command::Calibrate(a) => calibrate::main(a),

@@ -9,8 +9,8 @@
 use super::junit::escape;
 use super::plots::{charts, plot_file};
 use super::summary::{
-    case_line, engine_rows, history_notes, provenance_lines, runs, summary, theory_rows,
-    verdict_word, Cell, Table,
+    case_line, engine_rows, history_notes, power, power_lines, power_sensitivities,
+    provenance_lines, runs, summary, theory_rows, verdict_word, Cell, Table, POWER_LEGEND,
 };
 use super::{CaseReport, Report};
 use crate::error::Result;
@@ -101,6 +101,22 @@ fn case_html(s: &mut String, k: usize, c: &CaseReport) -> Result<()> {
     if let Some(t) = theory_rows(c) {
         s.push_str("<h3>Engines against theory</h3>\n");
         table(s, &t, "theory", false);
+    }
+    if let Some(t) = power(c) {
+        let _ = writeln!(
+            s,
+            "<h3>What a PASS rules out</h3>\n<p>{}</p>",
+            escape(POWER_LEGEND)
+        );
+        table(s, &t, "power", false);
+        s.push_str("<ul>\n");
+        for line in power_lines(c) {
+            let _ = writeln!(s, "<li>{}.</li>", escape(&line));
+        }
+        s.push_str("</ul>\n");
+        if let Some(t) = power_sensitivities(c) {
+            table(s, &t, "sensitivities", false);
+        }
     }
     for note in history_notes(c) {
         let _ = writeln!(s, "<p class=\"note\">Note: {}.</p>", escape(&note));

@@ -5,7 +5,9 @@ pub mod compare;
 pub mod diff;
 pub mod html;
 pub mod junit;
+pub mod mutate;
 pub mod plots;
+pub mod power;
 pub mod provenance;
 pub mod record;
 pub mod reference;
@@ -40,6 +42,10 @@ pub struct CaseReport {
     /// How far an unbalanced force can move each measure: what derived tolerances are made of.
     #[serde(default)]
     pub sensitivity: Option<Sensitivity>,
+    /// What a PASS rules out: the measures' sensitivities to each stiffness family and the
+    /// load, and per engine held the smallest error its tolerances catch (`power`).
+    #[serde(default)]
+    pub power: Option<power::CasePower>,
     /// References the case's engines are held to that it does not name (run all the same).
     #[serde(default)]
     pub added_engines: Vec<String>,
@@ -337,6 +343,7 @@ pub fn case_report(case: &Case, model: &Model) -> CaseReport {
         load_n: model.total_load_n,
         theory: Some(Theory::of(model)),
         sensitivity: Sensitivity::of(model).ok(),
+        power: power::CasePower::of(model),
         added_engines: reference::added_references(case, model.bond_model),
         records: Vec::new(),
         rows: Vec::new(),
@@ -427,6 +434,7 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
                     load_n: 0.0,
                     theory: None,
                     sensitivity: None,
+                    power: None,
                     added_engines: Vec::new(),
                     records,
                     rows: Vec::new(),
@@ -504,6 +512,7 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
                 cr.records.sort_by_key(|r| order(&r.engine));
                 cr.complete = cr.records.len() == all.len();
                 cr.rows = case_rows(cr);
+                power::refresh(cr);
                 rep.wall_time_s = start.elapsed().as_secs_f64();
                 rep.refresh_verdict();
                 // Partial results survive an interrupted suite, readable as they come.
@@ -534,6 +543,7 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
     }
     for c in &mut rep.cases {
         c.rows = case_rows(c);
+        power::refresh(c);
     }
     report::write_all(&opts.out, &rep)?;
     Ok(rep)

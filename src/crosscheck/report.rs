@@ -6,8 +6,8 @@
 use super::compare::Verdict;
 use super::plots::{plot_file, write_plots};
 use super::summary::{
-    case_line, engine_rows, history_notes, provenance_lines, runs, summary, theory_rows,
-    verdict_word, Cell, Table,
+    case_line, engine_rows, history_notes, power, power_lines, power_sensitivities,
+    provenance_lines, runs, summary, theory_rows, verdict_word, Cell, Table, POWER_LEGEND,
 };
 use super::{html, junit, CaseReport, Report};
 use crate::error::{Error, Result};
@@ -162,6 +162,18 @@ fn case_markdown(s: &mut String, c: &CaseReport) {
     if let Some(t) = theory_rows(c) {
         let _ = writeln!(s);
         markdown_table(s, &t);
+    }
+    if let Some(t) = power(c) {
+        let _ = writeln!(s, "\n{POWER_LEGEND}\n");
+        markdown_table(s, &t);
+        let _ = writeln!(s);
+        for line in power_lines(c) {
+            let _ = writeln!(s, "- {line}.");
+        }
+        if let Some(t) = power_sensitivities(c) {
+            let _ = writeln!(s);
+            markdown_table(s, &t);
+        }
     }
     for note in history_notes(c) {
         let _ = writeln!(s, "\nNote: {note}.");

@@ -365,3 +365,68 @@ pub fn case_line(c: &CaseReport) -> String {
         c.scene_name, c.bond_model, c.particles, c.bonds, regime, c.load_n,
     )
 }
+
+/// What a PASS rules out, per engine held to a tolerance: one column per term of the model, the
+/// smallest relative error its tolerances catch and the measure that catches it, or "cannot
+/// see" (`power`). None when the case has no sensitivities or no engine is held yet.
+pub fn power(c: &CaseReport) -> Option<Table> {
+    let p = c.power.as_ref()?;
+    let first = p.engines.first()?;
+    let mut head = vec!["engine".to_string(), "verdict".to_string()];
+    head.extend(first.terms.iter().map(|t| t.term.describe().to_string()));
+    let rows = p
+        .engines
+        .iter()
+        .map(|e| {
+            let mut l: Vec<Cell> = vec![e.engine.as_str().into(), verdict(e.verdict)];
+            l.extend(e.terms.iter().map(|t| match t.threshold {
+                Some(x) => Cell::Text(format!(
+                    "{x:.1e} ({})",
+                    t.measure.as_deref().unwrap_or("?")
+                )),
+                None => Cell::Text("cannot see".into()),
+            }));
+            l
+        })
+        .collect();
+    Some(Table { head, rows })
+}
+
+/// The relative sensitivity of each measure to each term: the figures the power table is made
+/// of. None when the case has none.
+pub fn power_sensitivities(c: &CaseReport) -> Option<Table> {
+    let p = c.power.as_ref()?;
+    let mut head = vec!["term".to_string()];
+    head.extend(super::suite::MEASURES.iter().map(|m| m.to_string()));
+    let rows = p
+        .sensitivities
+        .iter()
+        .map(|s| {
+            let mut l: Vec<Cell> = vec![s.term.describe().into()];
+            l.extend(
+                super::suite::MEASURES
+                    .iter()
+                    .map(|m| Cell::Text(signed(s.of_measure(m)))),
+            );
+            l
+        })
+        .collect();
+    Some(Table { head, rows })
+}
+
+/// One sentence per engine held: what its PASS rules out and what it cannot see.
+pub fn power_lines(c: &CaseReport) -> Vec<String> {
+    c.power
+        .as_ref()
+        .map(|p| p.engines.iter().map(super::power::sentence).collect())
+        .unwrap_or_default()
+}
+
+/// What the power table is, in one paragraph (md and html).
+pub const POWER_LEGEND: &str = "What a PASS rules out: per engine held to a tolerance, the \
+     smallest relative error in each stiffness family and in the load that would have moved one \
+     of its measures past the tolerance it was held to (tolerance / |relative sensitivity|, to \
+     first order, the sensitivities below from adjoint solves on the exact factorization), with \
+     the measure that catches it; \"cannot see\": no measure moves with that term. A fault of \
+     twice the figure fails whatever the engine's own difference; one of a tenth of it passes \
+     unless the engine already uses nine tenths of its tolerance.";

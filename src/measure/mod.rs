@@ -1,7 +1,9 @@
 //! Measures read off any engine's raw answer by one piece of code: midspan deflection, sigma11 per
 //! layer at the midspan section, S by Eq. 14, support reactions, profiles for the plots, and a
-//! per-ball stress for the field output; `sensitivity`: how far a residual can move each measure.
+//! per-ball stress for the field output; `sensitivity`: how far a residual can move each measure;
+//! `power`: how far an error in a stiffness family or the load would move each measure.
 
+pub mod power;
 pub mod sensitivity;
 
 use crate::model::law::{self, BondForce};

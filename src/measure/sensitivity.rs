@@ -95,9 +95,9 @@ impl Sensitivity {
 }
 
 /// dm/dq of a measure as generalized forces per particle.
-struct Gradient {
-    force: Vec<[f64; 3]>,
-    moment: Vec<[f64; 3]>,
+pub(crate) struct Gradient {
+    pub(crate) force: Vec<[f64; 3]>,
+    pub(crate) moment: Vec<[f64; 3]>,
 }
 
 impl Gradient {
@@ -111,7 +111,7 @@ impl Gradient {
 }
 
 /// The midspan deflection is -mean(u_z) over the deflection group.
-fn deflection_gradient(model: &Model) -> Gradient {
+pub(crate) fn deflection_gradient(model: &Model) -> Gradient {
     let mut g = Gradient::zero(model);
     let group = &model.groups.deflection;
     for &p in group {
@@ -123,7 +123,7 @@ fn deflection_gradient(model: &Model) -> Gradient {
 /// sigma11 of `layer` is a sum of the section bonds' x-forces on their left balls over the layer's
 /// area (`sigma11_layers`); in small strain the force on i is -(K_b q)[0..3], so its gradient is
 /// minus the x row of each bond's stiffness matrix.
-fn sigma11_gradient(model: &Model, layer: usize, rotations: bool) -> Gradient {
+pub(crate) fn sigma11_gradient(model: &Model, layer: usize, rotations: bool) -> Gradient {
     let mut g = Gradient::zero(model);
     let d = model.lattice.spacing_m;
     let area = model.lattice.ny as f64 * d * d;
