@@ -114,12 +114,19 @@ fn observed(base: &CaseReport, run: &CaseReport, engine: &str) -> Changes {
     }
 }
 
-/// Why the engine's rows on a case fail, in one line (None: none fails).
-fn failures(cr: &CaseReport, engine: &str) -> Option<String> {
-    let f: Vec<String> = cr
+/// Why the engine's rows on a case fail, in one line, and whether a measure row is among them
+/// (else only the run itself failed: refused by one of its checks). None: none fails.
+fn failures(cr: &CaseReport, engine: &str) -> Option<(String, bool)> {
+    let failing: Vec<&crate::crosscheck::compare::Row> = cr
         .rows
         .iter()
         .filter(|r| r.a == engine && r.verdict == Verdict::Fail)
+        .collect();
+    let by_measures = failing
+        .iter()
+        .any(|r| MEASURES.contains(&r.measure.as_str()) && r.relative_difference.is_some());
+    let f: Vec<String> = failing
+        .iter()
         .map(|r| match (r.relative_difference, r.tolerance) {
             (Some(d), Some(t)) => format!("{} {d:+.2e} vs {t:.1e}", r.measure),
             _ => format!(
@@ -129,7 +136,7 @@ fn failures(cr: &CaseReport, engine: &str) -> Option<String> {
             ),
         })
         .collect();
-    (!f.is_empty()).then(|| f.join("; "))
+    (!f.is_empty()).then(|| (f.join("; "), by_measures))
 }
 
 /// Everything one cell needs.
@@ -242,14 +249,23 @@ pub fn cell(i: &Inputs) -> Cell {
     c.planted = (!untouched).then(|| log.notes.join("; "));
     c.observed = observed(i.base, run, engine);
     let failed = failures(run, engine);
-    c.outcome = match (exp, failed.is_some()) {
-        (Expected::Catch | Expected::Marginal, true) => Outcome::Caught,
-        (Expected::Catch, false) => Outcome::Missed,
-        (_, false) => Outcome::Passed,
-        (_, true) => Outcome::FalseAlarm,
+    // A small real fault may be refused by a check of the run that is tighter than any
+    // tolerance (ESyS's load wall, checked to 1e-8): caught, not a false alarm. The untouched
+    // run and a fault that cannot change the answer must not fail at all.
+    c.outcome = match (exp, &failed) {
+        (_, Some(_)) if untouched => Outcome::FalseAlarm,
+        (Expected::Catch | Expected::Marginal, Some(_)) => Outcome::Caught,
+        (Expected::Pass, Some((_, false))) => Outcome::Caught,
+        (Expected::Catch, None) => Outcome::Missed,
+        (_, None) => Outcome::Passed,
+        (_, Some(_)) => Outcome::FalseAlarm,
     };
     c.detail = match failed {
-        Some(f) => format!("FAIL: {f} (expected: {why})"),
+        Some((f, false)) if exp == Expected::Pass && !untouched => format!(
+            "FAIL by a check of the run, tighter than the measures' tolerances: {f} (the \
+             measures alone: {why})"
+        ),
+        Some((f, _)) => format!("FAIL: {f} (expected: {why})"),
         None => format!("PASS (expected: {why})"),
     };
     c
@@ -373,7 +389,11 @@ impl MutationReport {
         }
         let _ = writeln!(s, "\n## What the suite cannot see\n");
         for f in &self.faults {
-            for c in f.cells.iter().filter(|c| c.expected == Expected::CannotChange) {
+            for c in f
+                .cells
+                .iter()
+                .filter(|c| c.expected == Expected::CannotChange && c.outcome == Outcome::Passed)
+            {
                 let _ = writeln!(
                     s,
                     "- `{}` on {} ({}): {}",
