@@ -36,7 +36,11 @@ fn expectations() -> Vec<(&'static str, fn(&str) -> Want, fn(&str) -> Want)> {
         // One bond in the plane problem's row stands for a row of them: not planted there.
         ("remove-bond", |_| Caught, |_| NotApplicable),
         ("halve-bond", |_| Caught, |_| NotApplicable),
-        ("stiffness:bending+shear:1e-2", |_| NotApplicable, |_| Caught),
+        (
+            "stiffness:bending+shear:1e-2",
+            |_| NotApplicable,
+            |_| Caught,
+        ),
         ("free-support", |_| Caught, |_| NotApplicable),
         ("displacements:1e-5", |_| Caught, |_| Caught),
         ("early-stop", |_| Caught, |_| Caught),
@@ -66,9 +70,8 @@ fn expectations() -> Vec<(&'static str, fn(&str) -> Want, fn(&str) -> Want)> {
 
 fn installed(engine: &str) -> bool {
     let on_path = |name: &str| {
-        std::env::var_os("PATH").is_some_and(|p| {
-            std::env::split_paths(&p).any(|d| d.join(name).is_file())
-        })
+        std::env::var_os("PATH")
+            .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join(name).is_file()))
     };
     match engine {
         "lammps" => on_path("lmp"),
@@ -113,7 +116,10 @@ fn every_fault_is_caught_where_it_must_be_and_the_untouched_runs_pass() {
     };
     let mut wrong = Vec::new();
     for (fault, central, parallel) in expectations() {
-        for (case, want, on) in [("central", central, CENTRAL), ("parallel", parallel, PARALLEL)] {
+        for (case, want, on) in [
+            ("central", central, CENTRAL),
+            ("parallel", parallel, PARALLEL),
+        ] {
             for engine in on.iter().filter(|e| engines.contains(e)) {
                 let Some(c) = cell(fault, case, engine) else {
                     wrong.push(format!("{fault} / {case} / {engine}: no cell"));
@@ -140,9 +146,9 @@ fn every_fault_is_caught_where_it_must_be_and_the_untouched_runs_pass() {
     // Twice the threshold: the case whose threshold it is (the smallest) fails, on every engine.
     for fault in ["stiffness:normal+axis:2thr", "load:2thr"] {
         for engine in &engines {
-            let caught = ["central", "parallel"].iter().any(|case| {
-                cell(fault, case, engine).is_some_and(|c| c["outcome"] == "caught")
-            });
+            let caught = ["central", "parallel"]
+                .iter()
+                .any(|case| cell(fault, case, engine).is_some_and(|c| c["outcome"] == "caught"));
             if !caught {
                 wrong.push(format!("{fault} / {engine}: caught in no case"));
             }

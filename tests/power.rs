@@ -156,7 +156,12 @@ fn a_fault_of_twice_the_threshold_fails_and_a_tenth_of_it_passes() {
     let run = |name: &str, answer: &RunResult, scale: f64| {
         let dir = tmp.path().join(name);
         std::fs::create_dir_all(&dir).unwrap();
-        report(&case, &model, &reference, &fake(&dir, &model, answer, scale))
+        report(
+            &case,
+            &model,
+            &reference,
+            &fake(&dir, &model, answer, scale),
+        )
     };
     let untouched = run("exact", &exact, 1.0);
     assert_eq!(verdict(&untouched), Verdict::Pass, "{:#?}", untouched.rows);

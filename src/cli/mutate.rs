@@ -33,7 +33,10 @@ pub struct MutateArgs {
 }
 
 pub fn main(a: MutateArgs) -> Result<i32> {
-    let out_dir = a.out.clone().unwrap_or_else(|| PathBuf::from("reports/mutate"));
+    let out_dir = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("reports/mutate"));
     let faults = a
         .faults
         .clone()
@@ -127,8 +130,7 @@ pub fn plant_main(a: PlantArgs) -> Result<i32> {
             ),
         )
     })?;
-    let fault: Fault = serde_json::from_str(&a.fault).map_err(|e| {
-        Error::input("plant", "fault", format!("not a fault ({e}): {}", a.fault))
-    })?;
+    let fault: Fault = serde_json::from_str(&a.fault)
+        .map_err(|e| Error::input("plant", "fault", format!("not a fault ({e}): {}", a.fault)))?;
     Ok(plant::run(family, &fault, &a.real, &a.args))
 }

@@ -334,6 +334,8 @@ pub fn all_engines(case: &Case, bond_model: BondModel) -> Vec<String> {
 /// A case's report before any engine has run: its model's figures, the theory and the
 /// sensitivities its derived tolerances are made of.
 pub fn case_report(case: &Case, model: &Model) -> CaseReport {
+    // One factorization for the residual bounds and the parameter sensitivities.
+    let factored = crate::solver::implicit::Factored::new(model).ok();
     CaseReport {
         case: case.clone(),
         scene_name: model.name.clone(),
@@ -342,8 +344,12 @@ pub fn case_report(case: &Case, model: &Model) -> CaseReport {
         bonds: model.bonds.len(),
         load_n: model.total_load_n,
         theory: Some(Theory::of(model)),
-        sensitivity: Sensitivity::of(model).ok(),
-        power: power::CasePower::of(model),
+        sensitivity: factored
+            .as_ref()
+            .map(|f| Sensitivity::of_factored(model, f)),
+        power: factored
+            .as_ref()
+            .map(|f| power::CasePower::of_factored(model, f)),
         added_engines: reference::added_references(case, model.bond_model),
         records: Vec::new(),
         rows: Vec::new(),

@@ -13,8 +13,9 @@
 use super::compare::{Row, Verdict};
 use super::suite::MEASURES;
 use super::CaseReport;
-use crate::measure::power::{sensitivities, Term, TermSensitivity};
+use crate::measure::power::{sensitivities_factored, Term, TermSensitivity};
 use crate::model::Model;
+use crate::solver::implicit::Factored;
 use serde::{Deserialize, Serialize};
 
 /// A relative sensitivity this small is no sensitivity: the term is invisible to the measure
@@ -55,10 +56,17 @@ pub struct RulesOut {
 impl CasePower {
     /// The sensitivities of `model` (None when its exact solve fails, e.g. a mechanism).
     pub fn of(model: &Model) -> Option<CasePower> {
-        sensitivities(model).ok().map(|s| CasePower {
-            sensitivities: s,
+        Factored::new(model)
+            .ok()
+            .map(|f| CasePower::of_factored(model, &f))
+    }
+
+    /// As [`CasePower::of`], on a factorization of the model already made.
+    pub fn of_factored(model: &Model, factored: &Factored) -> CasePower {
+        CasePower {
+            sensitivities: sensitivities_factored(model, factored),
             engines: Vec::new(),
-        })
+        }
     }
 }
 
@@ -124,9 +132,14 @@ pub fn sentence(e: &EnginePower) -> String {
         .terms
         .iter()
         .filter_map(|t| {
+            let what = t.term.describe();
+            let article = if what.starts_with(['a', 'e', 'i', 'o', 'u']) {
+                "an"
+            } else {
+                "a"
+            };
             Some(format!(
-                "a {} error above {:.1e} ({})",
-                t.term.describe(),
+                "{article} {what} error above {:.1e} ({})",
                 t.threshold?,
                 t.measure.as_deref().unwrap_or("?")
             ))
@@ -211,7 +224,13 @@ mod tests {
         assert_eq!(t[1].threshold, None);
         assert!((t[2].threshold.unwrap() - 1e-6).abs() < 1e-18);
         let line = sentence(&p[0]);
-        assert!(line.contains("above 1.2e-6") || line.contains("above 1.3e-6"), "{line}");
-        assert!(line.contains("cannot see the twisting stiffness KT"), "{line}");
+        assert!(
+            line.contains("above 1.2e-6") || line.contains("above 1.3e-6"),
+            "{line}"
+        );
+        assert!(
+            line.contains("cannot see the twisting stiffness KT"),
+            "{line}"
+        );
     }
 }

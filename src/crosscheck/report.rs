@@ -173,6 +173,7 @@ fn case_markdown(s: &mut String, c: &CaseReport) {
         if let Some(t) = power_sensitivities(c) {
             let _ = writeln!(s);
             markdown_table(s, &t);
+            let _ = writeln!(s);
         }
     }
     for note in history_notes(c) {

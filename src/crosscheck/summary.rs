@@ -380,10 +380,7 @@ pub fn power(c: &CaseReport) -> Option<Table> {
         .map(|e| {
             let mut l: Vec<Cell> = vec![e.engine.as_str().into(), verdict(e.verdict)];
             l.extend(e.terms.iter().map(|t| match t.threshold {
-                Some(x) => Cell::Text(format!(
-                    "{x:.1e} ({})",
-                    t.measure.as_deref().unwrap_or("?")
-                )),
+                Some(x) => Cell::Text(format!("{x:.1e} ({})", t.measure.as_deref().unwrap_or("?"))),
                 None => Cell::Text("cannot see".into()),
             }));
             l

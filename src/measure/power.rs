@@ -169,7 +169,12 @@ impl TermSensitivity {
 /// its load: one factorization, the static answer, and one adjoint solve per measure; S of
 /// Eq. 14 (nominal load over the deflection) moves by minus the deflection's sensitivity.
 pub fn sensitivities(model: &Model) -> Result<Vec<TermSensitivity>> {
-    let factored = Factored::new(model)?;
+    Ok(sensitivities_factored(model, &Factored::new(model)?))
+}
+
+/// As [`sensitivities`], on a factorization of the model already made (the one the residual
+/// bounds of `sensitivity` use).
+pub fn sensitivities_factored(model: &Model, factored: &Factored) -> Vec<TermSensitivity> {
     let rotations = model.dofs_per_particle() == 6;
     let f = load_forces(model, 1.0);
     let (u, rot) = factored.solve_forces(model, &f, None, 1.0);
@@ -229,7 +234,7 @@ pub fn sensitivities(model: &Model) -> Result<Vec<TermSensitivity>> {
             stiffness_eq14: eq14,
         });
     }
-    Ok(out)
+    out
 }
 
 /// Displacements and rotations (None for 3-DOF models) of every particle.
@@ -266,7 +271,14 @@ fn energy_product(model: &Model, term: Term, z: &State, u: &State) -> f64 {
         .iter()
         .filter_map(|b| {
             let part = term.part_of(b)?;
-            let k = bond_stiffness_matrix(model, &Bond { stiffness: part, ..*b }, dofs);
+            let k = bond_stiffness_matrix(
+                model,
+                &Bond {
+                    stiffness: part,
+                    ..*b
+                },
+                dofs,
+            );
             let (qz, qu) = (z.dofs_of(b), u.dofs_of(b));
             let mut s = 0.0;
             for r in 0..12 {
@@ -285,7 +297,15 @@ fn section_term(model: &Model, term: Term, u: &State, layer: usize) -> f64 {
     for s in &model.groups.section {
         let b = &model.bonds[s.bond];
         if let Some(part) = term.part_of(b) {
-            forces[s.bond] = law::bond_force(model, &Bond { stiffness: part, ..*b }, u.u, u.rot);
+            forces[s.bond] = law::bond_force(
+                model,
+                &Bond {
+                    stiffness: part,
+                    ..*b
+                },
+                u.u,
+                u.rot,
+            );
         }
     }
     super::sigma11_layers(model, &forces)[layer]

@@ -46,7 +46,11 @@ impl Sensitivity {
     /// The bounds of `model` at its load: one factorization of its small-strain stiffness, the
     /// static answer and one adjoint solve per measure.
     pub fn of(model: &Model) -> Result<Sensitivity> {
-        let factored = Factored::new(model)?;
+        Ok(Sensitivity::of_factored(model, &Factored::new(model)?))
+    }
+
+    /// As [`Sensitivity::of`], on a factorization of the model already made.
+    pub fn of_factored(model: &Model, factored: &Factored) -> Sensitivity {
         let rotations = model.dofs_per_particle() == 6;
         let f = load_forces(model, 1.0);
         let load_norm = f
@@ -84,13 +88,13 @@ impl Sensitivity {
                 law::dot(du, du).sqrt() / b.rest_length_m
             })
             .fold(0.0f64, f64::max);
-        Ok(Sensitivity {
+        Sensitivity {
             deflection: d,
             sigma11_bottom: bound(&sigma11_gradient(model, 0, rotations), layers[0]),
             sigma11_top: bound(&sigma11_gradient(model, nz - 1, rotations), layers[nz - 1]),
             stiffness_eq14: d,
             strain_size,
-        })
+        }
     }
 }
 

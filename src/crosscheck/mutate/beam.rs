@@ -36,9 +36,11 @@ impl Geometry<'_> {
     }
 
     fn bounds(&self, a: usize) -> (f64, f64) {
-        self.positions.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-            (lo.min(p[a]), hi.max(p[a]))
-        })
+        self.positions
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                (lo.min(p[a]), hi.max(p[a]))
+            })
     }
 
     /// `v` in units of the shortest bond, rounded to 1e-6 of it.
@@ -67,14 +69,23 @@ impl Geometry<'_> {
             .filter(|(_, &(i, j))| {
                 let (a, b) = (self.positions[i], self.positions[j]);
                 let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-                (0..3).all(|k| if k == along { d[k].abs() > 0.5 * l } else { small(d[k]) })
-                    && small(a[2] - z0)
+                (0..3).all(|k| {
+                    if k == along {
+                        d[k].abs() > 0.5 * l
+                    } else {
+                        small(d[k])
+                    }
+                }) && small(a[2] - z0)
                     && small(b[2] - z0)
             })
             .min_by_key(|(_, &(i, j))| {
                 let (a, b) = (self.positions[i], self.positions[j]);
                 let c = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
-                (self.q((c[0] - xm).abs()), self.q((c[1] - ym).abs()), i.min(j))
+                (
+                    self.q((c[0] - xm).abs()),
+                    self.q((c[1] - ym).abs()),
+                    i.min(j),
+                )
             })
             .map(|(k, _)| k)
     }

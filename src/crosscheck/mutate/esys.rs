@@ -130,8 +130,7 @@ pub fn before(fault: &Fault, dir: &Path, log: &mut Log) -> Result<(), Skip> {
                         _ => true,
                     })
                     .collect();
-                scale_bonds(&mut bonds, &mut groups, &set, &[column(term)], 1.0 + x)
-                    .map_err(e)?;
+                scale_bonds(&mut bonds, &mut groups, &set, &[column(term)], 1.0 + x).map_err(e)?;
                 log.notes.push(format!(
                     "groups.csv: {} of {} bonds x (1 + {x:e})",
                     term.describe(),
@@ -148,9 +147,9 @@ pub fn before(fault: &Fault, dir: &Path, log: &mut Log) -> Result<(), Skip> {
         }
         Fault::RemoveBond | Fault::HalveBond { .. } => {
             let (target, factor) = bond_fault(fault);
-            let k = geometry.pick_bond(target).ok_or_else(|| {
-                Skip::NotApplicable(format!("the beam has no {target:?} bond"))
-            })?;
+            let k = geometry
+                .pick_bond(target)
+                .ok_or_else(|| Skip::NotApplicable(format!("the beam has no {target:?} bond")))?;
             log.target = vec![pairs[k].0, pairs[k].1];
             scale_bonds(&mut bonds, &mut groups, &[k], &[1, 2, 3, 4], factor).map_err(e)?;
             log.notes.push(format!(

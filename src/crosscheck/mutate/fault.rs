@@ -46,12 +46,20 @@ pub enum FaultSpec {
 pub enum Fault {
     None,
     /// (term, relative error) per family; the wrapper plants those the model has.
-    Stiffness { terms: Vec<(Term, f64)> },
-    Load { relative: f64 },
+    Stiffness {
+        terms: Vec<(Term, f64)>,
+    },
+    Load {
+        relative: f64,
+    },
     RemoveBond,
-    HalveBond { across: bool },
+    HalveBond {
+        across: bool,
+    },
     FreeSupport,
-    Displacements { relative: f64 },
+    Displacements {
+        relative: f64,
+    },
     EarlyStop,
     MoveBall,
 }
@@ -220,7 +228,9 @@ impl Fault {
                 .join(", "),
             Fault::Load { relative } => format!("load x (1 + {relative:.2e})"),
             Fault::RemoveBond => "the most strained bond removed (stiffness 0)".into(),
-            Fault::HalveBond { across: false } => "the most strained bond's stiffness halved".into(),
+            Fault::HalveBond { across: false } => {
+                "the most strained bond's stiffness halved".into()
+            }
             Fault::HalveBond { across: true } => {
                 "a bottom bond along the width at midspan: stiffness halved".into()
             }

@@ -87,12 +87,11 @@ impl Data {
         }
         let mut s = head.join("\n");
         s.push('\n');
-        for (name, rows) in SECTIONS.iter().zip([
-            &self.masses,
-            &self.coeffs,
-            &self.atoms,
-            &self.bonds,
-        ]) {
+        for (name, rows) in
+            SECTIONS
+                .iter()
+                .zip([&self.masses, &self.coeffs, &self.atoms, &self.bonds])
+        {
             s += &format!("\n{name}\n\n");
             for r in rows {
                 s += &r.join(" ");
@@ -260,42 +259,12 @@ pub fn before(fault: &Fault, dir: &Path, log: &mut Log) -> Result<(), Skip> {
             }
             data.write(dir).map_err(Skip::Error)
         }
-        Fault::Load { relative } => {
-            let path = dir.join(GROUPS_FILE);
-            let text = read(&path).map_err(Skip::Error)?;
-            let mut n = 0;
-            let out: Vec<String> = text
-                .lines()
-                .map(|l| {
-                    let w: Vec<&str> = l.split_whitespace().collect();
-                    if w.len() == 7 && w[0] == "fix" && w[3] == "addforce" {
-                        n += 1;
-                        let f: Vec<String> = w[4..]
-                            .iter()
-                            .map(|v| {
-                                v.parse::<f64>()
-                                    .map(|x| format!("{:e}", x * (1.0 + relative)))
-                                    .unwrap_or_else(|_| v.to_string())
-                            })
-                            .collect();
-                        format!("{} {}", w[..4].join(" "), f.join(" "))
-                    } else {
-                        l.to_string()
-                    }
-                })
-                .collect();
-            if n == 0 {
-                return Err(Skip::Error(format!("{GROUPS_FILE} has no addforce")));
-            }
-            log.notes
-                .push(format!("{n} addforce lines x (1 + {relative:e}) in {GROUPS_FILE}"));
-            write(&path, &(out.join("\n") + "\n")).map_err(Skip::Error)
-        }
+        Fault::Load { relative } => plant_load(dir, *relative, log),
         Fault::RemoveBond | Fault::HalveBond { .. } => {
             let (target, factor) = super::beam::bond_fault(fault);
-            let k = geometry.pick_bond(target).ok_or_else(|| {
-                Skip::NotApplicable(format!("the beam has no {target:?} bond"))
-            })?;
+            let k = geometry
+                .pick_bond(target)
+                .ok_or_else(|| Skip::NotApplicable(format!("the beam has no {target:?} bond")))?;
             log.target = vec![pairs[k].0, pairs[k].1];
             let new_types = data.scale_bonds(&[k], factor).map_err(Skip::Error)?;
             log.notes.push(format!(
@@ -347,7 +316,9 @@ pub fn before(fault: &Fault, dir: &Path, log: &mut Log) -> Result<(), Skip> {
             log.target = vec![p];
             let shift = MOVE_SHARE * geometry.spacing();
             let row = atom_row(&data, p)?;
-            let x: f64 = data.atoms[row][3].parse().map_err(|_| Skip::Error(bad("x")))?;
+            let x: f64 = data.atoms[row][3]
+                .parse()
+                .map_err(|_| Skip::Error(bad("x")))?;
             data.atoms[row][3] = format!("{:e}", x + shift);
             log.notes.push(format!(
                 "atom {} moved by {shift:e} along x in {DATA_FILE} (rest lengths stay the \
@@ -357,40 +328,78 @@ pub fn before(fault: &Fault, dir: &Path, log: &mut Log) -> Result<(), Skip> {
             data.write(dir).map_err(Skip::Error)
         }
         Fault::Displacements { .. } => Ok(()),
-        Fault::EarlyStop => {
-            let path = dir.join(DECK_FILE);
-            let text = read(&path).map_err(Skip::Error)?;
-            let mut n = 0;
-            let out: Vec<String> = text
-                .lines()
-                .map(|l| {
-                    let t = l.trim_start();
-                    let converged = t.contains("jump SELF converged");
-                    if t.starts_with("if") && (t.contains("${change} < ") || converged) {
-                        n += 1;
-                        let l = loosen(l, "${change} < ");
-                        if converged {
-                            loosen(&l, "${residual} < ")
-                        } else {
-                            l
-                        }
-                    } else {
-                        l.to_string()
-                    }
-                })
-                .collect();
-            if n < 2 {
-                return Err(Skip::Error(format!(
-                    "{DECK_FILE}: the stopping rule's lines were not found"
-                )));
-            }
-            log.notes.push(format!(
-                "{DECK_FILE}: the change and residual tolerances of the stopping rule set to \
-                 1e300 (it stops at its second check and says converged)"
-            ));
-            write(&path, &(out.join("\n") + "\n")).map_err(Skip::Error)
-        }
+        Fault::EarlyStop => plant_early_stop(dir, log),
     }
+}
+
+/// The load: every `addforce` of the groups file x (1 + relative).
+fn plant_load(dir: &Path, relative: f64, log: &mut Log) -> Result<(), Skip> {
+    let path = dir.join(GROUPS_FILE);
+    let text = read(&path).map_err(Skip::Error)?;
+    let mut n = 0;
+    let out: Vec<String> = text
+        .lines()
+        .map(|l| {
+            let w: Vec<&str> = l.split_whitespace().collect();
+            if w.len() == 7 && w[0] == "fix" && w[3] == "addforce" {
+                n += 1;
+                let f: Vec<String> = w[4..]
+                    .iter()
+                    .map(|v| {
+                        v.parse::<f64>()
+                            .map(|x| format!("{:e}", x * (1.0 + relative)))
+                            .unwrap_or_else(|_| v.to_string())
+                    })
+                    .collect();
+                format!("{} {}", w[..4].join(" "), f.join(" "))
+            } else {
+                l.to_string()
+            }
+        })
+        .collect();
+    if n == 0 {
+        return Err(Skip::Error(format!("{GROUPS_FILE} has no addforce")));
+    }
+    log.notes.push(format!(
+        "{n} addforce lines x (1 + {relative:e}) in {GROUPS_FILE}"
+    ));
+    write(&path, &(out.join("\n") + "\n")).map_err(Skip::Error)
+}
+
+/// The stopping rule: its change and residual tolerances set to 1e300, so that the deck stops at
+/// its second check and says converged.
+fn plant_early_stop(dir: &Path, log: &mut Log) -> Result<(), Skip> {
+    let path = dir.join(DECK_FILE);
+    let text = read(&path).map_err(Skip::Error)?;
+    let mut n = 0;
+    let out: Vec<String> = text
+        .lines()
+        .map(|l| {
+            let t = l.trim_start();
+            let converged = t.contains("jump SELF converged");
+            if t.starts_with("if") && (t.contains("${change} < ") || converged) {
+                n += 1;
+                let l = loosen(l, "${change} < ");
+                if converged {
+                    loosen(&l, "${residual} < ")
+                } else {
+                    l
+                }
+            } else {
+                l.to_string()
+            }
+        })
+        .collect();
+    if n < 2 {
+        return Err(Skip::Error(format!(
+            "{DECK_FILE}: the stopping rule's lines were not found"
+        )));
+    }
+    log.notes.push(format!(
+        "{DECK_FILE}: the change and residual tolerances of the stopping rule set to \
+         1e300 (it stops at its second check and says converged)"
+    ));
+    write(&path, &(out.join("\n") + "\n")).map_err(Skip::Error)
 }
 
 /// `line` with the number after `marker` (up to the closing quote) replaced by 1e300.
@@ -470,11 +479,17 @@ pub fn after(fault: &Fault, dir: &Path, log: &mut Log) -> Result<(), String> {
         let (phead, mut prows) = dump(dir, POSITIONS_FILE, "ATOMS")?;
         let mut x = x0.clone();
         for r in &mut prows {
-            let id: usize = r[0].parse().map_err(|_| format!("{POSITIONS_FILE}: {r:?}"))?;
+            let id: usize = r[0]
+                .parse()
+                .map_err(|_| format!("{POSITIONS_FILE}: {r:?}"))?;
             let p = id.wrapping_sub(1);
-            let start = *x0.get(p).ok_or_else(|| format!("{POSITIONS_FILE}: atom {id}"))?;
+            let start = *x0
+                .get(p)
+                .ok_or_else(|| format!("{POSITIONS_FILE}: atom {id}"))?;
             for a in 0..3 {
-                let v: f64 = r[1 + a].parse().map_err(|_| format!("{POSITIONS_FILE}: {r:?}"))?;
+                let v: f64 = r[1 + a]
+                    .parse()
+                    .map_err(|_| format!("{POSITIONS_FILE}: {r:?}"))?;
                 x[p][a] = start[a] + (1.0 + relative) * (v - start[a]);
                 r[1 + a] = format!("{:e}", x[p][a]);
             }
@@ -497,8 +512,9 @@ pub fn after(fault: &Fault, dir: &Path, log: &mut Log) -> Result<(), String> {
                 r[2] = old.clone();
             }
         }
-        log.notes
-            .push(format!("{BONDS_FILE}: the new bond types given back their old numbers"));
+        log.notes.push(format!(
+            "{BONDS_FILE}: the new bond types given back their old numbers"
+        ));
     }
     write_dump(dir, BONDS_FILE, &bhead, &brows)
 }

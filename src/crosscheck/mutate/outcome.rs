@@ -132,7 +132,10 @@ fn failures(cr: &CaseReport, engine: &str) -> Option<(String, bool)> {
             _ => format!(
                 "{}: {}",
                 r.measure,
-                crate::names::one_line(&r.note).chars().take(160).collect::<String>()
+                crate::names::one_line(&r.note)
+                    .chars()
+                    .take(160)
+                    .collect::<String>()
             ),
         })
         .collect();
@@ -185,10 +188,7 @@ pub fn cell(i: &Inputs) -> Cell {
         c.detail = format!("{engine} has no record in the fault's report");
         return c;
     };
-    let log = rec
-        .run_dir
-        .as_deref()
-        .and_then(|d| Log::read(Path::new(d)));
+    let log = rec.run_dir.as_deref().and_then(|d| Log::read(Path::new(d)));
     let Some(log) = log else {
         c.outcome = if rec.status == crate::crosscheck::record::RunStatus::NotApplicable {
             Outcome::NotApplicable
@@ -308,7 +308,11 @@ impl MutationReport {
     /// mutations.md: the fault x engine table, every cell in detail, and what the suite cannot
     /// see.
     pub fn markdown(&self, command: &str) -> String {
-        let mut s = format!("# Mutation run: {}\n\n**{}**\n\n", self.suite, self.headline());
+        let mut s = format!(
+            "# Mutation run: {}\n\n**{}**\n\n",
+            self.suite,
+            self.headline()
+        );
         let _ = writeln!(
             s,
             "Regenerate: `{command}`. Each fault is planted by a wrapper named by the engine's \

@@ -221,9 +221,10 @@ pub fn expected(effect: &Effect, held: &[Held]) -> (Expected, String) {
                 .iter()
                 .filter_map(|h| c.of_measure(&h.measure).map(|p| (h, p)))
                 .collect();
-            if let Some((h, p)) = known.iter().find(|(h, p)| {
-                p.abs() > h.tolerance * (1.0 + MARGIN) + h.difference.abs()
-            }) {
+            if let Some((h, p)) = known
+                .iter()
+                .find(|(h, p)| p.abs() > h.tolerance * (1.0 + MARGIN) + h.difference.abs())
+            {
                 return (
                     Expected::Catch,
                     format!(
@@ -240,7 +241,9 @@ pub fn expected(effect: &Effect, held: &[Held]) -> (Expected, String) {
             {
                 let (h, p) = known
                     .iter()
-                    .max_by(|a, b| (a.1.abs() / a.0.tolerance).total_cmp(&(b.1.abs() / b.0.tolerance)))
+                    .max_by(|a, b| {
+                        (a.1.abs() / a.0.tolerance).total_cmp(&(b.1.abs() / b.0.tolerance))
+                    })
                     .copied()
                     .unwrap_or((known[0].0, known[0].1));
                 return (
@@ -291,9 +294,6 @@ mod tests {
         assert_eq!(expected(&c(1e-7), &h).0, Expected::Pass);
         // In between.
         assert_eq!(expected(&c(1.2e-6), &h).0, Expected::Marginal);
-        assert_eq!(
-            expected(&Effect::Fails("x".into()), &h).0,
-            Expected::Catch
-        );
+        assert_eq!(expected(&Effect::Fails("x".into()), &h).0, Expected::Catch);
     }
 }

@@ -7,8 +7,8 @@ use super::fault::FaultSpec;
 use super::outcome::{blind_terms, cell, FaultRow, Inputs, MutationReport};
 use super::plant::{wrapper_script, Family};
 use super::predict::effect;
-use crate::crosscheck::suite::Suite;
 use crate::crosscheck::reference::engines_to_run;
+use crate::crosscheck::suite::Suite;
 use crate::crosscheck::{case_model, read_report, Report};
 use crate::error::{Error, Result};
 use crate::measure::power::Term;
@@ -113,7 +113,9 @@ fn run_suite_with(
     let log_path = dir.join("crosscheck.log");
     let log = std::fs::File::create(&log_path).map_err(io(&log_path))?;
     let err = log.try_clone().map_err(io(&log_path))?;
-    cmd.stdout(log).stderr(err).stdin(std::process::Stdio::null());
+    cmd.stdout(log)
+        .stderr(err)
+        .stdin(std::process::Stdio::null());
     // The suite dies with this command.
     // SAFETY: prctl has no preconditions; the closure touches no memory of the parent.
     unsafe {
@@ -122,11 +124,10 @@ fn run_suite_with(
             Ok(())
         });
     }
-    cmd.status().map_err(|e| {
-        Error::Other(format!("cannot start {}: {e}", opts.exe.display()))
-    })?;
+    cmd.status()
+        .map_err(|e| Error::Other(format!("cannot start {}: {e}", opts.exe.display())))?;
     let json = report_dir.join("report.json");
-    Ok(json.is_file().then(|| read_report(&json)).transpose()?)
+    json.is_file().then(|| read_report(&json)).transpose()
 }
 
 /// Runs every fault of `opts` on the suite and judges every cell.
@@ -175,9 +176,7 @@ pub fn run(opts: &Options) -> Result<MutationReport> {
             .join(format!("{k:02}-{}", crate::names::path_component(text)));
         let faults: Vec<Option<super::Fault>> = families
             .iter()
-            .map(|f| {
-                spec.resolve(|t| base.as_ref().and_then(|b| threshold(b, f.engine(), t)))
-            })
+            .map(|f| spec.resolve(|t| base.as_ref().and_then(|b| threshold(b, f.engine(), t))))
             .collect();
         let wrapped: Vec<(Family, super::Fault, PathBuf)> = families
             .iter()
@@ -188,7 +187,11 @@ pub fn run(opts: &Options) -> Result<MutationReport> {
         let t0 = std::time::Instant::now();
         let report = run_suite_with(opts, &dir, &wrapped)?;
         let mut cells = Vec::new();
-        let reference = if k == 0 { report.as_ref() } else { base.as_ref() };
+        let reference = if k == 0 {
+            report.as_ref()
+        } else {
+            base.as_ref()
+        };
         if let Some(reference) = reference {
             for (ci, cr) in reference.cases.iter().enumerate() {
                 let model = &models[ci];

@@ -29,7 +29,10 @@ pub fn before(fault: &Fault, dir: &Path, log: &mut Log) -> Result<(), Skip> {
     ];
     let positions = balls.points(xyz).map_err(Skip::Error)?;
     log.particles = Some(positions.len());
-    let (ci, cj) = (col(&bonds, "i", &bonds_path)?, col(&bonds, "j", &bonds_path)?);
+    let (ci, cj) = (
+        col(&bonds, "i", &bonds_path)?,
+        col(&bonds, "j", &bonds_path)?,
+    );
     let pairs: Vec<(usize, usize)> = (0..bonds.rows.len())
         .map(|r| {
             let (i, j) = (bonds.number(r, ci)? as usize, bonds.number(r, cj)? as usize);
@@ -101,9 +104,9 @@ pub fn before(fault: &Fault, dir: &Path, log: &mut Log) -> Result<(), Skip> {
         }
         Fault::RemoveBond | Fault::HalveBond { .. } => {
             let (target, factor) = bond_fault(fault);
-            let k = geometry.pick_bond(target).ok_or_else(|| {
-                Skip::NotApplicable(format!("the beam has no {target:?} bond"))
-            })?;
+            let k = geometry
+                .pick_bond(target)
+                .ok_or_else(|| Skip::NotApplicable(format!("the beam has no {target:?} bond")))?;
             log.target = vec![pairs[k].0, pairs[k].1];
             for c in stiffness_cols {
                 bonds.scale(k, c, factor).map_err(Skip::Error)?;
