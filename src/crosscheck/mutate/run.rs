@@ -158,7 +158,10 @@ pub fn run(opts: &Options) -> Result<MutationReport> {
     let reals = families
         .iter()
         .map(|f| {
-            f.real_program().map_err(|why| {
+            let real = f
+                .real_program()
+                .map(|p| std::fs::canonicalize(&p).unwrap_or(p));
+            real.map_err(|why| {
                 Error::input(
                     "mutate",
                     "engines",
@@ -168,6 +171,17 @@ pub fn run(opts: &Options) -> Result<MutationReport> {
         })
         .collect::<Result<Vec<PathBuf>>>()?;
     std::fs::create_dir_all(&opts.out).map_err(io(&opts.out))?;
+    // The wrappers are named by absolute paths: the engines run them from their run directories.
+    let out = std::fs::canonicalize(&opts.out).map_err(io(&opts.out))?;
+    let suite_path = std::fs::canonicalize(&opts.suite).map_err(io(&opts.suite))?;
+    let opts = &Options {
+        suite: suite_path,
+        faults: opts.faults.clone(),
+        engines: opts.engines.clone(),
+        out,
+        exe: opts.exe.clone(),
+        jobs: opts.jobs,
+    };
     let mut rows = Vec::new();
     let mut base: Option<Report> = None;
     for (k, (text, spec)) in specs.iter().enumerate() {
