@@ -3,7 +3,7 @@
 //! the wrapper that plants a fault in a run directory and runs the real code; `mutate` writes
 //! the scripts that call it.
 
-use crate::crosscheck::mutate::{self, plant, run, Fault, DEFAULT_FAULTS};
+use crate::crosscheck::mutate::{self, plant, run, Fault, FaultSpec, DEFAULT_FAULTS};
 use crate::error::{Error, Result};
 use clap::Args;
 use std::ffi::OsString;
@@ -43,6 +43,10 @@ pub fn main(a: MutateArgs) -> Result<i32> {
         .unwrap_or_else(|| DEFAULT_FAULTS.iter().map(|s| s.to_string()).collect());
     let exe = std::env::current_exe()
         .map_err(|e| Error::Other(format!("cannot find the bbr-dem executable: {e}")))?;
+    // Every fault is read before anything is written or run.
+    for f in &faults {
+        FaultSpec::parse(f).map_err(|why| Error::input("mutate", "faults", why))?;
+    }
     check_out(&out_dir)?;
     let rep = run::run(&run::Options {
         suite: a.suite.clone(),

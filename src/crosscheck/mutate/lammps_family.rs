@@ -11,7 +11,7 @@
 
 use super::beam::Geometry;
 use super::files::{read, write};
-use super::plant::{Log, Skip};
+use super::log::{Log, Skip};
 use super::Fault;
 use crate::engine::external::lammps_family::{
     BONDS_FILE, DATA_FILE, DECK_FILE, GROUPS_FILE, POSITIONS_FILE,

@@ -5,8 +5,8 @@
 //!
 //! Files: `fault` (what can be planted), `beam` (which bond or ball a fault targets, one rule for
 //! the files and the Model), `files` (comma tables and JSON), one file per family of run
-//! directories (`lammps_family`, `yade`, `esys`), `plant` (the wrapper's work and the engine
-//! families), `predict` (what a fault should do, from the Model), `outcome` (each verdict
+//! directories (`lammps_family`, `yade`, `esys`), `log` (what a wrapper planted), `plant` (the wrapper's work and
+//! the engine families), `predict` (what a fault should do, from the Model), `outcome` (each verdict
 //! judged, the table), `run` (one suite run per fault).
 
 pub mod beam;
@@ -14,6 +14,7 @@ pub mod esys;
 pub mod fault;
 pub mod files;
 pub mod lammps_family;
+pub mod log;
 pub mod outcome;
 pub mod plant;
 pub mod predict;

@@ -1,7 +1,8 @@
 //! The verdict of each planted fault on each engine and case, against what it should be
 //! (`predict`), and the table of them (mutations.md, mutations.json).
 
-use super::plant::{Family, Log};
+use super::log::Log;
+use super::plant::Family;
 use super::predict::{expected, Changes, Effect, Expected, Held};
 use super::Fault;
 use crate::crosscheck::compare::Verdict;

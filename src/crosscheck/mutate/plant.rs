@@ -3,16 +3,12 @@
 //! the fault is in its answer, and leaves a log (`mutation.json`) of what it planted. Nothing in
 //! bbr-dem's engines knows it is there: the engine runs an executable, as always.
 
+use super::log::{Log, Skip};
 use super::{esys, lammps_family, yade, Fault};
 use crate::engine::external;
-use crate::measure::power::Term;
-use crate::model::BondModel;
 use serde::{Deserialize, Serialize};
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
-
-/// The log a wrapper leaves in the run directory.
-pub const LOG_FILE: &str = "mutation.json";
 
 /// The outside engines whose inputs a fault can be planted in, one row per family of files.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -117,68 +113,13 @@ impl Family {
     }
 }
 
-/// Why a fault was not planted.
-pub enum Skip {
-    /// The run has no such term or target (e.g. a central lattice has no bending spring).
-    NotApplicable(String),
-    /// The files could not be read or written as expected.
-    Error(String),
-}
-
-/// What a wrapper did, as `mutation.json` holds it.
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-pub struct Log {
-    pub family: Option<Family>,
-    pub fault: Option<Fault>,
-    pub planted: bool,
-    /// Why not, when the fault does not apply to this run.
-    pub not_applicable: Option<String>,
-    /// Why not, when planting went wrong.
-    pub error: Option<String>,
-    /// Each edit, in words.
-    pub notes: Vec<String>,
-    /// Balls in the run directory's files (fewer than the Model's on a plane problem's row).
-    pub particles: Option<usize>,
-    /// The particles (Model numbering) of the targeted bond or ball.
-    pub target: Vec<usize>,
-    /// New bond types with the ones they stand for (LAMMPS family).
-    pub type_map: Vec<(String, String)>,
-    /// Whether the edits of the code's answer were made.
-    pub outputs_edited: bool,
-}
-
-impl Log {
-    fn write(&self, dir: &Path) {
-        // A log that cannot be written leaves the fault unaccounted for: the runner says so.
-        if let Ok(text) = serde_json::to_string_pretty(self) {
-            let _ = std::fs::write(dir.join(LOG_FILE), text);
-        }
-    }
-
-    pub fn read(dir: &Path) -> Option<Log> {
-        let text = std::fs::read_to_string(dir.join(LOG_FILE)).ok()?;
-        serde_json::from_str(&text).ok()
-    }
-}
-
-/// The terms of the bond model named `model` in a settings file.
-pub fn model_terms(model: &str) -> Result<&'static [Term], Skip> {
-    match model {
-        "parallel-bond" => Ok(Term::of_model(BondModel::ParallelBond)),
-        "central" => Ok(Term::of_model(BondModel::Central)),
-        other => Err(Skip::Error(format!(
-            "settings.json names an unknown model \"{other}\""
-        ))),
-    }
-}
-
 /// Plants `fault` in the run directory (the current one), then runs `real` with `args` and
 /// returns its exit status (128 + the signal that ended it).
 pub fn run(family: Family, fault: &Fault, real: &Path, args: &[OsString]) -> i32 {
     use std::os::unix::process::CommandExt;
     let dir = std::env::current_dir().unwrap_or_else(|_| PathBuf::from("."));
     let mut log = Log {
-        family: Some(family),
+        family: Some(family.engine().to_string()),
         fault: Some(fault.clone()),
         ..Log::default()
     };

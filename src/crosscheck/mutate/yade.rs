@@ -4,7 +4,7 @@
 
 use super::beam::{bond_fault, Geometry};
 use super::files::{read_json, scale_json, scale_translations, write_json, Csv};
-use super::plant::{model_terms, Log, Skip};
+use super::log::{model_terms, Log, Skip};
 use super::Fault;
 use crate::measure::power::Term;
 use std::path::Path;
