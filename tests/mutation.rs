@@ -25,9 +25,12 @@ enum Want {
 const CENTRAL: &[&str] = &["lammps", "liggghts", "yade", "esys"];
 const PARALLEL: &[&str] = &["yade", "esys"];
 
+/// What must happen on an engine, by its name.
+type WantOn = fn(&str) -> Want;
+
 /// (fault, on the central case, on the parallel case (the plane problem's row)); the lammps
 /// and liggghts columns of the parallel case are not applicable throughout (no rotational bond).
-fn expectations() -> Vec<(&'static str, fn(&str) -> Want, fn(&str) -> Want)> {
+fn expectations() -> Vec<(&'static str, WantOn, WantOn)> {
     use Want::*;
     vec![
         ("none", |_| Passed, |_| Passed),

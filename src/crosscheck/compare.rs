@@ -1,11 +1,13 @@
 //! Rows of the agreement report: engine against engine (or the exact solve), and engine against
 //! theory, each PASS, FAIL or INFO with the tolerance it was held to.
 
-use super::record::{theory_value, RunRecord, RunStatus};
+use super::case::{Case, Regime, TheoryCheck};
+use super::record::{RunRecord, RunStatus};
 use super::reference::Reference;
-use super::suite::{Case, Regime, MEASURES, THEORY};
+use super::suite::MEASURES;
 use super::tolerance;
 use crate::measure::sensitivity::Sensitivity;
+use crate::measure::Measure;
 use crate::result::Kinematics;
 use crate::theory::Theory;
 use serde::{Deserialize, Serialize};
@@ -147,8 +149,8 @@ pub fn engine_rows(case: &Case, a: &RunRecord, b: &RunRecord, hold: &Hold) -> Ve
             Hold::Reference {
                 sensitivity, path, ..
             } => {
-                let typed = case.tolerance.get(*m).copied();
-                let path_part = path.map(|(total, quasi)| path_part(total, quasi, m));
+                let typed = case.tolerance.get(&m).copied();
+                let path_part = path.map(|(total, quasi)| path_part(total, quasi));
                 let derived = tolerance::derived(case, *sensitivity, a, b, m, path_part);
                 let d = derived.as_ref().ok().map(|d| d.value);
                 let extra = match (typed, &derived) {
@@ -190,20 +192,35 @@ pub fn engine_rows(case: &Case, a: &RunRecord, b: &RunRecord, hold: &Hold) -> Ve
     rows
 }
 
-/// The law's path-dependent part of measure `m`: (total - quasi-static) / quasi-static.
-fn path_part(total: Option<&RunRecord>, quasi: Option<&RunRecord>, m: &str) -> Result<f64, String> {
-    let value = |r: Option<&RunRecord>| {
+/// The law's path-dependent part on this beam: the largest |total - quasi-static| / quasi-static
+/// over the deflection and both layers' sigma11. A stepped path's departure from the quasi-static
+/// one moves every measure by a share of the path dependence of the whole beam, not of the
+/// measure's own (which can be near zero where the others are not: compare/beams.toml's beam_d
+/// has 5e-8 in deflection and 3.7e-7 in sigma11, and native-explicit's ramped path is 6.5e-8 off
+/// in deflection).
+fn path_part(total: Option<&RunRecord>, quasi: Option<&RunRecord>) -> Result<f64, String> {
+    let value = |r: Option<&RunRecord>, m: Measure| {
         r.filter(|r| r.status == RunStatus::Ran && r.converged == Some(true))
             .and_then(|r| r.measure(m))
     };
-    match (value(total), value(quasi)) {
-        (Some(t), Some(q)) if q != 0.0 => Ok((t - q) / q),
-        _ => Err(
-            "the path term needs the total law's solve and the quasi-static path, and \
-                  one of them did not run or converge"
-                .into(),
-        ),
+    let mut part: Option<f64> = None;
+    for m in [
+        Measure::Deflection,
+        Measure::Sigma11Bottom,
+        Measure::Sigma11Top,
+    ] {
+        match (value(total, m), value(quasi, m)) {
+            (Some(t), Some(q)) if q != 0.0 => {
+                part = Some(part.unwrap_or(0.0).max(((t - q) / q).abs()));
+            }
+            _ => {}
+        }
     }
+    part.ok_or_else(|| {
+        "the path term needs the total law's solve and the quasi-static path, and one of them \
+         did not run or converge"
+            .into()
+    })
 }
 
 /// Rows holding one engine's measures against the closed forms.
@@ -211,13 +228,14 @@ pub fn theory_rows(case: &Case, r: &RunRecord, theory: &Theory) -> Vec<Row> {
     if r.status != RunStatus::Ran {
         return Vec::new();
     }
-    THEORY
+    TheoryCheck::ALL
         .iter()
-        .filter_map(|name| {
-            let (measure, expected) = theory_value(theory, name)?;
+        .filter_map(|check| {
+            let (measure, expected) = check.value(theory);
             let value = r.measure(measure)?;
             let rel = (value - expected) / expected;
-            let tol = case.theory.get(*name).copied();
+            let tol = case.theory.get(check).copied();
+            let name = check.name();
             let verdict = match tol {
                 Some(t) if rel.abs() <= t => Verdict::Pass,
                 Some(_) => Verdict::Fail,

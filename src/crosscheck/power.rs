@@ -11,9 +11,9 @@
 //! A term no measure moves (|S| <= [`SEE_FLOOR`]) is one the case cannot see.
 
 use super::compare::{Row, Verdict};
-use super::suite::MEASURES;
 use super::CaseReport;
 use crate::measure::power::{sensitivities_factored, Term, TermSensitivity};
+use crate::measure::Measure;
 use crate::model::Model;
 use crate::solver::implicit::Factored;
 use serde::{Deserialize, Serialize};
@@ -38,6 +38,17 @@ pub struct EnginePower {
     /// out), FAIL otherwise.
     pub verdict: Verdict,
     pub terms: Vec<RulesOut>,
+}
+
+impl EnginePower {
+    /// The terms no measure held moves with.
+    pub fn blind(&self) -> Vec<&'static str> {
+        self.terms
+            .iter()
+            .filter(|t| t.threshold.is_none())
+            .map(|t| t.term.describe())
+            .collect()
+    }
 }
 
 /// The threshold of one term for one engine.
@@ -82,7 +93,7 @@ pub fn refresh(cr: &mut CaseReport) {
 pub fn rules_out(sens: &[TermSensitivity], rows: &[Row]) -> Vec<EnginePower> {
     let held = |r: &&Row| {
         r.tolerance.is_some()
-            && MEASURES.contains(&r.measure.as_str())
+            && Measure::parse(&r.measure).is_some()
             && matches!(r.kind.as_str(), "engine" | "theory")
     };
     let mut engines: Vec<&str> = Vec::new();
@@ -102,7 +113,7 @@ pub fn rules_out(sens: &[TermSensitivity], rows: &[Row]) -> Vec<EnginePower> {
                     let best = mine
                         .iter()
                         .filter_map(|r| {
-                            let sm = s.of_measure(&r.measure)?.abs();
+                            let sm = s.relative.of_measure(Measure::parse(&r.measure)?)?.abs();
                             let tol = r.tolerance?;
                             (sm > SEE_FLOOR).then_some((tol / sm, *r))
                         })
@@ -145,12 +156,7 @@ pub fn sentence(e: &EnginePower) -> String {
             ))
         })
         .collect();
-    let blind: Vec<&str> = e
-        .terms
-        .iter()
-        .filter(|t| t.threshold.is_none())
-        .map(|t| t.term.describe())
-        .collect();
+    let blind = e.blind();
     let mut s = format!(
         "{} {}",
         match e.verdict {
@@ -173,6 +179,7 @@ pub fn sentence(e: &EnginePower) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::measure::PerMeasure;
 
     fn row(a: &str, measure: &str, tol: Option<f64>, verdict: Verdict) -> Row {
         Row {
@@ -194,10 +201,12 @@ mod tests {
     fn sens(term: Term, d: f64, s: f64) -> TermSensitivity {
         TermSensitivity {
             term,
-            deflection: Some(d),
-            sigma11_bottom: Some(s),
-            sigma11_top: Some(s),
-            stiffness_eq14: Some(-d),
+            relative: PerMeasure {
+                deflection: Some(d),
+                sigma11_bottom: Some(s),
+                sigma11_top: Some(s),
+                stiffness_eq14: Some(-d),
+            },
         }
     }
 

@@ -17,65 +17,19 @@
 //! tolerance = "1e-10"
 //! ```
 
+pub use super::case::{Case, Regime, TheoryCheck};
 use crate::error::{Error, Result};
+use crate::measure::Measure;
 use crate::scene::{toml_error, Check};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Engines a suite may name: the engine registry's.
 pub const SUITE_ENGINES: &[&str] = &crate::engine::ENGINE_NAMES;
 
 /// Measures a tolerance may name.
-pub const MEASURES: &[&str] = &[
-    "deflection",
-    "sigma11_bottom",
-    "sigma11_top",
-    "stiffness_eq14",
-];
-
-/// Theory comparisons a case may hold to a tolerance.
-pub const THEORY: &[&str] = &[
-    "eq8",
-    "eq8_discrete",
-    "euler_bernoulli",
-    "timoshenko",
-    "timoshenko_discrete",
-    "discrete_deflection",
-    "discrete_sigma11_bottom",
-    "discrete_sigma11_top",
-];
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Regime {
-    /// Load scaled into the linear regime: every engine against the exact small-strain solve.
-    Linear,
-    /// The scene's full load: geometrically exact engines against each other.
-    Full,
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Case {
-    pub id: String,
-    pub scene: PathBuf,
-    pub engines: Vec<String>,
-    pub regime: Regime,
-    /// Factor on the scene's load (1 in the full regime).
-    pub load_scale: f64,
-    /// Relative tolerance per measure for engine-vs-engine rows.
-    pub tolerance: BTreeMap<String, f64>,
-    /// Relative tolerance per theory comparison (rows without one are informational).
-    pub theory: BTreeMap<String, f64>,
-    /// Engines deliberately not run on this case, with the reason shown in the report.
-    pub not_applicable: BTreeMap<String, String>,
-    /// `--set` settings per engine.
-    pub settings: BTreeMap<String, BTreeMap<String, String>>,
-    /// Wall-clock limit per engine run (s).
-    pub time_limit_s: f64,
-    /// Run every engine on the full model (no plane-problem row, no symmetry reduction).
-    pub full_model: bool,
-}
+pub const MEASURES: [Measure; 4] = Measure::ALL;
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Suite {
@@ -261,25 +215,30 @@ impl Suite {
                 }
                 (Regime::Full, None) => 1.0,
             };
-            let tolerance = rc.tolerance.unwrap_or_default();
-            for (m, &t) in &tolerance {
-                if !MEASURES.contains(&m.as_str()) {
-                    return Err(c.err(
-                        &at(&format!("tolerance.{m}")),
-                        format!("unknown measure (accepted: {})", MEASURES.join(", ")),
-                    ));
-                }
-                c.positive(t, &at(&format!("tolerance.{m}")), 1.0, "(relative)")?;
+            let mut tolerance = BTreeMap::new();
+            for (m, t) in rc.tolerance.unwrap_or_default() {
+                let field = at(&format!("tolerance.{m}"));
+                let measure = Measure::parse(&m).ok_or_else(|| {
+                    c.err(
+                        &field,
+                        format!("unknown measure (accepted: {})", Measure::names()),
+                    )
+                })?;
+                tolerance.insert(measure, c.positive(t, &field, 1.0, "(relative)")?);
             }
-            let theory = rc.theory.unwrap_or_default();
-            for (m, &t) in &theory {
-                if !THEORY.contains(&m.as_str()) {
-                    return Err(c.err(
-                        &at(&format!("theory.{m}")),
-                        format!("unknown comparison (accepted: {})", THEORY.join(", ")),
-                    ));
-                }
-                c.positive(t, &at(&format!("theory.{m}")), 10.0, "(relative)")?;
+            let mut theory = BTreeMap::new();
+            for (m, t) in rc.theory.unwrap_or_default() {
+                let field = at(&format!("theory.{m}"));
+                let check = TheoryCheck::parse(&m).ok_or_else(|| {
+                    c.err(
+                        &field,
+                        format!(
+                            "unknown comparison (accepted: {})",
+                            TheoryCheck::ALL.map(TheoryCheck::name).join(", ")
+                        ),
+                    )
+                })?;
+                theory.insert(check, c.positive(t, &field, 10.0, "(relative)")?);
             }
             let mut settings = BTreeMap::new();
             for (engine, table) in rc.settings.unwrap_or_default() {
@@ -366,7 +325,7 @@ pub fn parse_shard(text: &str) -> Result<(usize, usize)> {
 mod tests {
     use super::*;
 
-    fn dir() -> PathBuf {
+    fn dir() -> std::path::PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("compare")
     }
 

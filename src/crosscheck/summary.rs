@@ -2,12 +2,13 @@
 //! and the provenance lines of a report: one content for report.md and report.html, each
 //! rendering it in its own markup.
 
+use super::case::Regime;
 use super::compare::{reference_record, Verdict};
 use super::plots::{history_end, HistoryEnd};
 use super::provenance;
 use super::record::{RunRecord, RunStatus};
-use super::suite::Regime;
 use super::{CaseReport, Report};
+use crate::measure::Measure;
 
 /// One cell: plain, or emphasised (a FAIL, a failed run).
 #[derive(Debug, Clone, PartialEq)]
@@ -115,9 +116,9 @@ pub fn summary(c: &CaseReport) -> Option<(String, Table)> {
         l
     };
     for (label, measure, digits) in [
-        ("deflection (m)", "deflection", 7),
-        ("sigma11 bottom (Pa)", "sigma11_bottom", 6),
-        ("sigma11 top (Pa)", "sigma11_top", 6),
+        ("deflection (m)", Measure::Deflection, 7),
+        ("sigma11 bottom (Pa)", Measure::Sigma11Bottom, 6),
+        ("sigma11 top (Pa)", Measure::Sigma11Top, 6),
     ] {
         rows.push(line(label, &|r| sci(r.measure(measure), digits).into()));
         rows.push(line("  vs reference", &|r| {
@@ -147,7 +148,7 @@ pub fn summary(c: &CaseReport) -> Option<(String, Table)> {
 pub fn relative_to_reference(
     r: &RunRecord,
     reference: Option<&RunRecord>,
-    measure: &str,
+    measure: Measure,
 ) -> Option<(String, Option<f64>)> {
     let x = reference?;
     if x.engine == r.engine {
@@ -403,7 +404,7 @@ pub fn power_sensitivities(c: &CaseReport) -> Option<Table> {
             l.extend(
                 super::suite::MEASURES
                     .iter()
-                    .map(|m| Cell::Text(signed(s.of_measure(m)))),
+                    .map(|m| Cell::Text(signed(s.relative.of_measure(*m)))),
             );
             l
         })

@@ -3,6 +3,7 @@
 //! that the shared `measure` code reads.
 
 pub mod esys;
+pub mod esys_law;
 pub mod external;
 pub mod incremental;
 pub mod lammps;
@@ -15,7 +16,7 @@ pub mod yade;
 
 use crate::error::{Error, Result};
 use crate::model::{BondModel, Model};
-use crate::result::{Kinematics, ParallelLaw, RunResult};
+use crate::result::{Kinematics, ParallelLaw, Reduced, RunResult};
 use crate::settings::SettingMap;
 use std::path::PathBuf;
 
@@ -109,6 +110,7 @@ pub const ENGINES: &[&Capabilities] = &[
     &native::EXPLICIT,
     &newton::CAPABILITIES,
     &incremental::CAPABILITIES,
+    &esys_law::CAPABILITIES,
     &yade::CAPABILITIES,
     &liggghts::CAPABILITIES,
     &lammps::CAPABILITIES,
@@ -210,14 +212,12 @@ pub fn run(engine: &dyn Engine, model: &Model, opts: &RunOptions) -> Result<RunR
         }
         Err(why) => {
             let mut result = engine.run(model, opts)?;
-            result.info.insert(
-                "reduction".into(),
-                serde_json::json!({
-                    "planes": [],
-                    "representatives": model.particles.len(),
-                    "notes": [format!("plane problem not used: {why}")],
-                }),
-            );
+            result.reduction = Some(Reduced {
+                planes: Vec::new(),
+                representatives: model.particles.len(),
+                bonds_stepped: None,
+                notes: vec![format!("plane problem not used: {why}")],
+            });
             Ok(result)
         }
     }

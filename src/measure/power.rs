@@ -15,6 +15,7 @@
 //! by minus what it moves the deflection.
 
 use super::sensitivity::{deflection_gradient, sigma11_gradient, Gradient};
+use super::PerMeasure;
 use crate::error::Result;
 use crate::model::lattice::BondKind;
 use crate::model::law::{self, bond_stiffness_matrix, BondForce};
@@ -146,23 +147,8 @@ pub fn with_term_scaled(model: &Model, term: Term, factor: f64) -> Model {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TermSensitivity {
     pub term: Term,
-    pub deflection: Option<f64>,
-    pub sigma11_bottom: Option<f64>,
-    pub sigma11_top: Option<f64>,
-    pub stiffness_eq14: Option<f64>,
-}
-
-impl TermSensitivity {
-    /// The relative sensitivity of a measure by the name a suite's tolerance uses.
-    pub fn of_measure(&self, name: &str) -> Option<f64> {
-        match name {
-            "deflection" => self.deflection,
-            "sigma11_bottom" => self.sigma11_bottom,
-            "sigma11_top" => self.sigma11_top,
-            "stiffness_eq14" => self.stiffness_eq14,
-            _ => None,
-        }
-    }
+    #[serde(flatten)]
+    pub relative: PerMeasure,
 }
 
 /// The relative sensitivity of every measure to every term of `model` (`Term::of_model`), at
@@ -228,10 +214,12 @@ pub fn sensitivities_factored(model: &Model, factored: &Factored) -> Vec<TermSen
         };
         out.push(TermSensitivity {
             term,
-            deflection: rel[0],
-            sigma11_bottom: rel[1],
-            sigma11_top: rel[2],
-            stiffness_eq14: eq14,
+            relative: PerMeasure {
+                deflection: rel[0],
+                sigma11_bottom: rel[1],
+                sigma11_top: rel[2],
+                stiffness_eq14: eq14,
+            },
         });
     }
     out
@@ -357,12 +345,7 @@ mod tests {
             for s in sensitivities(&m).unwrap() {
                 let up = measures(&m, &with_term_scaled(&m, s.term, 1.0 + h));
                 let down = measures(&m, &with_term_scaled(&m, s.term, 1.0 - h));
-                let adjoint = [
-                    s.deflection,
-                    s.sigma11_bottom,
-                    s.sigma11_top,
-                    s.stiffness_eq14,
-                ];
+                let adjoint = s.relative.values();
                 for k in 0..4 {
                     let fd = (up[k] - down[k]) / (2.0 * h) / base[k];
                     let a = adjoint[k].unwrap();
@@ -386,18 +369,18 @@ mod tests {
         ] {
             let m = beam(bond, 12, 3, 3);
             let s = sensitivities(&m).unwrap();
-            let sum = |f: fn(&TermSensitivity) -> Option<f64>| -> f64 {
+            let sum = |f: fn(&PerMeasure) -> Option<f64>| -> f64 {
                 s.iter()
                     .filter(|t| t.term != Term::Load)
-                    .map(|t| f(t).unwrap())
+                    .map(|t| f(&t.relative).unwrap())
                     .sum()
             };
             assert!((sum(|t| t.deflection) + 1.0).abs() < 1e-9, "{bond}");
             assert!(sum(|t| t.sigma11_bottom).abs() < 1e-9, "{bond}");
             assert!(sum(|t| t.sigma11_top).abs() < 1e-9, "{bond}");
             let load = s.iter().find(|t| t.term == Term::Load).unwrap();
-            assert_eq!(load.deflection, Some(1.0));
-            assert_eq!(load.stiffness_eq14, Some(-1.0));
+            assert_eq!(load.relative.deflection, Some(1.0));
+            assert_eq!(load.relative.stiffness_eq14, Some(-1.0));
         }
     }
 
@@ -408,7 +391,11 @@ mod tests {
         let m = beam("model = \"parallel-bond\"\nalpha = 1.0", 12, 3, 3);
         let s = sensitivities(&m).unwrap();
         let kt = s.iter().find(|t| t.term == Term::Twisting).unwrap();
-        for v in [kt.deflection, kt.sigma11_bottom, kt.sigma11_top] {
+        for v in [
+            kt.relative.deflection,
+            kt.relative.sigma11_bottom,
+            kt.relative.sigma11_top,
+        ] {
             assert!(v.unwrap().abs() < 1e-12, "{kt:?}");
         }
     }

@@ -6,8 +6,8 @@ use super::plant::Family;
 use super::predict::{expected, Changes, Effect, Expected, Held};
 use super::Fault;
 use crate::crosscheck::compare::Verdict;
-use crate::crosscheck::suite::MEASURES;
 use crate::crosscheck::{CaseReport, Report};
+use crate::measure::Measure;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::Path;
@@ -87,10 +87,10 @@ pub struct MutationReport {
 pub fn held(cr: &CaseReport, engine: &str) -> Vec<Held> {
     cr.rows
         .iter()
-        .filter(|r| r.kind == "engine" && r.a == engine && MEASURES.contains(&r.measure.as_str()))
+        .filter(|r| r.kind == "engine" && r.a == engine)
         .filter_map(|r| {
             Some(Held {
-                measure: r.measure.clone(),
+                measure: Measure::parse(&r.measure)?,
                 difference: r.relative_difference?,
                 tolerance: r.tolerance?,
             })
@@ -103,15 +103,15 @@ fn observed(base: &CaseReport, run: &CaseReport, engine: &str) -> Changes {
     let (Some(a), Some(b)) = (rec(base), rec(run)) else {
         return Changes::default();
     };
-    let rel = |m: &str| match (a.measure(m), b.measure(m)) {
+    let rel = |m: Measure| match (a.measure(m), b.measure(m)) {
         (Some(x), Some(y)) if x != 0.0 => Some((y - x) / x),
         _ => None,
     };
     Changes {
-        deflection: rel("deflection"),
-        sigma11_bottom: rel("sigma11_bottom"),
-        sigma11_top: rel("sigma11_top"),
-        stiffness_eq14: rel("stiffness_eq14"),
+        deflection: rel(Measure::Deflection),
+        sigma11_bottom: rel(Measure::Sigma11Bottom),
+        sigma11_top: rel(Measure::Sigma11Top),
+        stiffness_eq14: rel(Measure::StiffnessEq14),
     }
 }
 
@@ -125,7 +125,7 @@ fn failures(cr: &CaseReport, engine: &str) -> Option<(String, bool)> {
         .collect();
     let by_measures = failing
         .iter()
-        .any(|r| MEASURES.contains(&r.measure.as_str()) && r.relative_difference.is_some());
+        .any(|r| Measure::parse(&r.measure).is_some() && r.relative_difference.is_some());
     let f: Vec<String> = failing
         .iter()
         .map(|r| match (r.relative_difference, r.tolerance) {
@@ -419,12 +419,7 @@ pub fn blind_terms(rep: &Report) -> Vec<String> {
     for c in &rep.cases {
         let Some(p) = &c.power else { continue };
         for e in &p.engines {
-            let blind: Vec<&str> = e
-                .terms
-                .iter()
-                .filter(|t| t.threshold.is_none())
-                .map(|t| t.term.describe())
-                .collect();
+            let blind = e.blind();
             if !blind.is_empty() {
                 out.push(format!(
                     "{} on {}: no measure moves with the {}",

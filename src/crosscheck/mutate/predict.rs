@@ -8,7 +8,7 @@ use super::beam::{bond_fault, model_excluded, model_geometry, Geometry};
 use super::plant::Family;
 use super::Fault;
 use crate::measure::power::{with_term_scaled, Term};
-use crate::measure::Measures;
+use crate::measure::{Measure, Measures, PerMeasure};
 use crate::model::{law, Model};
 use crate::solver::implicit::solve_with;
 use serde::{Deserialize, Serialize};
@@ -21,46 +21,23 @@ pub const INVISIBLE: f64 = 1e-10;
 pub const MARGIN: f64 = 0.1;
 
 /// Relative changes of the four measures.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct Changes {
-    pub deflection: Option<f64>,
-    pub sigma11_bottom: Option<f64>,
-    pub sigma11_top: Option<f64>,
-    pub stiffness_eq14: Option<f64>,
+pub type Changes = PerMeasure;
+
+fn between(base: &[f64; 4], moved: &[f64; 4]) -> Changes {
+    let rel = |k: usize| (base[k] != 0.0).then(|| (moved[k] - base[k]) / base[k]);
+    Changes {
+        deflection: rel(0),
+        sigma11_bottom: rel(1),
+        sigma11_top: rel(2),
+        stiffness_eq14: rel(3),
+    }
 }
 
-impl Changes {
-    pub fn of_measure(&self, m: &str) -> Option<f64> {
-        match m {
-            "deflection" => self.deflection,
-            "sigma11_bottom" => self.sigma11_bottom,
-            "sigma11_top" => self.sigma11_top,
-            "stiffness_eq14" => self.stiffness_eq14,
-            _ => None,
-        }
-    }
-
-    fn between(base: &[f64; 4], moved: &[f64; 4]) -> Changes {
-        let rel = |k: usize| (base[k] != 0.0).then(|| (moved[k] - base[k]) / base[k]);
-        Changes {
-            deflection: rel(0),
-            sigma11_bottom: rel(1),
-            sigma11_top: rel(2),
-            stiffness_eq14: rel(3),
-        }
-    }
-
-    fn largest(&self) -> f64 {
-        [
-            self.deflection,
-            self.sigma11_bottom,
-            self.sigma11_top,
-            self.stiffness_eq14,
-        ]
+fn largest(c: &Changes) -> f64 {
+    c.values()
         .iter()
         .flatten()
         .fold(0.0f64, |a, v| a.max(v.abs()))
-    }
 }
 
 /// What a fault should do, before the verdicts are read.
@@ -176,11 +153,11 @@ pub fn effect(fault: &Fault, family: Family, model: &Model) -> crate::Result<Eff
     };
     let base = measures(model, model, family)?;
     let moved = measures(model, &faulty, family)?;
-    let c = Changes::between(&base, &moved);
-    if c.largest() <= INVISIBLE {
+    let c = between(&base, &moved);
+    if largest(&c) <= INVISIBLE {
         return Ok(Effect::Invisible(format!(
             "no measure moves (largest change {:.1e}): no load of the case strains it",
-            c.largest()
+            largest(&c)
         )));
     }
     Ok(Effect::Changes(c, target))
@@ -205,7 +182,7 @@ pub enum Expected {
 /// tolerance it was held to.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Held {
-    pub measure: String,
+    pub measure: Measure,
     pub difference: f64,
     pub tolerance: f64,
 }
@@ -219,7 +196,7 @@ pub fn expected(effect: &Effect, held: &[Held]) -> (Expected, String) {
         Effect::Changes(c, _) => {
             let known: Vec<(&Held, f64)> = held
                 .iter()
-                .filter_map(|h| c.of_measure(&h.measure).map(|p| (h, p)))
+                .filter_map(|h| c.of_measure(h.measure).map(|p| (h, p)))
                 .collect();
             if let Some((h, p)) = known
                 .iter()
@@ -269,7 +246,7 @@ mod tests {
 
     fn held(m: &str, d: f64, t: f64) -> Held {
         Held {
-            measure: m.into(),
+            measure: Measure::parse(m).unwrap(),
             difference: d,
             tolerance: t,
         }

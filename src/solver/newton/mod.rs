@@ -29,6 +29,7 @@
 //! Stop: |residual| / |load| <= tolerance on the free DOFs of the full model (moments over the
 //! ball radius), per load increment.
 
+pub mod esys_law;
 pub mod forces;
 pub mod incremental;
 pub mod incremental_law;
@@ -228,6 +229,8 @@ pub fn solve_detailed(model: &Model, settings: &Settings) -> Result<Solution> {
         },
         timings_s: timings,
         info,
+        reduction: Some(factored.reduction().into()),
+        outside: None,
         provenance: None,
     };
     if let Some(what) = result.first_non_finite() {
