@@ -6,7 +6,9 @@ pub mod compare;
 pub mod diff;
 pub mod html;
 pub mod junit;
+pub mod mutate;
 pub mod plots;
+pub mod power;
 pub mod provenance;
 pub mod record;
 pub mod reference;
@@ -42,6 +44,10 @@ pub struct CaseReport {
     /// How far an unbalanced force can move each measure: what derived tolerances are made of.
     #[serde(default)]
     pub sensitivity: Option<Sensitivity>,
+    /// What a PASS rules out: the measures' sensitivities to each stiffness family and the
+    /// load, and per engine held the smallest error its tolerances catch (`power`).
+    #[serde(default)]
+    pub power: Option<power::CasePower>,
     /// References the case's engines are held to that it does not name (run all the same).
     #[serde(default)]
     pub added_engines: Vec<String>,
@@ -331,6 +337,8 @@ pub fn all_engines(case: &Case, bond_model: BondModel) -> Vec<String> {
 /// A case's report before any engine has run: its model's figures, the theory and the
 /// sensitivities its derived tolerances are made of.
 pub fn case_report(case: &Case, model: &Model) -> CaseReport {
+    // One factorization for the residual bounds and the parameter sensitivities.
+    let factored = crate::solver::implicit::Factored::new(model).ok();
     CaseReport {
         case: case.clone(),
         scene_name: model.name.clone(),
@@ -339,7 +347,12 @@ pub fn case_report(case: &Case, model: &Model) -> CaseReport {
         bonds: model.bonds.len(),
         load_n: model.total_load_n,
         theory: Some(Theory::of(model)),
-        sensitivity: Sensitivity::of(model).ok(),
+        sensitivity: factored
+            .as_ref()
+            .map(|f| Sensitivity::of_factored(model, f)),
+        power: factored
+            .as_ref()
+            .map(|f| power::CasePower::of_factored(model, f)),
         added_engines: reference::added_references(case, model.bond_model),
         records: Vec::new(),
         rows: Vec::new(),
@@ -430,6 +443,7 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
                     load_n: 0.0,
                     theory: None,
                     sensitivity: None,
+                    power: None,
                     added_engines: Vec::new(),
                     records,
                     rows: Vec::new(),
@@ -535,6 +549,7 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
                 cr.records.sort_by_key(|r| order(&r.engine));
                 cr.complete = cr.records.len() == all.len();
                 cr.rows = case_rows(cr);
+                power::refresh(cr);
                 rep.wall_time_s = start.elapsed().as_secs_f64();
                 rep.refresh_verdict();
                 // Partial results survive an interrupted suite, readable as they come.
@@ -566,6 +581,7 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
     }
     for c in &mut rep.cases {
         c.rows = case_rows(c);
+        power::refresh(c);
     }
     report::write_all(&opts.out, &rep)?;
     Ok(rep)

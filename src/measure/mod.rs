@@ -1,7 +1,9 @@
 //! Measures read off any engine's raw answer by one piece of code: midspan deflection, sigma11 per
 //! layer at the midspan section, S by Eq. 14, support reactions, profiles for the plots, and a
-//! per-ball stress for the field output; `sensitivity`: how far a residual can move each measure.
+//! per-ball stress for the field output; `sensitivity`: how far a residual can move each measure;
+//! `power`: how far an error in a stiffness family or the load would move each measure.
 
+pub mod power;
 pub mod sensitivity;
 
 use crate::model::law::{self, BondForce};
@@ -49,6 +51,32 @@ impl Measure {
     /// The names, for error messages.
     pub fn names() -> String {
         Measure::ALL.map(Measure::name).join(", ")
+    }
+}
+
+/// One value per measure, where it has one (a relative change, a sensitivity, a bound).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct PerMeasure {
+    pub deflection: Option<f64>,
+    pub sigma11_bottom: Option<f64>,
+    pub sigma11_top: Option<f64>,
+    pub stiffness_eq14: Option<f64>,
+}
+
+impl PerMeasure {
+    /// The value of a measure.
+    pub fn of_measure(&self, m: Measure) -> Option<f64> {
+        match m {
+            Measure::Deflection => self.deflection,
+            Measure::Sigma11Bottom => self.sigma11_bottom,
+            Measure::Sigma11Top => self.sigma11_top,
+            Measure::StiffnessEq14 => self.stiffness_eq14,
+        }
+    }
+
+    /// The values in `Measure::ALL`'s order.
+    pub fn values(&self) -> [Option<f64>; 4] {
+        Measure::ALL.map(|m| self.of_measure(m))
     }
 }
 

@@ -42,26 +42,7 @@ pub struct Sensitivity {
 }
 
 /// D_m per measure (None: the measure is zero, or its gradient has a rotation part).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct PerDisplacement {
-    pub deflection: Option<f64>,
-    pub sigma11_bottom: Option<f64>,
-    pub sigma11_top: Option<f64>,
-    pub stiffness_eq14: Option<f64>,
-}
-
-impl PerDisplacement {
-    /// The bound of a measure.
-    pub fn of_measure(&self, m: super::Measure) -> Option<f64> {
-        use super::Measure::*;
-        match m {
-            Deflection => self.deflection,
-            Sigma11Bottom => self.sigma11_bottom,
-            Sigma11Top => self.sigma11_top,
-            StiffnessEq14 => self.stiffness_eq14,
-        }
-    }
-}
+pub type PerDisplacement = super::PerMeasure;
 
 impl Sensitivity {
     /// The bound of a measure.
@@ -78,7 +59,11 @@ impl Sensitivity {
     /// The bounds of `model` at its load: one factorization of its small-strain stiffness, the
     /// static answer and one adjoint solve per measure.
     pub fn of(model: &Model) -> Result<Sensitivity> {
-        let factored = Factored::new(model)?;
+        Ok(Sensitivity::of_factored(model, &Factored::new(model)?))
+    }
+
+    /// As [`Sensitivity::of`], on a factorization of the model already made.
+    pub fn of_factored(model: &Model, factored: &Factored) -> Sensitivity {
         let rotations = model.dofs_per_particle() == 6;
         let f = load_forces(model, 1.0);
         let load_norm = f
@@ -139,7 +124,7 @@ impl Sensitivity {
                 law::dot(du, du).sqrt() / b.rest_length_m
             })
             .fold(0.0f64, f64::max);
-        Ok(Sensitivity {
+        Sensitivity {
             deflection: d,
             sigma11_bottom: bound(&gb, layers[0]),
             sigma11_top: bound(&gt, layers[nz - 1]),
@@ -151,14 +136,14 @@ impl Sensitivity {
                 sigma11_top: per_displacement(&gt, layers[nz - 1]),
                 stiffness_eq14: dd,
             },
-        })
+        }
     }
 }
 
 /// dm/dq of a measure as generalized forces per particle.
-struct Gradient {
-    force: Vec<[f64; 3]>,
-    moment: Vec<[f64; 3]>,
+pub(crate) struct Gradient {
+    pub(crate) force: Vec<[f64; 3]>,
+    pub(crate) moment: Vec<[f64; 3]>,
 }
 
 impl Gradient {
@@ -172,7 +157,7 @@ impl Gradient {
 }
 
 /// The midspan deflection is -mean(u_z) over the deflection group.
-fn deflection_gradient(model: &Model) -> Gradient {
+pub(crate) fn deflection_gradient(model: &Model) -> Gradient {
     let mut g = Gradient::zero(model);
     let group = &model.groups.deflection;
     for &p in group {
@@ -184,7 +169,7 @@ fn deflection_gradient(model: &Model) -> Gradient {
 /// sigma11 of `layer` is a sum of the section bonds' x-forces on their left balls over the layer's
 /// area (`sigma11_layers`); in small strain the force on i is -(K_b q)[0..3], so its gradient is
 /// minus the x row of each bond's stiffness matrix.
-fn sigma11_gradient(model: &Model, layer: usize, rotations: bool) -> Gradient {
+pub(crate) fn sigma11_gradient(model: &Model, layer: usize, rotations: bool) -> Gradient {
     let mut g = Gradient::zero(model);
     let d = model.lattice.spacing_m;
     let area = model.lattice.ny as f64 * d * d;
