@@ -1,10 +1,7 @@
 //! An outside code's provenance reaches its record: a fake LIGGGHTS (a shell script in place of
 //! `liggghts`, the tests/external_engines.rs way) prints a version banner, converges and writes
 //! fresh dumps; its record names that version and that executable.
-//!
-//! NEEDS THE RUNNER (branch `runner`, issue 29): on this branch every outside engine still
-//! returns `RunResult.provenance = None`, so the test is ignored; the lead enables it (removes
-//! the `#[ignore]`) when the runner that fills the provenance of every outside run is merged.
+//! The runner (`engine::external::run`) fills the provenance of every outside run.
 //! The record and report side (a provenance an engine returns is carried and shown) is tested
 //! without it in tests/report_formats.rs.
 
@@ -54,8 +51,6 @@ fn write_dumps(dir: &Path, m: &Model) {
 }
 
 #[test]
-#[ignore = "needs the runner (branch runner, issue 29) to fill RunResult.provenance of outside \
-            runs: enable at merge"]
 fn a_fake_liggghts_printing_a_version_shows_it_in_its_record() {
     let m = Model::from_scene(&Scene::from_toml(SCENE, "test").unwrap()).unwrap();
     let tmp = tempfile::tempdir().unwrap();
