@@ -123,174 +123,7 @@ impl Suite {
         let mut cases = Vec::with_capacity(raw_cases.len());
         let mut ids = std::collections::BTreeSet::new();
         for (k, rc) in raw_cases.into_iter().enumerate() {
-            let at = |f: &str| format!("case[{k}].{f}");
-            let id = c.required(
-                rc.id,
-                &at("id"),
-                "a name of ASCII letters, digits, -, _ and .",
-            )?;
-            // The id names the case's files: it must be a path component as it stands.
-            if crate::names::path_component(&id) != id {
-                return Err(c.err(
-                    &at("id"),
-                    format!(
-                        "\"{id}\" cannot name a file (accepted: ASCII letters, digits, -, _ and ., \
-                         not starting with a dot)"
-                    ),
-                ));
-            }
-            if !ids.insert(id.clone()) {
-                return Err(c.err(
-                    &at("id"),
-                    format!("\"{id}\" is used twice (accepted: unique ids)"),
-                ));
-            }
-            let scene_rel = c.required(
-                rc.scene,
-                &at("scene"),
-                "a scene file path relative to the suite",
-            )?;
-            let scene = dir.join(&scene_rel);
-            if !scene.is_file() {
-                return Err(c.err(&at("scene"), format!("{} does not exist", scene.display())));
-            }
-            let engines = c.required(rc.engines, &at("engines"), "a list of engine names")?;
-            if engines.is_empty() {
-                return Err(c.err(
-                    &at("engines"),
-                    format!("empty (accepted: {})", SUITE_ENGINES.join(", ")),
-                ));
-            }
-            let mut seen = std::collections::BTreeSet::new();
-            if let Some(dup) = engines.iter().find(|e| !seen.insert(e.as_str())) {
-                return Err(c.err(
-                    &at("engines"),
-                    format!("\"{dup}\" is named twice: an engine compared with itself checks nothing (accepted: each engine once)"),
-                ));
-            }
-            let not_applicable = rc.not_applicable.unwrap_or_default();
-            if let Some(both) = engines.iter().find(|e| not_applicable.contains_key(*e)) {
-                return Err(c.err(
-                    &at("not_applicable"),
-                    format!("\"{both}\" is also in engines (accepted: an engine either runs or is not applicable)"),
-                ));
-            }
-            let listed = engines.iter().map(|e| ("engines", e));
-            for (list, e) in listed.chain(not_applicable.keys().map(|e| ("not_applicable", e))) {
-                if !SUITE_ENGINES.contains(&e.as_str()) {
-                    return Err(c.err(
-                        &at(list),
-                        format!(
-                            "unknown engine \"{e}\" (accepted: {})",
-                            SUITE_ENGINES.join(", ")
-                        ),
-                    ));
-                }
-            }
-            let regime = match c
-                .required(rc.regime, &at("regime"), "\"linear\" or \"full\"")?
-                .as_str()
-            {
-                "linear" => Regime::Linear,
-                "full" => Regime::Full,
-                other => {
-                    return Err(c.err(
-                        &at("regime"),
-                        format!("\"{other}\" (accepted: \"linear\", \"full\")"),
-                    ));
-                }
-            };
-            let load_scale = match (regime, rc.load_scale) {
-                (Regime::Linear, Some(s)) => {
-                    c.positive(s, &at("load_scale"), 1.0, "(factor on the scene's load)")?
-                }
-                (Regime::Linear, None) => {
-                    return Err(c.err(
-                        &at("load_scale"),
-                        "missing for regime = \"linear\" (accepted: 0 < factor <= 1)",
-                    ))
-                }
-                (Regime::Full, Some(_)) => {
-                    return Err(c.err(&at("load_scale"), "applies only to regime = \"linear\""));
-                }
-                (Regime::Full, None) => 1.0,
-            };
-            let mut tolerance = BTreeMap::new();
-            for (m, t) in rc.tolerance.unwrap_or_default() {
-                let field = at(&format!("tolerance.{m}"));
-                let measure = Measure::parse(&m).ok_or_else(|| {
-                    c.err(
-                        &field,
-                        format!("unknown measure (accepted: {})", Measure::names()),
-                    )
-                })?;
-                tolerance.insert(measure, c.positive(t, &field, 1.0, "(relative)")?);
-            }
-            let mut theory = BTreeMap::new();
-            for (m, t) in rc.theory.unwrap_or_default() {
-                let field = at(&format!("theory.{m}"));
-                let check = TheoryCheck::parse(&m).ok_or_else(|| {
-                    c.err(
-                        &field,
-                        format!(
-                            "unknown comparison (accepted: {})",
-                            TheoryCheck::ALL.map(TheoryCheck::name).join(", ")
-                        ),
-                    )
-                })?;
-                theory.insert(check, c.positive(t, &field, 10.0, "(relative)")?);
-            }
-            let mut settings = BTreeMap::new();
-            for (engine, table) in rc.settings.unwrap_or_default() {
-                if !SUITE_ENGINES.contains(&engine.as_str()) {
-                    return Err(c.err(
-                        &at(&format!("settings.{engine}")),
-                        format!("unknown engine (accepted: {})", SUITE_ENGINES.join(", ")),
-                    ));
-                }
-                let values = table
-                    .into_iter()
-                    .map(|(k, v)| {
-                        let text = match v {
-                            toml::Value::String(s) => s,
-                            other => other.to_string(),
-                        };
-                        (k, text)
-                    })
-                    .collect();
-                settings.insert(engine, values);
-            }
-            let time_limit_s = match rc.time_limit_s {
-                Some(t) => c.positive(t, &at("time_limit_s"), 86400.0, "s")?,
-                None => 1800.0,
-            };
-            let case = Case {
-                id,
-                scene,
-                engines,
-                regime,
-                load_scale,
-                tolerance,
-                theory,
-                not_applicable,
-                settings,
-                time_limit_s,
-                full_model: rc.full_model.unwrap_or(false),
-            };
-            let bond_model = crate::model::spec::Scene::load(&case.scene)
-                .map(|s| match s.bond {
-                    crate::model::spec::BondSpec::ParallelBond { .. } => {
-                        crate::model::BondModel::ParallelBond
-                    }
-                    crate::model::spec::BondSpec::Central { .. } => {
-                        crate::model::BondModel::Central
-                    }
-                })
-                .map_err(|e| c.err(&at("scene"), e.to_string()))?;
-            if let Some((field, why)) = compares_nothing(&case, bond_model) {
-                return Err(c.err(&at(&field), why));
-            }
-            cases.push(case);
+            cases.push(parse_case(&c, k, rc, dir, &mut ids)?);
         }
         Ok(Suite {
             name,
@@ -299,6 +132,203 @@ impl Suite {
             hash: fingerprint(text),
         })
     }
+}
+
+/// Case `k` of a suite, checked field by field; `ids` holds the ids of the cases before it.
+fn parse_case(
+    c: &Check,
+    k: usize,
+    rc: RawCase,
+    dir: &Path,
+    ids: &mut std::collections::BTreeSet<String>,
+) -> Result<Case> {
+    let at = |f: &str| format!("case[{k}].{f}");
+    let id = c.required(
+        rc.id,
+        &at("id"),
+        "a name of ASCII letters, digits, -, _ and .",
+    )?;
+    // The id names the case's files: it must be a path component as it stands.
+    if crate::names::path_component(&id) != id {
+        return Err(c.err(
+            &at("id"),
+            format!(
+                "\"{id}\" cannot name a file (accepted: ASCII letters, digits, -, _ and ., \
+                 not starting with a dot)"
+            ),
+        ));
+    }
+    if !ids.insert(id.clone()) {
+        return Err(c.err(
+            &at("id"),
+            format!("\"{id}\" is used twice (accepted: unique ids)"),
+        ));
+    }
+    let scene_rel = c.required(
+        rc.scene,
+        &at("scene"),
+        "a scene file path relative to the suite",
+    )?;
+    let scene = dir.join(&scene_rel);
+    if !scene.is_file() {
+        return Err(c.err(&at("scene"), format!("{} does not exist", scene.display())));
+    }
+    let engines = c.required(rc.engines, &at("engines"), "a list of engine names")?;
+    if engines.is_empty() {
+        return Err(c.err(
+            &at("engines"),
+            format!("empty (accepted: {})", SUITE_ENGINES.join(", ")),
+        ));
+    }
+    let mut seen = std::collections::BTreeSet::new();
+    if let Some(dup) = engines.iter().find(|e| !seen.insert(e.as_str())) {
+        return Err(c.err(
+            &at("engines"),
+            format!("\"{dup}\" is named twice: an engine compared with itself checks nothing (accepted: each engine once)"),
+        ));
+    }
+    let not_applicable = rc.not_applicable.unwrap_or_default();
+    if let Some(both) = engines.iter().find(|e| not_applicable.contains_key(*e)) {
+        return Err(c.err(
+            &at("not_applicable"),
+            format!("\"{both}\" is also in engines (accepted: an engine either runs or is not applicable)"),
+        ));
+    }
+    let listed = engines.iter().map(|e| ("engines", e));
+    for (list, e) in listed.chain(not_applicable.keys().map(|e| ("not_applicable", e))) {
+        if !SUITE_ENGINES.contains(&e.as_str()) {
+            return Err(c.err(
+                &at(list),
+                format!(
+                    "unknown engine \"{e}\" (accepted: {})",
+                    SUITE_ENGINES.join(", ")
+                ),
+            ));
+        }
+    }
+    let regime = match c
+        .required(rc.regime, &at("regime"), "\"linear\" or \"full\"")?
+        .as_str()
+    {
+        "linear" => Regime::Linear,
+        "full" => Regime::Full,
+        other => {
+            return Err(c.err(
+                &at("regime"),
+                format!("\"{other}\" (accepted: \"linear\", \"full\")"),
+            ));
+        }
+    };
+    let load_scale = match (regime, rc.load_scale) {
+        (Regime::Linear, Some(s)) => {
+            c.positive(s, &at("load_scale"), 1.0, "(factor on the scene's load)")?
+        }
+        (Regime::Linear, None) => {
+            return Err(c.err(
+                &at("load_scale"),
+                "missing for regime = \"linear\" (accepted: 0 < factor <= 1)",
+            ))
+        }
+        (Regime::Full, Some(_)) => {
+            return Err(c.err(&at("load_scale"), "applies only to regime = \"linear\""));
+        }
+        (Regime::Full, None) => 1.0,
+    };
+    let (tolerance, theory) = tolerances(c, &at, rc.tolerance, rc.theory)?;
+    let settings = engine_settings(c, &at, rc.settings)?;
+    let time_limit_s = match rc.time_limit_s {
+        Some(t) => c.positive(t, &at("time_limit_s"), 86400.0, "s")?,
+        None => 1800.0,
+    };
+    let case = Case {
+        id,
+        scene,
+        engines,
+        regime,
+        load_scale,
+        tolerance,
+        theory,
+        not_applicable,
+        settings,
+        time_limit_s,
+        full_model: rc.full_model.unwrap_or(false),
+    };
+    let bond_model = crate::model::spec::Scene::load(&case.scene)
+        .map(|s| match s.bond {
+            crate::model::spec::BondSpec::ParallelBond { .. } => {
+                crate::model::BondModel::ParallelBond
+            }
+            crate::model::spec::BondSpec::Central { .. } => crate::model::BondModel::Central,
+        })
+        .map_err(|e| c.err(&at("scene"), e.to_string()))?;
+    if let Some((field, why)) = compares_nothing(&case, bond_model) {
+        return Err(c.err(&at(&field), why));
+    }
+    Ok(case)
+}
+
+/// A case's typed tolerances per measure and per theory comparison, each in its range.
+fn tolerances(
+    c: &Check,
+    at: &dyn Fn(&str) -> String,
+    tolerance_raw: Option<BTreeMap<String, f64>>,
+    theory_raw: Option<BTreeMap<String, f64>>,
+) -> Result<(BTreeMap<Measure, f64>, BTreeMap<TheoryCheck, f64>)> {
+    let mut tolerance = BTreeMap::new();
+    for (m, t) in tolerance_raw.unwrap_or_default() {
+        let field = at(&format!("tolerance.{m}"));
+        let measure = Measure::parse(&m).ok_or_else(|| {
+            c.err(
+                &field,
+                format!("unknown measure (accepted: {})", Measure::names()),
+            )
+        })?;
+        tolerance.insert(measure, c.positive(t, &field, 1.0, "(relative)")?);
+    }
+    let mut theory = BTreeMap::new();
+    for (m, t) in theory_raw.unwrap_or_default() {
+        let field = at(&format!("theory.{m}"));
+        let check = TheoryCheck::parse(&m).ok_or_else(|| {
+            c.err(
+                &field,
+                format!(
+                    "unknown comparison (accepted: {})",
+                    TheoryCheck::ALL.map(TheoryCheck::name).join(", ")
+                ),
+            )
+        })?;
+        theory.insert(check, c.positive(t, &field, 10.0, "(relative)")?);
+    }
+    Ok((tolerance, theory))
+}
+
+/// A case's `--set` settings per engine, as text.
+fn engine_settings(
+    c: &Check,
+    at: &dyn Fn(&str) -> String,
+    raw: Option<BTreeMap<String, BTreeMap<String, toml::Value>>>,
+) -> Result<BTreeMap<String, BTreeMap<String, String>>> {
+    let mut settings = BTreeMap::new();
+    for (engine, table) in raw.unwrap_or_default() {
+        if !SUITE_ENGINES.contains(&engine.as_str()) {
+            return Err(c.err(
+                &at(&format!("settings.{engine}")),
+                format!("unknown engine (accepted: {})", SUITE_ENGINES.join(", ")),
+            ));
+        }
+        let values = table
+            .into_iter()
+            .map(|(k, v)| {
+                let text = match v {
+                    toml::Value::String(s) => s,
+                    other => other.to_string(),
+                };
+                (k, text)
+            })
+            .collect();
+        settings.insert(engine, values);
+    }
+    Ok(settings)
 }
 
 /// `I/N` of `--shard`: 1 <= I <= N.
