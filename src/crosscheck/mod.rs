@@ -404,6 +404,57 @@ pub fn case_rows(cr: &CaseReport) -> Vec<Row> {
     rows
 }
 
+/// The report of a case whose scene could not be read: every engine a failed record with the
+/// reason.
+fn unreadable_case(c: &Case, e: &Error) -> CaseReport {
+    let records = c
+        .engines
+        .iter()
+        .map(|eng| RunRecord::not_run(&c.id, eng, "?", RunStatus::Failed, format!("scene: {e}")))
+        .collect();
+    let mut cr = CaseReport {
+        case: c.clone(),
+        scene_name: c.scene.display().to_string(),
+        bond_model: "?".into(),
+        particles: 0,
+        bonds: 0,
+        load_n: 0.0,
+        theory: None,
+        sensitivity: None,
+        power: None,
+        added_engines: Vec::new(),
+        records,
+        rows: Vec::new(),
+        complete: true,
+    };
+    cr.rows = case_rows(&cr);
+    cr
+}
+
+/// Every engine run of the cases whose scene was read, (case index, engine), longest first by
+/// `estimates` so that the slots end together, with each run's estimate (s) for the ETA.
+/// Engines the suite marks not applicable get a record (with the reason) like the others.
+fn scheduled_jobs(
+    cases: &[&Case],
+    models: &[Option<Model>],
+    estimates: &schedule::Estimates,
+) -> (Vec<(usize, String)>, Vec<f64>) {
+    let mut timed: Vec<((usize, String), f64)> = cases
+        .iter()
+        .enumerate()
+        .filter_map(|(k, c)| models[k].as_ref().map(|m| (k, c, m)))
+        .flat_map(|(k, c, m)| {
+            all_engines(c, m.bond_model).into_iter().map(move |e| {
+                let t = estimates.of(c, m, &e);
+                ((k, e), t)
+            })
+        })
+        .collect();
+    schedule::longest_first(&mut timed);
+    let estimate_s = timed.iter().map(|j| j.1).collect();
+    (timed.into_iter().map(|j| j.0).collect(), estimate_s)
+}
+
 /// Runs a suite (or one shard of it), writing report.json, report.md (marked partial) and the
 /// case's plots after every finished engine run, and the full report (md, json, csv, svg) at the
 /// end.
@@ -421,68 +472,13 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
                 models.push(Some(m));
             }
             Err(e) => {
-                let records = c
-                    .engines
-                    .iter()
-                    .map(|eng| {
-                        RunRecord::not_run(
-                            &c.id,
-                            eng,
-                            "?",
-                            RunStatus::Failed,
-                            format!("scene: {e}"),
-                        )
-                    })
-                    .collect();
-                let mut cr = CaseReport {
-                    case: (*c).clone(),
-                    scene_name: c.scene.display().to_string(),
-                    bond_model: "?".into(),
-                    particles: 0,
-                    bonds: 0,
-                    load_n: 0.0,
-                    theory: None,
-                    sensitivity: None,
-                    power: None,
-                    added_engines: Vec::new(),
-                    records,
-                    rows: Vec::new(),
-                    complete: true,
-                };
-                cr.rows = case_rows(&cr);
-                case_reports.push(cr);
+                case_reports.push(unreadable_case(c, &e));
                 models.push(None);
             }
         }
     }
-    // Engines the suite marks not applicable get a record (with the reason) like the others.
-    let mut jobs: Vec<(usize, String)> = cases
-        .iter()
-        .enumerate()
-        .filter(|(k, _)| models[*k].is_some())
-        .flat_map(|(k, c)| {
-            let bond_model = models[k].as_ref().map(|m| m.bond_model);
-            bond_model
-                .map(|b| all_engines(c, b))
-                .unwrap_or_default()
-                .into_iter()
-                .map(move |e| (k, e))
-        })
-        .collect();
-    // Longest first, so that the slots end together; the estimates also give the ETA.
     let estimates = schedule::Estimates::from_previous(&opts.final_out, &suite.name);
-    let mut timed: Vec<((usize, String), f64)> = jobs
-        .into_iter()
-        .map(|(k, e)| {
-            let t = models[k]
-                .as_ref()
-                .map_or(0.0, |m| estimates.of(cases[k], m, &e));
-            ((k, e), t)
-        })
-        .collect();
-    schedule::longest_first(&mut timed);
-    let estimate_s: Vec<f64> = timed.iter().map(|j| j.1).collect();
-    jobs = timed.into_iter().map(|j| j.0).collect();
+    let (jobs, estimate_s) = scheduled_jobs(&cases, &models, &estimates);
     let left = Mutex::new(estimate_s.clone());
     let slots = opts.jobs.max(1).min(jobs.len().max(1));
     let state = Mutex::new(Report {
