@@ -306,10 +306,13 @@ impl Mirror {
                 ));
             }
         }
+        // The copies are row 0's bonds: only those are looked up.
+        let in_row_0 = |p: usize| model.particles[p].grid[1] == 0;
         let bonds: HashMap<(usize, usize), usize> = model
             .bonds
             .iter()
             .enumerate()
+            .filter(|(_, b)| in_row_0(b.i) && in_row_0(b.j))
             .map(|(k, b)| ((b.i, b.j), k))
             .collect();
         for b in &model.bonds {
