@@ -11,6 +11,9 @@ use crate::result::Timer;
 use clap::Args;
 use std::path::PathBuf;
 
+/// Above this many bonds `run` says so before the engine starts (its first minutes are silent).
+const LARGE_BONDS: usize = 1_000_000;
+
 #[derive(Args)]
 pub struct RunArgs {
     /// Scene file (TOML), e.g. compare/scenes/paper.toml.
@@ -95,6 +98,7 @@ pub fn main(a: RunArgs) -> Result<i32> {
     // Checked and made before any work: an unusable --out is reported now, not after the solve.
     let out = OutDir::prepare(&a.out)?;
     let mut timer = Timer::start();
+    let build_start = std::time::Instant::now();
     let scene = Scene::load(&a.scene)?;
     timer.lap("read scene");
     let mut model = Model::from_scene(&scene)?;
@@ -104,6 +108,16 @@ pub fn main(a: RunArgs) -> Result<i32> {
     }
     timer.lap("build model");
     let eng = engine::by_name(&a.engine)?;
+    if model.bonds.len() > LARGE_BONDS {
+        // A model this size spends minutes before the engine's own progress (symmetry, ordering).
+        eprintln!(
+            "{} balls, {} bonds built in {:.1} s; {} starts (symmetry, then the solve)",
+            model.particles.len(),
+            model.bonds.len(),
+            build_start.elapsed().as_secs_f64(),
+            eng.name()
+        );
+    }
     let mut opts = RunOptions {
         keep: a.keep,
         run_dir: None,
