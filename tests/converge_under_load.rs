@@ -28,15 +28,11 @@ fn run_case() -> (Vec<RunRecord>, Vec<(String, compare::Verdict)>) {
         .find(|c| c.id == CASE)
         .expect("case in quick.toml");
     let model = crosscheck::case_model(case).expect("scene of the case");
-    // The two engines and the references their rows need (the quasi-static path and the total
-    // law's solve), as the suite runs them.
-    let engines: Vec<String> = ENGINES
-        .iter()
-        .map(|e| e.to_string())
-        .chain(crosscheck::reference::added_references(
-            case,
-            model.bond_model,
-        ))
+    // The two engines and the runs their rows need (the quasi-static path they are held to and
+    // the total law's solve that sizes their path term), as the suite runs them; not ESyS.
+    let engines: Vec<String> = crosscheck::reference::engines_to_run(case, model.bond_model)
+        .into_iter()
+        .filter(|e| ENGINES.contains(&e.as_str()) || e.starts_with("native-"))
         .collect();
     let records: Vec<RunRecord> = engines
         .iter()

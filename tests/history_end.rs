@@ -193,7 +193,12 @@ fn every_engine_history_ends_at_its_measured_deflection() {
                 seen.insert(r.engine.clone());
             }
         }
-        assert_curves_end_at_the_rows(c, "native-newton");
+        // The run the summary states each difference to (a native static solve).
+        let reference = bbr_dem::crosscheck::compare::reference_record(&c.case, &c.records)
+            .map(|r| r.engine.clone())
+            .unwrap_or_else(|| panic!("{}: no reference run", c.case.id));
+        assert!(reference.starts_with("native-"), "{reference}");
+        assert_curves_end_at_the_rows(c, &reference);
     }
     for e in ["native-explicit", "yade", "liggghts", "lammps", "esys"] {
         assert!(seen.contains(e), "{e} has no history: {seen:?}");

@@ -152,10 +152,16 @@ fn central_agrees_with_the_exact_solve_in_the_linear_regime() {
 
 /// YADE is geometrically exact: its departure from small strain must grow in proportion to the
 /// load (to first order), which also shows that the linear-regime agreement above is not luck.
+/// The small-load departure per unit load is known to within what YADE's final residual can move
+/// the deflection (2 S r, `measure::sensitivity`), over the load scale; the second-order term is
+/// checked by a third load.
 #[test]
 fn departure_from_small_strain_grows_in_proportion_to_the_load() {
     let full = beam("central", 20, 3, 4);
-    let small = full.with_load_scale(LINEAR_LOAD_SCALE);
+    // 1e-2 of the load: small enough for the second-order term, large enough that YADE's residual
+    // floor (it grows as the load shrinks) leaves the small departure resolved.
+    let scale = 1e-2;
+    let small = full.with_load_scale(scale);
     let departure = |m: &Model, tol: &str| {
         let exact = Measures::of(m, &implicit::solve(m).unwrap()).deflection_m;
         let y = run_yade(m, &[("tolerance", tol)]);
@@ -169,18 +175,41 @@ fn departure_from_small_strain_grows_in_proportion_to_the_load() {
             &y,
             &format!("(YADE - exact) / exact = {:.4e}", d / exact - 1.0),
         );
-        d / exact - 1.0
+        (d / exact - 1.0, y.convergence.residual.unwrap())
     };
-    let at_full = departure(&full, "1e-9");
-    let at_small = departure(&small, LINEAR_TOLERANCE) / LINEAR_LOAD_SCALE;
-    // First order: equal, up to O(departure) ~ 2 % and the small run's precision (~3 %).
+    let (at_full, _) = departure(&full, "1e-9");
+    let (small_departure, small_residual) = departure(&small, "1e-9");
+    let at_small = small_departure / scale;
+    let s = bbr_dem::measure::sensitivity::Sensitivity::of(&small)
+        .unwrap()
+        .deflection
+        .unwrap();
+    let precision = 2.0 * s * small_residual / scale;
+    assert!(
+        precision < 0.1 * at_full.abs(),
+        "the small run resolves too little: +- {precision:e} per unit load from its residual \
+         {small_residual:e}"
+    );
     assert!(
         at_full > 1e-3,
         "a visible stiffening or softening at full load: {at_full:e}"
     );
+    // First order: the departure per unit load d(s)/s = a + b s with a second-order b small
+    // against a (measured: 1.58e-2 at 1e-2 of the load, 1.52e-2 at full load), and a third load
+    // on the line through the other two, to within a fifth of b's share there.
+    let b = (at_full - at_small) / (1.0 - scale);
     assert!(
-        (at_small / at_full - 1.0).abs() < 0.1,
-        "departure per unit load: {at_small:e} at small load, {at_full:e} at full load"
+        b.abs() < 0.1 * at_full.abs(),
+        "departure per unit load: {at_small:e} at {scale:e} of the load (+- {precision:e}), \
+         {at_full:e} at full load: not proportional to first order"
+    );
+    let (half, _) = departure(&full.with_load_scale(0.5), "1e-9");
+    let predicted = at_small + b * (0.5 - scale);
+    assert!(
+        (half / 0.5 - predicted).abs() < 0.2 * (b * (0.5 - scale)).abs() + precision,
+        "departure per unit load at half the load {:e}, {predicted:e} on the line through \
+         {at_small:e} and {at_full:e}",
+        half / 0.5
     );
 }
 

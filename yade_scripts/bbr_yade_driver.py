@@ -476,7 +476,12 @@ def write_output(run_dir, O, n_balls, interactions):
         )
         for k, inter in enumerate(interactions):
             p = inter.phys
-            vals = list(p.normalForce) + list(p.shearForce) + list(p.moment_bending) + list(p.moment_twist)
+            if p is None:
+                # YADE erased the interaction (its balls flew apart: a run that blew up).
+                vals = [float("nan")] * 12
+            else:
+                vals = (list(p.normalForce) + list(p.shearForce) + list(p.moment_bending)
+                        + list(p.moment_twist))
             bad = bad or not all(math.isfinite(v) for v in vals)
             f.write("%d,%d,%d,%s\n" % (k, inter.id1, inter.id2, ",".join(fmt(v) for v in vals)))
     return bad

@@ -223,6 +223,7 @@ pub fn solve_law(
         },
     );
     let finest = report.levels.last().copied().unwrap_or_default();
+    let history = path_history(model, &report.levels, &disp);
     let result = RunResult {
         engine: engine.into(),
         kinematics: Kinematics::GeometricallyExact,
@@ -233,7 +234,7 @@ pub fn solve_law(
             converged,
             steps: Some(report.levels.iter().map(|l| l.2 as u64).sum()),
             residual: Some(finest.3),
-            history: report.levels.iter().map(|l| (l.0 as u64, l.1)).collect(),
+            history,
             criterion: format!(
                 "quasi-static path in {} levels of load increments ({}); each increment to \
                  |R|/|f| <= {:e}; Richardson-extrapolated error {:.1e} (target {:e}){}",
@@ -269,6 +270,29 @@ pub fn solve_law(
         )));
     }
     Ok(result)
+}
+
+/// (iterations so far, deflection) at the end of each level but the finest, then the
+/// extrapolated answer's deflection at the run's total iterations: the run's history ends at the
+/// answer it returns (its levels, by increments, are in `info.path`).
+fn path_history(
+    model: &Model,
+    levels: &[(usize, f64, usize, f64)],
+    disp: &[[f64; 3]],
+) -> Vec<(u64, f64)> {
+    let group = &model.groups.deflection;
+    let deflection = -group.iter().map(|&p| disp[p][2]).sum::<f64>() / group.len().max(1) as f64;
+    let mut steps = 0u64;
+    let mut out: Vec<(u64, f64)> = levels
+        .iter()
+        .map(|l| {
+            steps += l.2 as u64;
+            (steps, l.1)
+        })
+        .collect();
+    out.pop();
+    out.push((steps, deflection));
+    out
 }
 
 fn report_of(levels: &[Level], error_estimate: f64, observed_order: Option<f64>) -> PathReport {
