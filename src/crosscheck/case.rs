@@ -100,4 +100,8 @@ pub struct Case {
     pub time_limit_s: f64,
     /// Run every engine on the full model (no plane-problem row, no symmetry reduction).
     pub full_model: bool,
+    /// The native static solve whose answer the case's other engines start from where their law
+    /// is total and they can be given a start (`crosscheck::warm`); None: every engine at rest.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warm_from: Option<String>,
 }

@@ -10,7 +10,8 @@ use super::junit::escape;
 use super::plots::{charts, plot_file};
 use super::summary::{
     case_line, engine_rows, history_notes, power, power_lines, power_sensitivities,
-    provenance_lines, runs, summary, theory_rows, verdict_word, Cell, Table, POWER_LEGEND,
+    provenance_lines, runs, start_lines, summary, theory_rows, verdict_word, Cell, Table,
+    POWER_LEGEND,
 };
 use super::{CaseReport, Report};
 use crate::error::Result;
@@ -94,6 +95,14 @@ fn case_html(s: &mut String, k: usize, c: &CaseReport) -> Result<()> {
     }
     s.push_str("<h3>Runs</h3>\n");
     table(s, &runs(c), "runs", false);
+    let starts = start_lines(c);
+    if !starts.is_empty() {
+        s.push_str("<ul>\n");
+        for line in starts {
+            let _ = writeln!(s, "<li>{}.</li>", escape(&line));
+        }
+        s.push_str("</ul>\n");
+    }
     if let Some(t) = engine_rows(c) {
         s.push_str("<h3>Engine against engine</h3>\n");
         table(s, &t, "rows", false);

@@ -17,6 +17,7 @@ pub mod schedule;
 pub mod suite;
 pub mod summary;
 pub mod tolerance;
+pub mod warm;
 
 use crate::engine::{self, RunOptions};
 use crate::error::{Error, Result};
@@ -242,13 +243,34 @@ pub fn case_model(case: &Case) -> Result<Model> {
     })
 }
 
-/// Runs one engine on one case; never fails: a failure becomes a record with its reason.
+/// Runs one engine on one case; never fails: a failure becomes a record with its reason. A warm
+/// start (`warm_from`) runs its source first, for this run alone.
 pub fn run_engine(
     case: &Case,
     model: &Model,
     engine_name: &str,
     run_dir: Option<PathBuf>,
     keep: bool,
+) -> RunRecord {
+    run_engine_from(
+        case,
+        model,
+        engine_name,
+        run_dir,
+        keep,
+        &warm::Source::new(),
+    )
+}
+
+/// [`run_engine`] with the case's shared warm-start source: the source's answer is computed by
+/// the first run that needs it and reused by the others (the source's own record included).
+pub fn run_engine_from(
+    case: &Case,
+    model: &Model,
+    engine_name: &str,
+    run_dir: Option<PathBuf>,
+    keep: bool,
+    source: &warm::Source,
 ) -> RunRecord {
     let bond_model = model.bond_model.name();
     if let Some(why) = case.not_applicable.get(engine_name) {
@@ -262,13 +284,59 @@ pub fn run_engine(
     }
     let fail =
         |msg: String| RunRecord::not_run(&case.id, engine_name, bond_model, RunStatus::Failed, msg);
-    let eng = match engine::by_name(engine_name) {
-        Ok(e) => e,
-        Err(e) => return fail(format!("engine not available in this build: {e}")),
+    let start = warm::start_of(
+        case,
+        model.bond_model,
+        model.is_failure_scene(),
+        engine_name,
+    );
+    let source_answer = |name: &str, run_dir: Option<PathBuf>, keep: bool| {
+        source.answer(|| run_caught(case, model, name, run_dir, keep, None).map_err(|(msg, _)| msg))
     };
-    if let Err(why) = eng.supports(model) {
-        return fail(format!("cannot run this scene: {why}"));
+    let warm_start = match &start {
+        warm::Start::Source => {
+            return match source_answer(engine_name, run_dir, keep) {
+                Ok((result, wall)) => RunRecord::ran(&case.id, model, result, *wall),
+                Err(msg) => fail(msg.clone()),
+            };
+        }
+        warm::Start::WarmFrom(from) => match source_answer(from, None, false) {
+            Ok((result, _)) => Some(engine::WarmStart::of(result)),
+            Err(msg) => return fail(format!("its start, {from}'s answer, failed: {msg}")),
+        },
+        warm::Start::Rest | warm::Start::RestBecause(_) => None,
+    };
+    match run_caught(case, model, engine_name, run_dir, keep, warm_start.clone()) {
+        Ok((result, wall)) => {
+            let mut record = RunRecord::ran(&case.id, model, &result, wall);
+            record.warm = warm_start.map(|w| warm::record_of(&w, &result, model));
+            if let warm::Start::RestBecause(why) = start {
+                record.cold_because = Some(why);
+            }
+            record
+        }
+        Err((msg, dir)) => {
+            let mut r = fail(msg);
+            r.run_dir = dir;
+            r
+        }
     }
+}
+
+/// Runs `engine_name` on the case's model with the case's options, from `warm_start` or at
+/// rest: its answer and wall time (s), or the failure's message and kept run directory.
+fn run_caught(
+    case: &Case,
+    model: &Model,
+    engine_name: &str,
+    run_dir: Option<PathBuf>,
+    keep: bool,
+    warm_start: Option<engine::WarmStart>,
+) -> std::result::Result<(crate::result::RunResult, f64), (String, Option<String>)> {
+    let eng = engine::by_name(engine_name)
+        .map_err(|e| (format!("engine not available in this build: {e}"), None))?;
+    eng.supports(model)
+        .map_err(|why| (format!("cannot run this scene: {why}"), None))?;
     let opts = RunOptions {
         keep,
         run_dir,
@@ -281,7 +349,7 @@ pub fn run_engine(
             .get(engine_name)
             .map(|m| m.clone().into_iter().collect())
             .unwrap_or_default(),
-        warm_start: None,
+        warm_start,
     };
     let start = std::time::Instant::now();
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
@@ -289,16 +357,15 @@ pub fn run_engine(
     }));
     let wall = start.elapsed().as_secs_f64();
     match outcome {
-        Ok(Ok(result)) => RunRecord::ran(&case.id, model, &result, wall),
+        Ok(Ok(result)) => Ok((result, wall)),
         Ok(Err(e)) => {
-            let mut r = fail(e.to_string());
-            if let Error::Engine {
-                run_dir: Some(d), ..
-            } = &e
-            {
-                r.run_dir = Some(d.display().to_string());
-            }
-            r
+            let dir = match &e {
+                Error::Engine {
+                    run_dir: Some(d), ..
+                } => Some(d.display().to_string()),
+                _ => None,
+            };
+            Err((e.to_string(), dir))
         }
         Err(panic) => {
             let msg = panic
@@ -306,7 +373,7 @@ pub fn run_engine(
                 .cloned()
                 .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
                 .unwrap_or_else(|| "unknown panic".into());
-            fail(format!("engine panicked: {msg}"))
+            Err((format!("engine panicked: {msg}"), None))
         }
     }
 }
@@ -480,6 +547,8 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
     let estimates = schedule::Estimates::from_previous(&opts.final_out, &suite.name);
     let (jobs, estimate_s) = scheduled_jobs(&cases, &models, &estimates);
     let left = Mutex::new(estimate_s.clone());
+    // One warm-start source per case, shared by its runs (`warm`).
+    let sources: Vec<warm::Source> = cases.iter().map(|_| warm::Source::new()).collect();
     let slots = opts.jobs.max(1).min(jobs.len().max(1));
     let state = Mutex::new(Report {
         suite: suite.name.clone(),
@@ -535,7 +604,14 @@ pub fn run_suite(suite: &Suite, opts: &CrosscheckOptions) -> Result<Report> {
                     .join("runs")
                     .join(crate::names::path_component(&case.id))
                     .join(crate::names::path_component(engine_name));
-                let record = run_engine(case, model, engine_name, Some(run_dir), opts.keep);
+                let record = run_engine_from(
+                    case,
+                    model,
+                    engine_name,
+                    Some(run_dir),
+                    opts.keep,
+                    &sources[*ci],
+                );
                 let mut rep = state.lock().unwrap_or_else(|p| p.into_inner());
                 let cr = &mut rep.cases[*ci];
                 cr.records.push(record);

@@ -54,6 +54,26 @@ pub struct RunRecord {
     /// native engines; None when the run did not happen or the engine reported none.
     #[serde(default)]
     pub provenance: Option<Provenance>,
+    /// A warm start (`crosscheck::warm`): where the run started; None at rest.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warm: Option<WarmRecord>,
+    /// In a case with `warm_from`, why this engine started at rest.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cold_because: Option<String>,
+}
+
+/// Where a warm-started run started and what it did from there.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WarmRecord {
+    /// The engine whose answer it started at.
+    pub from_engine: String,
+    /// The code's own unbalanced force at the start over |load| (outside codes that report
+    /// it): the disagreement of its law with the start's at the start, itself a check.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start_residual: Option<f64>,
+    /// max |u_final - u_start| / max |u_final| over the balls.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub moved_from_start: Option<f64>,
 }
 
 impl RunRecord {
@@ -90,6 +110,8 @@ impl RunRecord {
             particles: 0,
             run_dir: None,
             provenance: None,
+            warm: None,
+            cold_because: None,
         }
     }
 
@@ -134,6 +156,8 @@ impl RunRecord {
                     .filter(|c| !c.external)
                     .map(|_| super::provenance::native(rayon::current_num_threads()))
             }),
+            warm: None,
+            cold_because: None,
         }
     }
 

@@ -177,6 +177,7 @@ mod tests {
             settings: BTreeMap::new(),
             time_limit_s: 10.0,
             full_model: false,
+            warm_from: None,
         }
     }
 

@@ -7,7 +7,8 @@ use super::compare::Verdict;
 use super::plots::{plot_file, write_plots};
 use super::summary::{
     case_line, engine_rows, history_notes, power, power_lines, power_sensitivities,
-    provenance_lines, runs, summary, theory_rows, verdict_word, Cell, Table, POWER_LEGEND,
+    provenance_lines, runs, start_lines, summary, theory_rows, verdict_word, Cell, Table,
+    POWER_LEGEND,
 };
 use super::{html, junit, CaseReport, Report};
 use crate::error::{Error, Result};
@@ -155,6 +156,13 @@ fn case_markdown(s: &mut String, c: &CaseReport) {
         let _ = writeln!(s);
     }
     markdown_table(s, &runs(c));
+    let starts = start_lines(c);
+    if !starts.is_empty() {
+        let _ = writeln!(s);
+    }
+    for line in starts {
+        let _ = writeln!(s, "- {line}.");
+    }
     if let Some(t) = engine_rows(c) {
         let _ = writeln!(s);
         markdown_table(s, &t);

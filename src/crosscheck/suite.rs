@@ -13,6 +13,7 @@
 //! theory = { eq8_discrete = 0.05, timoshenko_discrete = 0.05 }   # optional PASS/FAIL on theory
 //! not_applicable = { liggghts = "LIGGGHTS 3.8.0 has no rotational bond" }
 //! full_model = true                        # no plane-problem row for the explicit engines
+//! warm_from = "native-newton"               # total laws start at its answer (crosscheck::warm)
 //! [case.settings.native-explicit]
 //! tolerance = "1e-10"
 //! ```
@@ -99,6 +100,7 @@ struct RawCase {
     settings: Option<BTreeMap<String, BTreeMap<String, toml::Value>>>,
     time_limit_s: Option<f64>,
     full_model: Option<bool>,
+    warm_from: Option<String>,
 }
 
 impl Suite {
@@ -252,6 +254,7 @@ fn parse_case(
         settings,
         time_limit_s,
         full_model: rc.full_model.unwrap_or(false),
+        warm_from: rc.warm_from,
     };
     let bond_model = crate::model::spec::Scene::load(&case.scene)
         .map(|s| match s.bond {
@@ -263,6 +266,9 @@ fn parse_case(
         .map_err(|e| c.err(&at("scene"), e.to_string()))?;
     if let Some((field, why)) = compares_nothing(&case, bond_model) {
         return Err(c.err(&at(&field), why));
+    }
+    if let Some(why) = super::warm::unusable_source(&case, bond_model) {
+        return Err(c.err(&at("warm_from"), why));
     }
     Ok(case)
 }

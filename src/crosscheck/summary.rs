@@ -355,6 +355,35 @@ pub fn history_notes(c: &CaseReport) -> Vec<String> {
         .collect()
 }
 
+/// How each run of a case with `warm_from` started: the warm ones with the code's own residual at
+/// the start and how far they moved, the cold ones with why (empty without `warm_from`).
+pub fn start_lines(c: &CaseReport) -> Vec<String> {
+    let Some(source) = &c.case.warm_from else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for r in c.records.iter().filter(|r| r.status == RunStatus::Ran) {
+        if let Some(w) = &r.warm {
+            let residual = match w.start_residual {
+                Some(x) => format!("its own unbalanced force there {x:.1e} of the load"),
+                None => "its unbalanced force there not reported by it".into(),
+            };
+            out.push(format!(
+                "{} started at {}'s answer ({residual}) and moved {} of its largest displacement \
+                 from there",
+                r.engine,
+                w.from_engine,
+                sci(w.moved_from_start, 1),
+            ));
+        } else if let Some(why) = &r.cold_because {
+            if r.engine != *source {
+                out.push(format!("{} started at rest: {why}", r.engine));
+            }
+        }
+    }
+    out
+}
+
 /// The case's scene, model, size, regime and load in one sentence.
 pub fn case_line(c: &CaseReport) -> String {
     let regime = match c.case.regime {

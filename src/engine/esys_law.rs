@@ -28,6 +28,7 @@ pub const CAPABILITIES: Capabilities = Capabilities {
     static_solve: true,
     parallel_law: Some(ParallelLaw::EsysRotational),
     warm_start: false,
+    warm_start_rotations: false,
 };
 
 /// `--set` keys native-esys-law reads.

@@ -27,6 +27,7 @@ pub const CAPABILITIES: Capabilities = Capabilities {
     static_solve: true,
     parallel_law: Some(ParallelLaw::Incremental),
     warm_start: false,
+    warm_start_rotations: false,
 };
 
 /// `--set` keys native-incremental reads.

@@ -111,6 +111,9 @@ pub struct Capabilities {
     /// the displacements (and rotations) given, at rest, with the bonds' rest state the
     /// undeformed lattice.
     pub warm_start: bool,
+    /// It can also start balls turned (the parallel bond's rotations); without this a warm start
+    /// of a model with rotational DOFs is refused.
+    pub warm_start_rotations: bool,
 }
 
 /// Every engine, in the order `--engine` lists them. Adding an engine is one line here.
@@ -253,37 +256,62 @@ pub fn run(engine: &dyn Engine, model: &Model, opts: &RunOptions) -> Result<RunR
 /// incremental there (that law's answer depends on the path, so a start at another law's answer
 /// is not a start on its own path). Each refusal names `warm_start`.
 pub fn refuse_warm_start(caps: &Capabilities, model: &Model) -> Result<()> {
-    let refuse = |why: String| Err(Error::input(warm::OPTION, warm::FIELD, why));
+    match warm_start_refusal(caps, model.bond_model, model.is_failure_scene()) {
+        Some(why) => Err(Error::input(warm::OPTION, warm::FIELD, why)),
+        None => Ok(()),
+    }
+}
+
+/// Why `caps` cannot start a model of `bond_model` (a failure scene where `failure`) from a given
+/// configuration, if it cannot: [`refuse_warm_start`]'s reasons, for callers without a model.
+pub fn warm_start_refusal(
+    caps: &Capabilities,
+    bond_model: BondModel,
+    failure: bool,
+) -> Option<String> {
     if !caps.warm_start {
         let able: Vec<&str> = ENGINES
             .iter()
             .filter(|c| c.warm_start)
             .map(|c| c.name)
             .collect();
-        return refuse(format!(
+        return Some(format!(
             "{} cannot start from a given configuration (engines that can: {})",
             caps.name,
             able.join(", ")
         ));
     }
-    if model.is_failure_scene() {
-        return refuse(format!(
+    if failure {
+        return Some(format!(
             "{} cannot warm-start a scene with bond strengths or a loading history: its answer \
              follows the path (accepted: a scene without them)",
             caps.name
         ));
     }
-    if model.bond_model == BondModel::ParallelBond
-        && caps.parallel_law == Some(ParallelLaw::Incremental)
+    if bond_model == BondModel::ParallelBond && caps.parallel_law == Some(ParallelLaw::Incremental)
     {
-        return refuse(format!(
+        return Some(format!(
             "{} runs the incremental parallel-bond law, whose answer depends on its load path: a \
              start at another answer is not on that path (docs/WARM_START.md; accepted: a cold \
              start, or the central lattice)",
             caps.name
         ));
     }
-    Ok(())
+    if bond_model == BondModel::ParallelBond && !caps.warm_start_rotations {
+        let able: Vec<&str> = ENGINES
+            .iter()
+            .filter(|c| c.warm_start_rotations)
+            .map(|c| c.name)
+            .collect();
+        return Some(format!(
+            "{} cannot set a ball's orientation at the start, only its position, so the \
+             parallel bond's rotations cannot be given (engines that can: {}; accepted: a cold \
+             start, or the central lattice)",
+            caps.name,
+            able.join(", ")
+        ));
+    }
+    None
 }
 
 #[cfg(test)]

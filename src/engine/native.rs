@@ -19,6 +19,7 @@ pub const IMPLICIT: Capabilities = Capabilities {
     static_solve: true,
     parallel_law: None,
     warm_start: false,
+    warm_start_rotations: false,
 };
 
 /// The explicit solver's registry row.
@@ -34,6 +35,7 @@ pub const EXPLICIT: Capabilities = Capabilities {
     static_solve: false,
     parallel_law: Some(ParallelLaw::Incremental),
     warm_start: true,
+    warm_start_rotations: true,
 };
 
 /// Exact static solve with a sparse Cholesky factorization (small strain).

@@ -22,6 +22,7 @@ pub const CAPABILITIES: Capabilities = Capabilities {
     static_solve: true,
     parallel_law: Some(ParallelLaw::Total),
     warm_start: false,
+    warm_start_rotations: false,
 };
 
 /// `--set` keys native-newton reads.

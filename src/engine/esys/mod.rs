@@ -118,6 +118,7 @@ pub const CAPABILITIES: Capabilities = Capabilities {
     static_solve: false,
     parallel_law: Some(ParallelLaw::EsysRotational),
     warm_start: true,
+    warm_start_rotations: false,
 };
 
 impl Engine for Esys {

@@ -104,6 +104,7 @@ pub const CAPABILITIES: Capabilities = Capabilities {
     static_solve: false,
     parallel_law: None,
     warm_start: true,
+    warm_start_rotations: false,
 };
 
 impl Engine for Liggghts {

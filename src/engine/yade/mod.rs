@@ -183,6 +183,7 @@ pub const CAPABILITIES: Capabilities = Capabilities {
     static_solve: false,
     parallel_law: Some(ParallelLaw::Incremental),
     warm_start: true,
+    warm_start_rotations: false,
 };
 
 impl Engine for Yade {

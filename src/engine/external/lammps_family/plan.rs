@@ -192,7 +192,7 @@ impl Plan {
                     ));
                 }
                 // CG needs of the order of omega_max/omega_1 iterations; a chunk restarts it.
-                let auto_chunk = (omega_max / omega1).ceil().max(200.0);
+                let auto_chunk = (omega_max / omega1).ceil().max(MIN_CG_CHUNK as f64);
                 Ok(Plan {
                     settings: settings.clone(),
                     first_mode_rad_s: omega1,
@@ -207,6 +207,27 @@ impl Plan {
                 })
             }
         }
+    }
+}
+
+/// The fewest CG iterations per chunk (each chunk restarts CG).
+pub const MIN_CG_CHUNK: u64 = 200;
+
+impl Plan {
+    /// The plan of a run that starts at a configuration whose midspan deflection is
+    /// `deflection_m` (a warm start). The deck's displacements are from its start, so its
+    /// deflection adds this back. CG's chunk, unless set, is the least one: a chunk of
+    /// omega_max/omega_1 iterations is what CG needs to cross the beam from rest, while a start
+    /// at the equilibrium of a total law has nothing to cross. The stop is unchanged (two calm
+    /// chunks and fnorm/|load| below its tolerance, checked on the state reached), and the
+    /// verdict's tolerance is built from the residual the run ends at. The damped relaxation
+    /// keeps its quarter-period chunk: its calm test reads the slowest mode's oscillation.
+    pub fn started_at(mut self, deflection_m: f64) -> Plan {
+        self.start_deflection_m = deflection_m;
+        if self.settings.method == Method::Minimize && self.settings.chunk.is_none() {
+            self.chunk = MIN_CG_CHUNK;
+        }
+        self
     }
 }
 

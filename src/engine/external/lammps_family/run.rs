@@ -92,10 +92,10 @@ impl OutsideCode for Family {
         let (argv, exe) = self.command(opts.mpi_ranks)?;
         let units = (self.code.units)(model)?;
         let mut plan = Plan::of(model, &settings)?;
-        let start = opts.warm_start.as_ref().map(|w| {
-            plan.start_deflection_m = w.deflection_m(model);
-            w.displacement_m.clone()
-        });
+        if let Some(w) = &opts.warm_start {
+            plan = plan.started_at(w.deflection_m(model));
+        }
+        let start = opts.warm_start.as_ref().map(|w| w.displacement_m.clone());
         Ok(Launch {
             argv,
             env: Vec::new(),

@@ -18,6 +18,7 @@ const TOY: Capabilities = Capabilities {
     static_solve: false,
     parallel_law: None,
     warm_start: true,
+    warm_start_rotations: false,
 };
 
 /// A code that runs `script` under /bin/sh and reads `out.txt` ("STEPS") back as a run of
