@@ -376,7 +376,9 @@ pub fn start_lines(c: &CaseReport) -> Vec<String> {
                 sci(w.moved_from_start, 1),
             ));
         } else if let Some(why) = &r.cold_because {
-            if r.engine != *source {
+            // A static solve has no run a start could shorten: nothing to say.
+            let solves = crate::engine::capabilities(&r.engine).is_some_and(|c| c.static_solve);
+            if r.engine != *source && !solves {
                 out.push(format!("{} started at rest: {why}", r.engine));
             }
         }
