@@ -40,33 +40,6 @@ pub struct CrosscheckArgs {
     pub cases: Vec<String>,
 }
 
-/// The suite with only the cases named by `--case` (all of them when none is), in the suite's
-/// order; an id the suite does not have is refused with the ones it has.
-fn only_cases(mut suite: suite::Suite, ids: &[String]) -> Result<suite::Suite> {
-    if ids.is_empty() {
-        return Ok(suite);
-    }
-    let known: Vec<&str> = suite.cases.iter().map(|c| c.id.as_str()).collect();
-    if let Some(bad) = ids.iter().find(|id| !known.contains(&id.as_str())) {
-        return Err(Error::input(
-            "--case",
-            "case",
-            format!(
-                "\"{bad}\" is not a case of suite {} (accepted: {})",
-                suite.name,
-                known.join(", ")
-            ),
-        ));
-    }
-    suite.cases.retain(|c| ids.contains(&c.id));
-    suite.description = format!(
-        "Only the cases {} of the suite. {}",
-        ids.join(", "),
-        suite.description
-    );
-    Ok(suite)
-}
-
 /// `crosscheck diff OLD NEW`: prints the verdict line and every drift, writes diff.md and
 /// diff.json into `--out` when given.
 fn diff_main(a: &CrosscheckArgs) -> Result<i32> {
@@ -172,7 +145,7 @@ pub fn main(a: CrosscheckArgs) -> Result<i32> {
             ));
         }
         let shard = a.shard.as_deref().map(suite::parse_shard).transpose()?;
-        let suite = only_cases(suite::Suite::load(&a.suite)?, &a.cases)?;
+        let suite = suite::Suite::load(&a.suite)?.only(&a.cases)?;
         let jobs = a.jobs.unwrap_or_else(crate::model::limits::cores);
         let mut out = OutDir::prepare(&out_dir)?;
         // An interrupted suite keeps what it has (report.json after every engine run) there.

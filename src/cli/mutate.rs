@@ -30,6 +30,9 @@ pub struct MutateArgs {
     /// Engine runs at once within each suite run (default: one per core).
     #[arg(long, allow_negative_numbers = true, value_parser = super::jobs)]
     pub jobs: Option<usize>,
+    /// Run only the suite's case with this id (repeatable).
+    #[arg(long = "case", value_name = "ID")]
+    pub cases: Vec<String>,
 }
 
 pub fn main(a: MutateArgs) -> Result<i32> {
@@ -52,6 +55,7 @@ pub fn main(a: MutateArgs) -> Result<i32> {
         suite: a.suite.clone(),
         faults: faults.clone(),
         engines: a.engines.clone(),
+        cases: a.cases.clone(),
         out: out_dir.clone(),
         exe,
         jobs: a.jobs.unwrap_or_else(crate::model::limits::cores),
@@ -62,6 +66,9 @@ pub fn main(a: MutateArgs) -> Result<i32> {
     }
     if let Some(e) = &a.engines {
         command += &format!(" --engines {}", e.join(","));
+    }
+    for c in &a.cases {
+        command += &format!(" --case {c}");
     }
     mutate::write(&out_dir, &rep, &command)?;
     println!(

@@ -108,6 +108,34 @@ impl Suite {
         crate::scene::read_beside(path, Suite::from_toml)
     }
 
+    /// The suite with only the cases named (all of them when none is: `--case`), in the
+    /// suite's order, its description saying so; an id the suite does not have is refused
+    /// with the ones it has.
+    pub fn only(mut self, ids: &[String]) -> Result<Suite> {
+        if ids.is_empty() {
+            return Ok(self);
+        }
+        let known: Vec<&str> = self.cases.iter().map(|c| c.id.as_str()).collect();
+        if let Some(bad) = ids.iter().find(|id| !known.contains(&id.as_str())) {
+            return Err(Error::input(
+                "--case",
+                "case",
+                format!(
+                    "\"{bad}\" is not a case of suite {} (accepted: {})",
+                    self.name,
+                    known.join(", ")
+                ),
+            ));
+        }
+        self.cases.retain(|c| ids.contains(&c.id));
+        self.description = format!(
+            "Only the cases {} of the suite. {}",
+            ids.join(", "),
+            self.description
+        );
+        Ok(self)
+    }
+
     /// Parses a suite; scene paths are resolved against `dir` and must exist.
     pub fn from_toml(text: &str, file: &str, dir: &Path) -> Result<Suite> {
         let raw: RawSuite = toml::from_str(text).map_err(|e| toml_error(file, text, e))?;

@@ -21,6 +21,8 @@ pub struct Options {
     pub faults: Vec<String>,
     /// The outside engines to plant faults in (None: every one the suite runs).
     pub engines: Option<Vec<String>>,
+    /// Only these cases of the suite (empty: all).
+    pub cases: Vec<String>,
     /// Where each fault's suite run and the table go.
     pub out: PathBuf,
     /// The bbr-dem executable that runs the suites and stands behind the wrappers.
@@ -100,6 +102,9 @@ fn run_suite_with(
         .arg("--keep")
         .arg("--jobs")
         .arg(opts.jobs.to_string());
+    for case in &opts.cases {
+        cmd.arg("--case").arg(case);
+    }
     for (family, fault, real) in wrapped {
         let bin = dir.join("bin").join(family.engine());
         std::fs::create_dir_all(&bin).map_err(io(&bin))?;
@@ -133,7 +138,7 @@ fn run_suite_with(
 /// Runs every fault of `opts` on the suite and judges every cell.
 pub fn run(opts: &Options) -> Result<MutationReport> {
     let start = std::time::Instant::now();
-    let suite = Suite::load(&opts.suite)?;
+    let suite = Suite::load(&opts.suite)?.only(&opts.cases)?;
     let mut specs = Vec::new();
     for f in &opts.faults {
         let spec = FaultSpec::parse(f).map_err(|why| Error::input("mutate", "faults", why))?;
@@ -178,6 +183,7 @@ pub fn run(opts: &Options) -> Result<MutationReport> {
         suite: suite_path,
         faults: opts.faults.clone(),
         engines: opts.engines.clone(),
+        cases: opts.cases.clone(),
         out,
         exe: opts.exe.clone(),
         jobs: opts.jobs,
