@@ -119,11 +119,12 @@ fn mpi_engines() -> Vec<&'static Capabilities> {
     ENGINES.iter().copied().filter(|c| c.uses_mpi).collect()
 }
 
-/// Runs `engine` under `mpirun -np 2` on the quick suite's central beam and judges every socket
-/// its processes listen on while it runs. A run that reaches its time limit still counts: the
-/// sockets were seen (an engine slower than the limit on this beam needs no other scene).
+/// Runs `engine` under `mpirun -np 2` on the mutation suite's central beam (10 x 2 x 3 balls)
+/// and judges every socket its processes listen on while it runs. A run that reaches its time
+/// limit (10 s: LIGGGHTS and LAMMPS end in about 1 s, ESyS's listeners are open within 3 s of
+/// its start) still counts: the sockets were seen.
 fn listens_on_loopback_only(engine: &Capabilities) {
-    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("compare/scenes/small_central.toml");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("compare/scenes/mutation_central.toml");
     let model = Model::from_scene(&Scene::load(&scene).unwrap()).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let run_dir: PathBuf = tmp.path().join("run");
@@ -133,7 +134,7 @@ fn listens_on_loopback_only(engine: &Capabilities) {
     let opts = RunOptions {
         mpi_ranks: 2,
         run_dir: Some(run_dir.clone()),
-        time_limit_s: 120.0,
+        time_limit_s: 10.0,
         // The whole beam, as the engine would run it with --full-model.
         full_model: true,
         ..Default::default()
