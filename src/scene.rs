@@ -116,6 +116,10 @@ struct RawLoad {
     rate_m_per_s: Option<f64>,
     final_displacement_m: Option<f64>,
     steps: Option<i64>,
+    case: Option<String>,
+    offset_m: Option<f64>,
+    load_spacing_m: Option<f64>,
+    torque_nm: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -299,7 +303,16 @@ impl Scene {
         )?;
         let material = validate_material(&c, raw_material)?;
         let bond = validate_bond(&c, c.required(raw.bond, "bond", "a [bond] table")?)?;
-        let load = validate_load(&c, c.required(raw.load, "load", "a [load] table")?)?;
+        let mut raw_load = c.required(raw.load, "load", "a [load] table")?;
+        let raw_case = crate::model::loadcase::RawCase {
+            case: raw_load.case.take(),
+            offset_m: raw_load.offset_m.take(),
+            load_spacing_m: raw_load.load_spacing_m.take(),
+            torque_nm: raw_load.torque_nm.take(),
+        };
+        let torsion = raw_case.case.as_deref() == Some("torsion");
+        let mut load = validate_load(&c, raw_load, torsion)?;
+        load.case = crate::model::loadcase::parse(file, raw_case, &lattice, load.history.is_some())?;
         let strength = match raw.strength {
             Some(s) => Some(validate_strength(&c, s, &bond)?),
             None => None,
@@ -316,7 +329,9 @@ impl Scene {
     }
 }
 
-fn validate_load(c: &Check, l: RawLoad) -> Result<Load> {
+/// `torsion`: the case is loaded by `load.torque_nm` (read by `model::loadcase`), so
+/// `load.total_force_n` is refused instead of required.
+fn validate_load(c: &Check, l: RawLoad, torsion: bool) -> Result<Load> {
     let control = l.control.as_deref().unwrap_or("force");
     let only = |field: &str, given: bool, which: &str| -> Result<()> {
         if given {
@@ -325,6 +340,15 @@ fn validate_load(c: &Check, l: RawLoad) -> Result<Load> {
         Ok(())
     };
     let total_force_n = match control {
+        "force" if torsion => {
+            if l.total_force_n.is_some() {
+                return Err(c.err(
+                    "load.total_force_n",
+                    "does not apply to case = \"torsion\" (accepted: load.torque_nm = N_M)",
+                ));
+            }
+            0.0
+        }
         "force" => {
             only(
                 "load.rate_m_per_s",
@@ -405,6 +429,7 @@ fn validate_load(c: &Check, l: RawLoad) -> Result<Load> {
     Ok(Load {
         total_force_n,
         history,
+        case: LoadCase::ThreePoint,
     })
 }
 

@@ -157,6 +157,8 @@ impl RowModel {
                 .filter(|(_, q)| q.grid[1] == 0)
                 .map(|(f, _)| *f)
                 .collect(),
+            load_case: full.load_case,
+            case_groups: full.case_groups.clone(),
         };
         Ok(RowModel {
             model,

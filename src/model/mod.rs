@@ -16,6 +16,7 @@ pub mod budget;
 pub mod lattice;
 pub mod law;
 pub mod limits;
+pub mod loadcase;
 pub mod modes;
 pub mod spec;
 pub mod stiffness;
@@ -24,7 +25,10 @@ pub mod symmetry;
 use self::lattice::{BondKind, Grid};
 use self::stiffness::{BondStiffness, Homogenised};
 use crate::error::{Error, Result};
-use crate::model::spec::{BondSpec, LatticeSpec, LoadControl, LoadHistory, Scene, Strength};
+use crate::model::spec::{
+    BondSpec, LatticeSpec, LoadCase, LoadControl, LoadHistory, Scene, Strength,
+};
+use self::loadcase::CaseGroups;
 use serde::Serialize;
 use std::f64::consts::PI;
 
@@ -142,6 +146,10 @@ pub struct Model {
     /// Per particle, the factor on E of its layer (`[[material.layer]]`; 1 without layers): the
     /// stiffness of contacts made during a run.
     pub modulus_factor: Vec<f64>,
+    /// Where the beam is held and loaded (`[load] case`); three-point bending by default.
+    pub load_case: LoadCase,
+    /// The groups the load case's own measures read (all None for three-point bending).
+    pub case_groups: CaseGroups,
 }
 
 impl Model {
@@ -170,10 +178,26 @@ impl Model {
             .iter()
             .map(|q| layer_factor(scene, q.grid[2]))
             .collect();
-        let (fixed, supports, pins) = constraints(&spec);
         let (load, deflection) = midspan_groups(&spec);
-        let p = scene.load.total_force_n;
-        let loads = static_loads(scene, &load);
+        let (fixed, supports, pins, load, loads, p, case_groups) =
+            match loadcase::setup(scene, || constraints(&spec)) {
+                // Three-point bending: the module doc's conventions.
+                None => {
+                    let (fixed, supports, pins) = constraints(&spec);
+                    let loads = static_loads(scene, &load);
+                    let p = scene.load.total_force_n;
+                    (fixed, supports, pins, load, loads, p, CaseGroups::default())
+                }
+                Some(s) => (
+                    s.fixed,
+                    s.supports,
+                    s.pins,
+                    s.load,
+                    s.loads,
+                    s.total_load_n,
+                    s.groups,
+                ),
+            };
         let (nx, ny, nz) = (spec.nx, spec.ny, spec.nz);
         let mut model = Model {
             name: scene.name.clone(),
@@ -206,6 +230,8 @@ impl Model {
             strength: scene.strength,
             history: scene.load.history,
             modulus_factor,
+            load_case: scene.load.case,
+            case_groups,
         };
         model.groups.section = section_bonds(&model);
         if model.groups.section.is_empty() {

@@ -132,10 +132,67 @@ impl BondSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Load {
     /// Total downward force at midspan, split equally over the load balls (N); 0 under
-    /// displacement control.
+    /// displacement control. For `LoadCase::Torsion` the sum of the couple's force magnitudes
+    /// (set by the Model; the scene gives `torque_nm`).
     pub total_force_n: f64,
     /// How the load changes in time; None: the static load `total_force_n`, applied at once.
     pub history: Option<LoadHistory>,
+    /// Where the beam is held and loaded (`[load] case`, docs/LOAD_CASES.md).
+    pub case: LoadCase,
+}
+
+/// The supports and loads of a scene (`[load] case`); `crate::model::loadcase` builds each one's
+/// held DOFs, per-ball forces and measured groups, docs/LOAD_CASES.md derives their theory.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+#[serde(tag = "case", rename_all = "kebab-case")]
+pub enum LoadCase {
+    /// Two supports under the end columns, the load on the top balls of the middle column(s):
+    /// the paper's test, the default.
+    #[default]
+    ThreePoint,
+    /// The supports of three-point bending, the load in two halves on the top balls of the
+    /// columns `load_column` and nx - 1 - `load_column` (a = load_column d from each support);
+    /// constant moment between them.
+    FourPoint { load_column: usize },
+    /// The root column (ix = 0) held in every DOF, the load down on every ball of the tip column
+    /// (ix = nx - 1).
+    Cantilever,
+    /// The column ix = 0 held along x (free across), the load along +x on every ball of the
+    /// column ix = nx - 1.
+    AxialPull,
+    /// The column ix = 0 held in every DOF, a couple `torque_nm` about +x on the column
+    /// ix = nx - 1 as tangential forces on its balls.
+    Torsion { torque_nm: f64 },
+    /// Three-point bending with the load on the top balls of one row `row` of the middle
+    /// column(s), `offset_m` from mid-width (+y): bending plus torsion.
+    Eccentric { offset_m: f64, row: usize },
+}
+
+impl LoadCase {
+    /// The names `[load] case` accepts, in the order of the enum.
+    pub const NAMES: [&'static str; 6] = [
+        "three-point",
+        "four-point",
+        "cantilever",
+        "axial-pull",
+        "torsion",
+        "eccentric",
+    ];
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            LoadCase::ThreePoint => Self::NAMES[0],
+            LoadCase::FourPoint { .. } => Self::NAMES[1],
+            LoadCase::Cantilever => Self::NAMES[2],
+            LoadCase::AxialPull => Self::NAMES[3],
+            LoadCase::Torsion { .. } => Self::NAMES[4],
+            LoadCase::Eccentric { .. } => Self::NAMES[5],
+        }
+    }
+
+    pub fn is_three_point(&self) -> bool {
+        matches!(self, LoadCase::ThreePoint)
+    }
 }
 
 /// A loading history at the load rows (the top-layer balls of the middle column(s)).
