@@ -3,6 +3,7 @@
 //! per-ball stress for the field output; `sensitivity`: how far a residual can move each measure;
 //! `power`: how far an error in a stiffness family or the load would move each measure.
 
+pub mod loadcase;
 pub mod power;
 pub mod sensitivity;
 
@@ -103,6 +104,8 @@ pub struct Measures {
     pub deflection_profile: Vec<(f64, f64)>,
     /// Layer heights above the beam's mid-plane (m), matching `sigma11_layers_pa`.
     pub layer_z_m: Vec<f64>,
+    /// The load case's own measures (`loadcase`; all None for three-point bending).
+    pub case: loadcase::CaseMeasures,
 }
 
 impl Measures {
@@ -149,6 +152,7 @@ impl Measures {
             reaction_right_n: right,
             deflection_profile,
             layer_z_m,
+            case: loadcase::CaseMeasures::of(model, result),
         }
     }
 }
@@ -167,11 +171,20 @@ pub fn midspan_deflection_m(model: &Model, displacement_m: &[[f64; 3]]) -> f64 {
 /// sigma11 per layer at midspan: x-force the left part exerts across the plane through each layer's
 /// bonds, over the layer's area ny d^2 (tension positive).
 pub fn sigma11_layers(model: &Model, forces: &[BondForce]) -> Vec<f64> {
+    sigma11_layers_of(model, &model.groups.section, forces)
+}
+
+/// sigma11 per layer across the planes of `section` (as [`sigma11_layers`] at midspan).
+pub fn sigma11_layers_of(
+    model: &Model,
+    section: &[crate::model::SectionBond],
+    forces: &[BondForce],
+) -> Vec<f64> {
     let nz = model.lattice.nz;
     let d = model.lattice.spacing_m;
     let area = model.lattice.ny as f64 * d * d;
     let mut layer = vec![0.0; nz];
-    for s in &model.groups.section {
+    for s in section {
         let b = &model.bonds[s.bond];
         // The force on the left ball points right (+x) when the bond is in tension.
         let f_left_x = if s.left == b.i {

@@ -402,3 +402,59 @@ fn pull_pins(g: &Grid, nx: usize, ny: usize, nz: usize) -> Vec<(usize, usize)> {
     }
     pins
 }
+
+/// One value per measure of the load cases (measured: `measure::loadcase`; expected:
+/// `theory::loadcase`); None where the case does not define it, and then absent from
+/// result.json.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct CaseValues {
+    /// Mean downward displacement of the tip column's balls (m).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tip_deflection_m: Option<f64>,
+    /// sigma11 of the bottom and top layers across the root plane (Pa, tension positive).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub root_sigma11_bottom_pa: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub root_sigma11_top_pa: Option<f64>,
+    /// Curvature of the constant-moment span, sagging positive (1/m).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub curvature_per_m: Option<f64>,
+    /// Mean u_x of the loaded end column minus that of the held one (m).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub elongation_m: Option<f64>,
+    /// Change of mean u_x between two interior columns over their distance.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub axial_strain_m_per_m: Option<f64>,
+    /// Change of the middle column's width over its width (mean u_y of the last row minus the
+    /// first, over (ny - 1) d).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lateral_strain_m_per_m: Option<f64>,
+    /// Section rotation about +x of the measured column(s) minus the reference ones (rad).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub twist_angle_rad: Option<f64>,
+    /// Change of section rotation about x between two interior columns over their distance.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub twist_rate_rad_per_m: Option<f64>,
+    /// Moment about the beam's axis that the bonds crossing the torque plane carry (N m).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub torque_nm: Option<f64>,
+}
+
+
+impl CaseValues {
+    /// (name in result.json, value) of every measure, in the struct's order.
+    pub fn named(&self) -> [(&'static str, Option<f64>); 10] {
+        [
+            ("tip_deflection_m", self.tip_deflection_m),
+            ("root_sigma11_bottom_pa", self.root_sigma11_bottom_pa),
+            ("root_sigma11_top_pa", self.root_sigma11_top_pa),
+            ("curvature_per_m", self.curvature_per_m),
+            ("elongation_m", self.elongation_m),
+            ("axial_strain_m_per_m", self.axial_strain_m_per_m),
+            ("lateral_strain_m_per_m", self.lateral_strain_m_per_m),
+            ("twist_angle_rad", self.twist_angle_rad),
+            ("twist_rate_rad_per_m", self.twist_rate_rad_per_m),
+            ("torque_nm", self.torque_nm),
+        ]
+    }
+}

@@ -476,10 +476,16 @@ fn section_bonds(m: &Model) -> Vec<SectionBond> {
     } else {
         vec![(nx / 2 - 1, 0.5), (nx / 2, 0.5)]
     };
+    plane_bonds(m, &planes)
+}
+
+/// Bonds crossing the planes between columns (left, left + 1), each plane with its weight, with
+/// their shares of each layer (a bond between two layers half to each).
+pub fn plane_bonds(m: &Model, planes: &[(usize, f64)]) -> Vec<SectionBond> {
     let mut out = Vec::new();
     for (k, b) in m.bonds.iter().enumerate() {
         let (gi, gj) = (m.particles[b.i].grid, m.particles[b.j].grid);
-        for &(left_col, w) in &planes {
+        for &(left_col, w) in planes {
             let (left, right) = if gi[0] == left_col && gj[0] == left_col + 1 {
                 (b.i, b.j)
             } else if gj[0] == left_col && gi[0] == left_col + 1 {

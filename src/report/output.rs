@@ -5,6 +5,8 @@ use crate::error::{Error, Result};
 use crate::measure::{self, Measures};
 use crate::model::Model;
 use crate::result::{Convergence, Kinematics, OutsideRun, Provenance, Reduced, RunResult};
+use crate::model::loadcase::CaseValues;
+use crate::theory::loadcase::CaseTheory;
 use crate::theory::{relative_error, Theory};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
@@ -71,6 +73,32 @@ pub struct Errors {
     pub sigma11_top_vs_discrete: RelativeError,
 }
 
+impl Errors {
+    /// Every error not defined: the three-point theory these hold the measures to does not
+    /// apply to load case `case` (its own theory is `ResultFile::load_case`).
+    fn not_applicable(case: &str) -> Errors {
+        let n = || RelativeError::NotDefined {
+            not_defined: format!(
+                "the three-point bending theory does not apply to load case \"{case}\" \
+                 (see load_case)"
+            ),
+        };
+        Errors {
+            deflection_vs_euler_bernoulli: n(),
+            deflection_vs_timoshenko: n(),
+            deflection_vs_timoshenko_discrete: n(),
+            sigma11_bottom_vs_eq8: n(),
+            sigma11_bottom_vs_eq8_discrete: n(),
+            sigma11_top_vs_eq8_discrete: n(),
+            stiffness_eq14_vs_e_x: n(),
+            reactions_vs_load: n(),
+            deflection_vs_discrete: n(),
+            sigma11_bottom_vs_discrete: n(),
+            sigma11_top_vs_discrete: n(),
+        }
+    }
+}
+
 /// The content of result.json.
 #[derive(Debug, Clone, Serialize)]
 pub struct ResultFile {
@@ -88,8 +116,11 @@ pub struct ResultFile {
     pub sigma11_layers_pa: Vec<f64>,
     pub sigma11_bottom_pa: f64,
     pub sigma11_top_pa: f64,
-    pub eq8_pa: f64,
-    pub stiffness_eq14_pa: f64,
+    /// Eq. 8 and Eq. 14: three-point bending's; absent for the other load cases.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub eq8_pa: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stiffness_eq14_pa: Option<f64>,
     pub reaction_left_n: f64,
     pub reaction_right_n: f64,
     pub theory: Theory,
@@ -110,6 +141,99 @@ pub struct ResultFile {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub provenance: Option<Provenance>,
     pub deflection_profile: Vec<(f64, f64)>,
+    /// A load case other than three-point bending: its measures, theory and errors.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub load_case: Option<CaseResult>,
+}
+
+/// A load case's part of result.json (docs/LOAD_CASES.md).
+#[derive(Debug, Clone, Serialize)]
+pub struct CaseResult {
+    pub case: &'static str,
+    /// The case's own measures (only those it defines).
+    pub measured: CaseValues,
+    pub theory: CaseTheory,
+    /// (measured - theory) / theory of each measure both define.
+    pub relative_error: CaseValues,
+    /// Midspan deflection and sigma11 against the case's theory, where it has one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub deflection_vs_theory: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sigma11_bottom_vs_theory: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sigma11_top_vs_theory: Option<f64>,
+}
+
+impl CaseResult {
+    pub fn new(measures: &Measures, theory: CaseTheory) -> CaseResult {
+        let rel = |m: Option<f64>, t: Option<f64>| match (m, t) {
+            (Some(m), Some(t)) if t != 0.0 => Some((m - t) / t),
+            _ => None,
+        };
+        let (m, e) = (&measures.case, &theory.expected);
+        CaseResult {
+            case: theory.case,
+            measured: *m,
+            relative_error: CaseValues {
+                tip_deflection_m: rel(m.tip_deflection_m, e.tip_deflection_m),
+                root_sigma11_bottom_pa: rel(m.root_sigma11_bottom_pa, e.root_sigma11_bottom_pa),
+                root_sigma11_top_pa: rel(m.root_sigma11_top_pa, e.root_sigma11_top_pa),
+                curvature_per_m: rel(m.curvature_per_m, e.curvature_per_m),
+                elongation_m: rel(m.elongation_m, e.elongation_m),
+                axial_strain_m_per_m: rel(m.axial_strain_m_per_m, e.axial_strain_m_per_m),
+                lateral_strain_m_per_m: rel(m.lateral_strain_m_per_m, e.lateral_strain_m_per_m),
+                twist_angle_rad: rel(m.twist_angle_rad, e.twist_angle_rad),
+                twist_rate_rad_per_m: rel(m.twist_rate_rad_per_m, e.twist_rate_rad_per_m),
+                torque_nm: rel(m.torque_nm, e.torque_nm),
+            },
+            deflection_vs_theory: rel(Some(measures.deflection_m), theory.deflection_m),
+            sigma11_bottom_vs_theory: rel(Some(measures.sigma11_bottom_pa), theory.sigma11_bottom_pa),
+            sigma11_top_vs_theory: rel(Some(measures.sigma11_top_pa), theory.sigma11_top_pa),
+            theory,
+        }
+    }
+
+    /// The case's lines of the terminal summary.
+    pub fn summary(&self) -> String {
+        let mut s = format!("  load case {}:\n", self.case);
+        let pct = |x: Option<f64>| match x {
+            Some(v) => format!("{:+.4} %", 100.0 * v),
+            None => "no theory".into(),
+        };
+        let e = self.theory.expected.named();
+        let r = self.relative_error.named();
+        for (k, (name, v)) in self.measured.named().into_iter().enumerate() {
+            if let Some(v) = v {
+                s += &format!(
+                    "    {name:<24} {v:.6e}   vs theory {}: {}\n",
+                    e[k].1.map(|t| format!("{t:.6e}")).unwrap_or("-".into()),
+                    pct(r[k].1)
+                );
+            }
+        }
+        for (name, t, r) in [
+            ("midspan deflection_m", self.theory.deflection_m, self.deflection_vs_theory),
+            ("midspan sigma11_bottom_pa", self.theory.sigma11_bottom_pa, self.sigma11_bottom_vs_theory),
+            ("midspan sigma11_top_pa", self.theory.sigma11_top_pa, self.sigma11_top_vs_theory),
+        ] {
+            if let Some(t) = t {
+                s += &format!("    {name:<24} vs theory {t:.6e}: {}\n", pct(r));
+            }
+        }
+        let t = &self.theory;
+        for (name, v) in [
+            ("EI_d (N m^2)", t.bending_stiffness_nm2),
+            ("GA_d (N)", t.shear_stiffness_n),
+            ("EA_d (N)", t.axial_stiffness_n),
+            ("GJ_d (N m^2)", t.torsional_stiffness_nm2),
+            ("GJ homogenised (N m^2)", t.homogenised_torsional_stiffness_nm2),
+        ] {
+            if let Some(v) = v {
+                s += &format!("    {name} {v:.6e}\n");
+            }
+        }
+        s
+    }
 }
 
 impl ResultFile {
@@ -120,6 +244,7 @@ impl ResultFile {
         extra_timings: &[(String, f64)],
     ) -> Self {
         let theory = Theory::of(model);
+        let three_point = model.load_case.is_three_point();
         let one_layer = if theory.layers <= 1 {
             "the beam has one layer (lattice.nz = 1): no top and bottom layers, and the lattice \
              carries no layer forces for Eq. 8 x n/(n+1) to compare with"
@@ -184,6 +309,11 @@ impl ResultFile {
                 one_layer,
             ),
         };
+        let errors = if three_point {
+            errors
+        } else {
+            Errors::not_applicable(model.load_case.name())
+        };
         let mut timings = serde_json::Map::new();
         let mut wall = 0.0;
         for (phase, t) in extra_timings.iter().chain(&result.timings_s) {
@@ -206,8 +336,8 @@ impl ResultFile {
             sigma11_layers_pa: measures.sigma11_layers_pa.clone(),
             sigma11_bottom_pa: measures.sigma11_bottom_pa,
             sigma11_top_pa: measures.sigma11_top_pa,
-            eq8_pa: theory.eq8_pa,
-            stiffness_eq14_pa: measures.stiffness_eq14_pa,
+            eq8_pa: three_point.then_some(theory.eq8_pa),
+            stiffness_eq14_pa: three_point.then_some(measures.stiffness_eq14_pa),
             reaction_left_n: measures.reaction_left_n,
             reaction_right_n: measures.reaction_right_n,
             theory,
@@ -224,23 +354,16 @@ impl ResultFile {
             outside: result.outside.clone(),
             provenance: result.provenance.clone(),
             deflection_profile: measures.deflection_profile.clone(),
+            load_case: CaseTheory::of(model).map(|t| CaseResult::new(measures, t)),
         }
     }
 
-    /// A few lines for the terminal.
-    pub fn summary(&self) -> String {
+    /// The three-point bending lines of the summary: each measure against its theory.
+    fn three_point_summary(&self) -> String {
         let t = &self.theory;
         let e = &self.errors;
         let pct = |x: &RelativeError| x.percent();
         let mut s = String::new();
-        s += &format!(
-            "{} | engine {} | model {} ({:?})\n",
-            self.scene, self.engine, self.model, self.kinematics
-        );
-        s += &format!(
-            "  balls {} | bonds {} | DOFs {} ({} free) | load {:.6} N\n",
-            self.particles, self.bonds, self.dofs, self.free_dofs, self.load_n
-        );
         s += &format!(
             "  midspan deflection   {:.6e} m   vs Timoshenko (discrete I + bond bending) {:.6e} m: {}   (EB {:.6e}: {}, Timoshenko {:.6e}: {})\n",
             self.deflection_m,
@@ -283,7 +406,7 @@ impl ResultFile {
         }
         s += &format!(
             "  S (Eq. 14)           {:.6e} Pa  vs homogenised E_x {:.6e} Pa: {}   (G = {:.6e} Pa)\n",
-            self.stiffness_eq14_pa,
+            self.stiffness_eq14_pa.unwrap_or(f64::NAN),
             t.e_x_pa,
             pct(&e.stiffness_eq14_vs_e_x),
             t.g_pa
@@ -294,6 +417,33 @@ impl ResultFile {
             self.reaction_right_n,
             pct(&e.reactions_vs_load)
         );
+        s
+    }
+
+    /// A few lines for the terminal.
+    pub fn summary(&self) -> String {
+        let mut s = String::new();
+        s += &format!(
+            "{} | engine {} | model {} ({:?})\n",
+            self.scene, self.engine, self.model, self.kinematics
+        );
+        s += &format!(
+            "  balls {} | bonds {} | DOFs {} ({} free) | load {:.6} N\n",
+            self.particles, self.bonds, self.dofs, self.free_dofs, self.load_n
+        );
+        if let Some(case) = &self.load_case {
+            s += &format!(
+                "  midspan deflection   {:.6e} m   sigma11 bottom layer {:.6e} Pa   top layer {:.6e} Pa\n",
+                self.deflection_m, self.sigma11_bottom_pa, self.sigma11_top_pa
+            );
+            s += &case.summary();
+            s += &format!(
+                "  reactions {:.6e} (ix = 0) + {:.6e} (ix = nx - 1) N along z\n",
+                self.reaction_left_n, self.reaction_right_n
+            );
+        } else {
+            s += &self.three_point_summary();
+        }
         if let Some(red) = &self.reduction {
             if red.planes.is_empty() {
                 s += "  full model solved\n";

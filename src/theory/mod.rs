@@ -4,6 +4,8 @@
 //! All use the modelled dimensions: span l between the support columns, b = ny d, h = nz d.
 
 pub mod discrete;
+pub mod loadcase;
+pub mod periodic;
 
 use crate::model::Model;
 use serde::{Deserialize, Serialize};
@@ -160,6 +162,23 @@ pub fn bond_bending_rigidity_nm2(model: &Model) -> f64 {
             let b = &model.bonds[s.bond];
             let weight: f64 = s.shares.iter().map(|(_, w)| w).sum();
             weight * b.stiffness.kb_nm_per_rad * b.rest_length_m
+        })
+        .sum()
+}
+
+/// Twisting rigidity of the bonds' twisting springs at the midspan section: each axis bond
+/// across it turns by phi d about its axis under a twist rate phi and carries KT phi d, so the
+/// section's torque gains phi * sum(KT d) (N m^2).
+pub fn twisting_rigidity_nm2(model: &Model) -> f64 {
+    model
+        .groups
+        .section
+        .iter()
+        .filter(|s| model.bonds[s.bond].kind == crate::model::lattice::BondKind::Axis)
+        .map(|s| {
+            let b = &model.bonds[s.bond];
+            let weight: f64 = s.shares.iter().map(|(_, w)| w).sum();
+            weight * b.stiffness.kt_nm_per_rad * b.rest_length_m
         })
         .sum()
 }
