@@ -312,7 +312,8 @@ impl Scene {
         };
         let torsion = raw_case.case.as_deref() == Some("torsion");
         let mut load = validate_load(&c, raw_load, torsion)?;
-        load.case = crate::model::loadcase::parse(file, raw_case, &lattice, load.history.is_some())?;
+        load.case =
+            crate::model::loadcase::parse(file, raw_case, &lattice, load.history.is_some())?;
         let strength = match raw.strength {
             Some(s) => Some(validate_strength(&c, s, &bond)?),
             None => None,

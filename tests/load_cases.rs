@@ -82,7 +82,13 @@ fn axial_pull_parallel_bond_is_exact() {
     // No Poisson coupling: every x-chain carries P / (ny nz) through nx - 1 springs KN in
     // series, so the elongation is P (nx - 1) / (ny nz KN) exactly, and nothing contracts.
     let (nx, ny, nz) = (21, 3, 4);
-    let m = model(PARALLEL, nx, ny, nz, "case=\"axial-pull\"\ntotal_force_n=0.1");
+    let m = model(
+        PARALLEL,
+        nx,
+        ny,
+        nz,
+        "case=\"axial-pull\"\ntotal_force_n=0.1",
+    );
     let kn = m
         .bonds
         .iter()
@@ -92,37 +98,84 @@ fn axial_pull_parallel_bond_is_exact() {
         .kn_n_per_m;
     let hand = 0.1 * (nx - 1) as f64 / ((ny * nz) as f64 * kn);
     let (_, meas, t) = solve(&m);
-    check("parallel pull: elongation vs chains in series", meas.case.elongation_m, Some(hand), 1e-9);
-    check("parallel pull: elongation vs P L / EA_d", meas.case.elongation_m, t.expected.elongation_m, 1e-9);
-    check("parallel pull: strain vs P / EA_d", meas.case.axial_strain_m_per_m, t.expected.axial_strain_m_per_m, 1e-9);
+    check(
+        "parallel pull: elongation vs chains in series",
+        meas.case.elongation_m,
+        Some(hand),
+        1e-9,
+    );
+    check(
+        "parallel pull: elongation vs P L / EA_d",
+        meas.case.elongation_m,
+        t.expected.elongation_m,
+        1e-9,
+    );
+    check(
+        "parallel pull: strain vs P / EA_d",
+        meas.case.axial_strain_m_per_m,
+        t.expected.axial_strain_m_per_m,
+        1e-9,
+    );
     let lat = meas.case.lateral_strain_m_per_m.unwrap();
-    assert!(lat.abs() < 1e-9 * meas.case.axial_strain_m_per_m.unwrap(), "{lat:e}");
+    assert!(
+        lat.abs() < 1e-9 * meas.case.axial_strain_m_per_m.unwrap(),
+        "{lat:e}"
+    );
     // EA_d of the periodic column against the section's KN count (independent of the solve).
     let ea = (ny * nz) as f64 * kn * 0.0005;
-    check("parallel EA_d vs ny nz KN d", t.axial_stiffness_n, Some(ea), 1e-12);
+    check(
+        "parallel EA_d vs ny nz KN d",
+        t.axial_stiffness_n,
+        Some(ea),
+        1e-12,
+    );
 }
 
 #[test]
 fn axial_pull_central_against_the_periodic_column() {
     let (nx, ny, nz) = (41, 4, 4);
-    let m = model(CENTRAL, nx, ny, nz, "case=\"axial-pull\"\ntotal_force_n=0.1");
+    let m = model(
+        CENTRAL,
+        nx,
+        ny,
+        nz,
+        "case=\"axial-pull\"\ntotal_force_n=0.1",
+    );
     let (_, meas, t) = solve(&m);
     let d = m.lattice.spacing_m;
     // Interior: the end zones have decayed at a quarter length (column 10 of 41).
     let quarter = saint_venant_decay(10.0 * d, &m);
-    check("central pull: interior strain vs P / EA_d", meas.case.axial_strain_m_per_m, t.expected.axial_strain_m_per_m, quarter);
-    check("central pull: lateral strain vs periodic column", meas.case.lateral_strain_m_per_m, t.expected.lateral_strain_m_per_m, saint_venant_decay(20.0 * d, &m));
+    check(
+        "central pull: interior strain vs P / EA_d",
+        meas.case.axial_strain_m_per_m,
+        t.expected.axial_strain_m_per_m,
+        quarter,
+    );
+    check(
+        "central pull: lateral strain vs periodic column",
+        meas.case.lateral_strain_m_per_m,
+        t.expected.lateral_strain_m_per_m,
+        saint_venant_decay(20.0 * d, &m),
+    );
     // The elongation includes the two end zones, about a width b each, where the uniform load
     // per ball is not the periodic column's force distribution: the surface balls carry
     // 1 - EA_d / (E b h) less in the periodic state. Bound: that share times 2 b / L.
     let e_bulk = m.homogenised.e_x_pa * m.beam.width_m * m.beam.height_m;
     let share = 1.0 - t.axial_stiffness_n.unwrap() / e_bulk;
     let end = share * 2.0 * (ny as f64) / (nx as f64 - 1.0);
-    check("central pull: elongation vs P L / EA_d", meas.case.elongation_m, t.expected.elongation_m, end);
+    check(
+        "central pull: elongation vs P L / EA_d",
+        meas.case.elongation_m,
+        t.expected.elongation_m,
+        end,
+    );
     // The bulk lattice with k_diag = k_axis has Poisson ratio 1/4 and E = 2.5 k / d; a small
     // section's surface balls miss diagonals, so EA_d < E b h and the ratio differs.
-    println!("central EA_d {:.6e} vs bulk E b h {e_bulk:.6e}; nu_d {:.4}", t.axial_stiffness_n.unwrap(),
-        -t.expected.lateral_strain_m_per_m.unwrap() / t.expected.axial_strain_m_per_m.unwrap());
+    println!(
+        "central EA_d {:.6e} vs bulk E b h {e_bulk:.6e}; nu_d {:.4}",
+        t.axial_stiffness_n.unwrap(),
+        -t.expected.lateral_strain_m_per_m.unwrap() / t.expected.axial_strain_m_per_m.unwrap()
+    );
     assert!(t.axial_stiffness_n.unwrap() < e_bulk);
 }
 
@@ -133,7 +186,11 @@ fn periodic_column_tends_to_the_bulk_central_lattice() {
     let m = model(CENTRAL, 4, 24, 24, "total_force_n=0.1");
     let c = periodic_column(&m, Imposed::Axial);
     let e_bulk = m.homogenised.e_x_pa * m.beam.width_m * m.beam.height_m;
-    println!("24 x 24 central: EA_d / E b h = {:.5}, lateral/axial = {:.5}", c.stiffness / e_bulk, c.lateral_per_axial);
+    println!(
+        "24 x 24 central: EA_d / E b h = {:.5}, lateral/axial = {:.5}",
+        c.stiffness / e_bulk,
+        c.lateral_per_axial
+    );
     assert!((c.stiffness / e_bulk - 1.0).abs() < 0.1);
     assert!((c.lateral_per_axial + 0.25).abs() < 0.02);
 }
@@ -146,15 +203,34 @@ fn torsion_against_discrete_saint_venant() {
         let (_, meas, t) = solve(&m);
         let d = m.lattice.spacing_m;
         // Equilibrium of the part beyond the mid-length plane: exact.
-        check(&format!("{name} torsion: torque through mid-length vs applied"), meas.case.torque_nm, Some(1e-4), 1e-9);
+        check(
+            &format!("{name} torsion: torque through mid-length vs applied"),
+            meas.case.torque_nm,
+            Some(1e-4),
+            1e-9,
+        );
         let quarter = saint_venant_decay(10.0 * d, &m);
-        check(&format!("{name} torsion: interior twist rate vs T / GJ_d"), meas.case.twist_rate_rad_per_m, t.expected.twist_rate_rad_per_m, quarter);
+        check(
+            &format!("{name} torsion: interior twist rate vs T / GJ_d"),
+            meas.case.twist_rate_rad_per_m,
+            t.expected.twist_rate_rad_per_m,
+            quarter,
+        );
         // The clamped root holds the warping and the couple enters as forces proportional to
         // the radius, not as the Saint-Venant shear flow: two end zones of about a width b
         // each, over which the twist rate differs from T / GJ_d by less than itself: b / L.
         let end = ny as f64 / (nx as f64 - 1.0);
-        check(&format!("{name} torsion: tip twist vs T L / GJ_d"), meas.case.twist_angle_rad, t.expected.twist_angle_rad, end);
-        println!("{name} GJ_d {:.6e} homogenised {:.6e}", t.torsional_stiffness_nm2.unwrap(), t.homogenised_torsional_stiffness_nm2.unwrap());
+        check(
+            &format!("{name} torsion: tip twist vs T L / GJ_d"),
+            meas.case.twist_angle_rad,
+            t.expected.twist_angle_rad,
+            end,
+        );
+        println!(
+            "{name} GJ_d {:.6e} homogenised {:.6e}",
+            t.torsional_stiffness_nm2.unwrap(),
+            t.homogenised_torsional_stiffness_nm2.unwrap()
+        );
     }
 }
 
@@ -172,8 +248,18 @@ fn torsion_on_newton_and_explicit() {
         let r = engine::run(e.as_ref(), &m, &opts).unwrap();
         assert!(r.convergence.converged, "{name}");
         let meas = Measures::of(&m, &r);
-        check(&format!("{name} torsion: twist rate vs T / GJ_d"), meas.case.twist_rate_rad_per_m, t.expected.twist_rate_rad_per_m, tol);
-        check(&format!("{name} torsion: torque vs applied"), meas.case.torque_nm, Some(1e-5), 1e-5);
+        check(
+            &format!("{name} torsion: twist rate vs T / GJ_d"),
+            meas.case.twist_rate_rad_per_m,
+            t.expected.twist_rate_rad_per_m,
+            tol,
+        );
+        check(
+            &format!("{name} torsion: torque vs applied"),
+            meas.case.torque_nm,
+            Some(1e-5),
+            1e-5,
+        );
     }
 }
 
@@ -187,11 +273,27 @@ fn cantilever_against_beam_theory() {
         // holds the root section's contraction and warping over about a width: a plate strip's
         // stiffening of order (b / L)^2 (BEAM_THEORY.md, "Range").
         let l = m.beam.span_m;
-        let shear = 1e-2 * l / (t.shear_stiffness_n.unwrap() * t.expected.tip_deflection_m.unwrap());
+        let shear =
+            1e-2 * l / (t.shear_stiffness_n.unwrap() * t.expected.tip_deflection_m.unwrap());
         let tol = shear + (m.beam.width_m / l).powi(2);
-        check(&format!("{name} cantilever: tip deflection vs PL^3/3EI + PL/GA"), meas.case.tip_deflection_m, t.expected.tip_deflection_m, tol);
-        check(&format!("{name} cantilever: root sigma11 top"), meas.case.root_sigma11_top_pa, t.expected.root_sigma11_top_pa, tol);
-        check(&format!("{name} cantilever: root sigma11 bottom"), meas.case.root_sigma11_bottom_pa, t.expected.root_sigma11_bottom_pa, tol);
+        check(
+            &format!("{name} cantilever: tip deflection vs PL^3/3EI + PL/GA"),
+            meas.case.tip_deflection_m,
+            t.expected.tip_deflection_m,
+            tol,
+        );
+        check(
+            &format!("{name} cantilever: root sigma11 top"),
+            meas.case.root_sigma11_top_pa,
+            t.expected.root_sigma11_top_pa,
+            tol,
+        );
+        check(
+            &format!("{name} cantilever: root sigma11 bottom"),
+            meas.case.root_sigma11_bottom_pa,
+            t.expected.root_sigma11_bottom_pa,
+            tol,
+        );
     }
 }
 
@@ -203,18 +305,44 @@ fn four_point_against_beam_theory() {
         let (_, meas, t) = solve(&m);
         let d = m.lattice.spacing_m;
         assert_eq!(m.case_groups.curvature_columns, Some([18, 24]));
-        check(&format!("{name} four-point: curvature vs M / EI_d"), meas.case.curvature_per_m, t.expected.curvature_per_m, saint_venant_decay(4.0 * d, &m));
+        check(
+            &format!("{name} four-point: curvature vs M / EI_d"),
+            meas.case.curvature_per_m,
+            t.expected.curvature_per_m,
+            saint_venant_decay(4.0 * d, &m),
+        );
         let mid = saint_venant_decay(7.0 * d, &m);
-        check(&format!("{name} four-point: midspan sigma11 bottom"), Some(meas.sigma11_bottom_pa), t.sigma11_bottom_pa, mid);
-        check(&format!("{name} four-point: midspan sigma11 top"), Some(meas.sigma11_top_pa), t.sigma11_top_pa, mid);
-        check(&format!("{name} four-point: midspan deflection"), Some(meas.deflection_m), t.deflection_m, DEFLECTION_BOUND);
+        check(
+            &format!("{name} four-point: midspan sigma11 bottom"),
+            Some(meas.sigma11_bottom_pa),
+            t.sigma11_bottom_pa,
+            mid,
+        );
+        check(
+            &format!("{name} four-point: midspan sigma11 top"),
+            Some(meas.sigma11_top_pa),
+            t.sigma11_top_pa,
+            mid,
+        );
+        check(
+            &format!("{name} four-point: midspan deflection"),
+            Some(meas.deflection_m),
+            t.deflection_m,
+            DEFLECTION_BOUND,
+        );
     }
 }
 
 #[test]
 fn eccentric_against_torsion_and_bending() {
     for (bond, name) in [(PARALLEL, "parallel"), (CENTRAL, "central")] {
-        let m = model(bond, 41, 5, 4, "case=\"eccentric\"\noffset_m=0.001\ntotal_force_n=1e-2");
+        let m = model(
+            bond,
+            41,
+            5,
+            4,
+            "case=\"eccentric\"\noffset_m=0.001\ntotal_force_n=1e-2",
+        );
         let (_, meas, t) = solve(&m);
         // The end sections are held against twist only by their bottom row's supports (they
         // rack) and the load is a point, not a shear flow: an end zone of about a width b at the
@@ -222,8 +350,18 @@ fn eccentric_against_torsion_and_bending() {
         // by at most a quarter of itself: 2 b / 4 over the half span (an estimate, not a
         // derived bound; measured 0.4 % parallel, 2.9 % central on 41 x 5 x 4).
         let tol = 0.5 * m.beam.width_m / (0.5 * m.beam.span_m);
-        check(&format!("{name} eccentric: midspan twist vs (T/2) a / GJ_d"), meas.case.twist_angle_rad, t.expected.twist_angle_rad, tol);
-        check(&format!("{name} eccentric: midspan deflection vs discrete beam"), Some(meas.deflection_m), t.deflection_m, DEFLECTION_BOUND);
+        check(
+            &format!("{name} eccentric: midspan twist vs (T/2) a / GJ_d"),
+            meas.case.twist_angle_rad,
+            t.expected.twist_angle_rad,
+            tol,
+        );
+        check(
+            &format!("{name} eccentric: midspan deflection vs discrete beam"),
+            Some(meas.deflection_m),
+            t.deflection_m,
+            DEFLECTION_BOUND,
+        );
     }
 }
 
@@ -266,14 +404,26 @@ fn reductions_only_where_exact() {
 fn scene_keys_are_checked() {
     let bad = [
         ("case=\"shear\"\ntotal_force_n=0.1", "load.case"),
-        ("case=\"eccentric\"\noffset_m=0.0003\ntotal_force_n=0.1", "load.offset_m"),
+        (
+            "case=\"eccentric\"\noffset_m=0.0003\ntotal_force_n=0.1",
+            "load.offset_m",
+        ),
         ("case=\"eccentric\"\ntotal_force_n=0.1", "load.offset_m"),
         ("offset_m=0.0005\ntotal_force_n=0.1", "load.offset_m"),
-        ("case=\"four-point\"\nload_spacing_m=0.00125\ntotal_force_n=0.1", "load.load_spacing_m"),
-        ("case=\"torsion\"\ntotal_force_n=0.1\ntorque_nm=1e-4", "load.total_force_n"),
+        (
+            "case=\"four-point\"\nload_spacing_m=0.00125\ntotal_force_n=0.1",
+            "load.load_spacing_m",
+        ),
+        (
+            "case=\"torsion\"\ntotal_force_n=0.1\ntorque_nm=1e-4",
+            "load.total_force_n",
+        ),
         ("case=\"torsion\"", "load.torque_nm"),
         ("case=\"torsion\"\ntorque_nm=0.0", "load.torque_nm"),
-        ("case=\"cantilever\"\ntorque_nm=1e-4\ntotal_force_n=0.1", "load.torque_nm"),
+        (
+            "case=\"cantilever\"\ntorque_nm=1e-4\ntotal_force_n=0.1",
+            "load.torque_nm",
+        ),
     ];
     for (load, field) in bad {
         let text = format!(
@@ -284,9 +434,19 @@ fn scene_keys_are_checked() {
         assert!(e.contains(field), "{load}: {e}");
     }
     // A four-point spacing of k d with nx - 1 - k even is accepted and puts the loads there.
-    let m = model(PARALLEL, 21, 3, 3, "case=\"four-point\"\nload_spacing_m=0.004\ntotal_force_n=0.1");
-    let cols: std::collections::BTreeSet<usize> =
-        m.groups.load.iter().map(|&p| m.particles[p].grid[0]).collect();
+    let m = model(
+        PARALLEL,
+        21,
+        3,
+        3,
+        "case=\"four-point\"\nload_spacing_m=0.004\ntotal_force_n=0.1",
+    );
+    let cols: std::collections::BTreeSet<usize> = m
+        .groups
+        .load
+        .iter()
+        .map(|&p| m.particles[p].grid[0])
+        .collect();
     assert_eq!(cols.into_iter().collect::<Vec<_>>(), vec![6, 14]);
 }
 

@@ -33,12 +33,13 @@ impl CaseValues {
             (layers[0], layers[layers.len() - 1])
         });
         let mean_twist = |cols: &[usize]| -> f64 {
-            cols.iter().map(|&c| section_rotation_x(model, u, c)).sum::<f64>() / cols.len() as f64
+            cols.iter()
+                .map(|&c| section_rotation_x(model, u, c))
+                .sum::<f64>()
+                / cols.len() as f64
         };
         CaseValues {
-            tip_deflection_m: g
-                .tip_column
-                .map(|c| -column_mean(model, u, c, 2, |_| true)),
+            tip_deflection_m: g.tip_column.map(|c| -column_mean(model, u, c, 2, |_| true)),
             root_sigma11_bottom_pa: root.map(|r| r.0),
             root_sigma11_top_pa: root.map(|r| r.1),
             curvature_per_m: g.curvature_columns.and_then(|c| {
@@ -50,7 +51,8 @@ impl CaseValues {
                 column_mean(model, u, c[1], 0, |_| true) - column_mean(model, u, c[0], 0, |_| true)
             }),
             axial_strain_m_per_m: g.strain_columns.map(|c| {
-                (column_mean(model, u, c[1], 0, |_| true) - column_mean(model, u, c[0], 0, |_| true))
+                (column_mean(model, u, c[1], 0, |_| true)
+                    - column_mean(model, u, c[0], 0, |_| true))
                     / gap(c)
             }),
             lateral_strain_m_per_m: g.lateral_column.map(|c| {

@@ -108,11 +108,17 @@ pub fn parse(file: &str, raw: RawCase, lattice: &LatticeSpec, history: bool) -> 
         }
         "torsion" => {
             need(nx >= 5, "lattice.nx", "nx >= 5 (two interior columns)")?;
-            need(ny >= 2 && nz >= 2, "lattice.ny", "a section of ny >= 2 by nz >= 2 balls")?;
+            need(
+                ny >= 2 && nz >= 2,
+                "lattice.ny",
+                "a section of ny >= 2 by nz >= 2 balls",
+            )?;
             let t = raw.torque_nm.ok_or_else(|| {
                 err(
                     "load.torque_nm",
-                    format!("case = \"torsion\" needs it (accepted: 0 < |N m| <= {MAX_TORQUE_NM:e})"),
+                    format!(
+                        "case = \"torsion\" needs it (accepted: 0 < |N m| <= {MAX_TORQUE_NM:e})"
+                    ),
                 )
             })?;
             if !(t.is_finite() && t != 0.0 && t.abs() <= MAX_TORQUE_NM) {
@@ -124,7 +130,11 @@ pub fn parse(file: &str, raw: RawCase, lattice: &LatticeSpec, history: bool) -> 
             LoadCase::Torsion { torque_nm: t }
         }
         _ => {
-            need(ny >= 2, "lattice.ny", "ny >= 2 (a width to be off the middle of)")?;
+            need(
+                ny >= 2,
+                "lattice.ny",
+                "ny >= 2 (a width to be off the middle of)",
+            )?;
             let offsets: Vec<f64> = (0..ny).map(|iy| row_offset_m(iy, ny, d)).collect();
             let e = raw.offset_m.ok_or_else(|| {
                 err(
@@ -439,7 +449,6 @@ pub struct CaseValues {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub torque_nm: Option<f64>,
 }
-
 
 impl CaseValues {
     /// (name in result.json, value) of every measure, in the struct's order.

@@ -23,12 +23,12 @@ pub mod stiffness;
 pub mod symmetry;
 
 use self::lattice::{BondKind, Grid};
+use self::loadcase::CaseGroups;
 use self::stiffness::{BondStiffness, Homogenised};
 use crate::error::{Error, Result};
 use crate::model::spec::{
     BondSpec, LatticeSpec, LoadCase, LoadControl, LoadHistory, Scene, Strength,
 };
-use self::loadcase::CaseGroups;
 use serde::Serialize;
 use std::f64::consts::PI;
 

@@ -3,9 +3,9 @@
 
 use crate::error::{Error, Result};
 use crate::measure::{self, Measures};
+use crate::model::loadcase::CaseValues;
 use crate::model::Model;
 use crate::result::{Convergence, Kinematics, OutsideRun, Provenance, Reduced, RunResult};
-use crate::model::loadcase::CaseValues;
 use crate::theory::loadcase::CaseTheory;
 use crate::theory::{relative_error, Theory};
 use serde::{Deserialize, Serialize};
@@ -187,7 +187,10 @@ impl CaseResult {
                 torque_nm: rel(m.torque_nm, e.torque_nm),
             },
             deflection_vs_theory: rel(Some(measures.deflection_m), theory.deflection_m),
-            sigma11_bottom_vs_theory: rel(Some(measures.sigma11_bottom_pa), theory.sigma11_bottom_pa),
+            sigma11_bottom_vs_theory: rel(
+                Some(measures.sigma11_bottom_pa),
+                theory.sigma11_bottom_pa,
+            ),
             sigma11_top_vs_theory: rel(Some(measures.sigma11_top_pa), theory.sigma11_top_pa),
             theory,
         }
@@ -212,9 +215,21 @@ impl CaseResult {
             }
         }
         for (name, t, r) in [
-            ("midspan deflection_m", self.theory.deflection_m, self.deflection_vs_theory),
-            ("midspan sigma11_bottom_pa", self.theory.sigma11_bottom_pa, self.sigma11_bottom_vs_theory),
-            ("midspan sigma11_top_pa", self.theory.sigma11_top_pa, self.sigma11_top_vs_theory),
+            (
+                "midspan deflection_m",
+                self.theory.deflection_m,
+                self.deflection_vs_theory,
+            ),
+            (
+                "midspan sigma11_bottom_pa",
+                self.theory.sigma11_bottom_pa,
+                self.sigma11_bottom_vs_theory,
+            ),
+            (
+                "midspan sigma11_top_pa",
+                self.theory.sigma11_top_pa,
+                self.sigma11_top_vs_theory,
+            ),
         ] {
             if let Some(t) = t {
                 s += &format!("    {name:<24} vs theory {t:.6e}: {}\n", pct(r));
@@ -226,7 +241,10 @@ impl CaseResult {
             ("GA_d (N)", t.shear_stiffness_n),
             ("EA_d (N)", t.axial_stiffness_n),
             ("GJ_d (N m^2)", t.torsional_stiffness_nm2),
-            ("GJ homogenised (N m^2)", t.homogenised_torsional_stiffness_nm2),
+            (
+                "GJ homogenised (N m^2)",
+                t.homogenised_torsional_stiffness_nm2,
+            ),
         ] {
             if let Some(v) = v {
                 s += &format!("    {name} {v:.6e}\n");
