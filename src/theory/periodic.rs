@@ -39,6 +39,14 @@ pub struct PeriodicColumn {
     pub lateral_per_axial: f64,
 }
 
+/// One bond of the column: its stiffness matrix, the unknown of each local DOF, the imposed field
+/// on its local DOFs.
+struct Cell {
+    km: [[f64; 12]; 12],
+    idx: Vec<usize>,
+    imp: [f64; 12],
+}
+
 /// The periodic column of `model` under `imposed`: the column left of midspan and its bonds to
 /// the next one (needs nx >= 2).
 pub fn periodic_column(model: &Model, imposed: Imposed) -> PeriodicColumn {
@@ -64,8 +72,7 @@ pub fn periodic_column(model: &Model, imposed: Imposed) -> PeriodicColumn {
     };
     let mut k = DMatrix::<f64>::zeros(n, n);
     let mut rhs = DVector::<f64>::zeros(n);
-    // Per counted bond: its matrix, the global index of each local DOF, the imposed local vector.
-    let mut cells: Vec<([[f64; 12]; 12], Vec<usize>, [f64; 12])> = Vec::new();
+    let mut cells: Vec<Cell> = Vec::new();
     for b in &model.bonds {
         let (Some((si, ni)), Some((sj, nj))) = (slot(b.i), slot(b.j)) else {
             continue;
@@ -91,7 +98,7 @@ pub fn periodic_column(model: &Model, imposed: Imposed) -> PeriodicColumn {
                 k[(idx[r], idx[q])] += km[r][q];
             }
         }
-        cells.push((km, idx, imp));
+        cells.push(Cell { km, idx, imp });
     }
     let big = (0..n).map(|i| k[(i, i)]).fold(0.0f64, f64::max);
     for i in 0..n {
@@ -102,7 +109,7 @@ pub fn periodic_column(model: &Model, imposed: Imposed) -> PeriodicColumn {
         None => DVector::zeros(n),
     };
     let mut w = 0.0;
-    for (km, idx, imp) in &cells {
+    for Cell { km, idx, imp } in &cells {
         let m = idx.len();
         let q: Vec<f64> = (0..m).map(|r| v[idx[r]] + imp[r]).collect();
         for r in 0..m {
