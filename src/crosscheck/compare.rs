@@ -133,8 +133,13 @@ pub fn engine_rows(case: &Case, a: &RunRecord, b: &RunRecord, hold: &Hold) -> Ve
     let small_strain_at_full_load = case.regime == Regime::Full
         && (a.kinematics != Some(Kinematics::GeometricallyExact)
             || b.kinematics != Some(Kinematics::GeometricallyExact));
-    for m in MEASURES {
+    // Three-point bending's measures, then the load case's; a measure neither run has (one the
+    // case does not define) is no row.
+    for m in MEASURES.into_iter().chain(Measure::CASE) {
         let (va, vb) = (a.measure(m), b.measure(m));
+        if va.is_none() && vb.is_none() {
+            continue;
+        }
         let rel = match (va, vb) {
             (Some(x), Some(y)) if y != 0.0 => Some((x - y) / y),
             _ => None,
@@ -204,11 +209,12 @@ fn path_part(total: Option<&RunRecord>, quasi: Option<&RunRecord>) -> Result<f64
             .and_then(|r| r.measure(m))
     };
     let mut part: Option<f64> = None;
-    for m in [
+    let shown = [
         Measure::Deflection,
         Measure::Sigma11Bottom,
         Measure::Sigma11Top,
-    ] {
+    ];
+    for m in shown.into_iter().chain(Measure::CASE) {
         match (value(total, m), value(quasi, m)) {
             (Some(t), Some(q)) if q != 0.0 => {
                 part = Some(part.unwrap_or(0.0).max(((t - q) / q).abs()));
@@ -225,7 +231,9 @@ fn path_part(total: Option<&RunRecord>, quasi: Option<&RunRecord>) -> Result<f64
 
 /// Rows holding one engine's measures against the closed forms.
 pub fn theory_rows(case: &Case, r: &RunRecord, theory: &Theory) -> Vec<Row> {
-    if r.status != RunStatus::Ran {
+    // Three-point bending's closed forms: a run of another load case has no midspan measures
+    // they hold, or (four-point, eccentric) not under their load.
+    if r.status != RunStatus::Ran || r.stiffness_eq14_pa.is_none() {
         return Vec::new();
     }
     TheoryCheck::ALL

@@ -1,6 +1,7 @@
 //! What one engine produced on one case, reduced to what the report needs.
 
 use crate::measure::{Measure, Measures};
+use crate::model::loadcase::CaseValues;
 use crate::model::Model;
 use crate::result::{Kinematics, Provenance, ResidualKind, RunResult};
 use serde::{Deserialize, Serialize};
@@ -54,6 +55,9 @@ pub struct RunRecord {
     /// native engines; None when the run did not happen or the engine reported none.
     #[serde(default)]
     pub provenance: Option<Provenance>,
+    /// The load case's own measures (none for three-point bending).
+    #[serde(default)]
+    pub case_measures: CaseValues,
 }
 
 impl RunRecord {
@@ -90,6 +94,7 @@ impl RunRecord {
             particles: 0,
             run_dir: None,
             provenance: None,
+            case_measures: CaseValues::default(),
         }
     }
 
@@ -102,6 +107,10 @@ impl RunRecord {
             .as_ref()
             .and_then(|r| r.bonds_stepped)
             .unwrap_or(model.bonds.len());
+        // The midspan measures where the case defines them (a torsion beam's midspan deflection
+        // is round-off, not a measure), Eq. 14 for three-point bending alone.
+        let lc = model.load_case;
+        let midspan = |v: f64| lc.has_midspan_measures().then_some(v);
         RunRecord {
             case: case.into(),
             engine: result.engine.clone(),
@@ -109,10 +118,10 @@ impl RunRecord {
             reason: None,
             bond_model: model.bond_model.name().into(),
             kinematics: Some(result.kinematics),
-            deflection_m: Some(m.deflection_m),
-            sigma11_bottom_pa: Some(m.sigma11_bottom_pa),
-            sigma11_top_pa: Some(m.sigma11_top_pa),
-            stiffness_eq14_pa: Some(m.stiffness_eq14_pa),
+            deflection_m: midspan(m.deflection_m),
+            sigma11_bottom_pa: midspan(m.sigma11_bottom_pa),
+            sigma11_top_pa: midspan(m.sigma11_top_pa),
+            stiffness_eq14_pa: lc.is_three_point().then_some(m.stiffness_eq14_pa),
             sigma11_layers_pa: m.sigma11_layers_pa,
             layer_z_m: m.layer_z_m,
             deflection_profile: m.deflection_profile,
@@ -134,6 +143,7 @@ impl RunRecord {
                     .filter(|c| !c.external)
                     .map(|_| super::provenance::native(rayon::current_num_threads()))
             }),
+            case_measures: m.case,
         }
     }
 
@@ -144,6 +154,7 @@ impl RunRecord {
             Measure::Sigma11Bottom => self.sigma11_bottom_pa,
             Measure::Sigma11Top => self.sigma11_top_pa,
             Measure::StiffnessEq14 => self.stiffness_eq14_pa,
+            m => m.of_case(&self.case_measures),
         }
     }
 }

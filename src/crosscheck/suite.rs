@@ -255,19 +255,6 @@ fn parse_case(
     };
     let scene = crate::model::spec::Scene::load(&case.scene)
         .map_err(|e| c.err(&at("scene"), e.to_string()))?;
-    if !scene.load.case.is_three_point() {
-        // Its measures (twist, tip deflection, elongation ...) are not among the suite's
-        // measures yet: comparing the midspan ones would hold a torsion beam to a deflection
-        // of zero. Refused rather than run wrongly.
-        return Err(c.err(
-            &at("scene"),
-            format!(
-                "load case \"{}\": the cross-check holds only case = \"three-point\" so far (the \
-                 other cases' measures are not suite measures); run it with `bbr-dem run`",
-                scene.load.case.name()
-            ),
-        ));
-    }
     let bond_model = match scene.bond {
         crate::model::spec::BondSpec::ParallelBond { .. } => crate::model::BondModel::ParallelBond,
         crate::model::spec::BondSpec::Central { .. } => crate::model::BondModel::Central,

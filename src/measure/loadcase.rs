@@ -158,3 +158,98 @@ pub fn plane_torque_nm(model: &Model, forces: &[BondForce], ix: usize) -> f64 {
     }
     t
 }
+
+/// The gradient du of a load case's measure that is linear in the displacements alone, as a
+/// force per ball (m = sum g . u); None for three-point bending's measures, for root sigma11 and
+/// the torque (linear in the bond forces: a suite types their tolerance) and where the case does
+/// not define the measure. Each is the derivative of the formula `CaseValues::of` evaluates.
+pub fn displacement_gradient(model: &Model, m: super::Measure) -> Option<Vec<[f64; 3]>> {
+    use super::Measure::*;
+    let g = &model.case_groups;
+    let d = model.lattice.spacing_m;
+    let n = model.particles.len();
+    let mut out = vec![[0.0; 3]; n];
+    let balls = |ix: usize| -> Vec<usize> {
+        (0..n)
+            .filter(|&p| model.particles[p].grid[0] == ix)
+            .collect()
+    };
+    // w * (mean of component a over column ix's balls passing `rows`).
+    let mean =
+        |out: &mut Vec<[f64; 3]>, ix: usize, a: usize, w: f64, rows: &dyn Fn(usize) -> bool| {
+            let b: Vec<usize> = balls(ix)
+                .into_iter()
+                .filter(|&p| rows(model.particles[p].grid[1]))
+                .collect();
+            for &p in &b {
+                out[p][a] += w / b.len() as f64;
+            }
+        };
+    // w * (section rotation about x of column ix).
+    let rotation = |out: &mut Vec<[f64; 3]>, ix: usize, w: f64| {
+        let b = balls(ix);
+        let s: f64 = b
+            .iter()
+            .map(|&p| {
+                let (y, z) = offsets(model, p);
+                y * y + z * z
+            })
+            .sum();
+        for &p in &b {
+            let (y, z) = offsets(model, p);
+            out[p][2] += w * y / s;
+            out[p][1] -= w * z / s;
+        }
+    };
+    // w * (slope du_x/dz of column ix).
+    let slope = |out: &mut Vec<[f64; 3]>, ix: usize, w: f64| {
+        let b = balls(ix);
+        let s: f64 = b.iter().map(|&p| offsets(model, p).1.powi(2)).sum();
+        for &p in &b {
+            out[p][0] += w * offsets(model, p).1 / s;
+        }
+    };
+    let gap = |c: [usize; 2]| (c[1] as f64 - c[0] as f64) * d;
+    let all = |_: usize| true;
+    match m {
+        TipDeflection => mean(&mut out, g.tip_column?, 2, -1.0, &all),
+        Curvature => {
+            let c = g.curvature_columns?;
+            slope(&mut out, c[1], -1.0 / gap(c));
+            slope(&mut out, c[0], 1.0 / gap(c));
+        }
+        Elongation => {
+            let c = g.elongation_columns?;
+            mean(&mut out, c[1], 0, 1.0, &all);
+            mean(&mut out, c[0], 0, -1.0, &all);
+        }
+        AxialStrain => {
+            let c = g.strain_columns?;
+            mean(&mut out, c[1], 0, 1.0 / gap(c), &all);
+            mean(&mut out, c[0], 0, -1.0 / gap(c), &all);
+        }
+        LateralStrain => {
+            let c = g.lateral_column?;
+            let ny = model.lattice.ny;
+            let w = 1.0 / ((ny - 1) as f64 * d);
+            mean(&mut out, c, 1, w, &|iy| iy == ny - 1);
+            mean(&mut out, c, 1, -w, &|iy| iy == 0);
+        }
+        TwistAngle => {
+            let t = g.twist_columns.as_ref()?;
+            for &c in &t.measured {
+                rotation(&mut out, c, 1.0 / t.measured.len() as f64);
+            }
+            for &c in &t.reference {
+                rotation(&mut out, c, -1.0 / t.reference.len() as f64);
+            }
+        }
+        TwistRate => {
+            let c = g.twist_rate_columns?;
+            rotation(&mut out, c[1], 1.0 / gap(c));
+            rotation(&mut out, c[0], -1.0 / gap(c));
+        }
+        _ => return None,
+    }
+    Some(out)
+}

@@ -26,6 +26,20 @@ pub enum Measure {
     Sigma11Top,
     /// S of Eq. 14 from the deflection (Pa).
     StiffnessEq14,
+    /// The load cases' own measures (docs/LOAD_CASES.md, `loadcase`), held where the case
+    /// defines them: the cantilever's tip deflection (m) and root sigma11 (Pa), the four-point
+    /// curvature (1/m), the axial pull's elongation (m), axial and lateral strain, the twist
+    /// angle (rad), twist rate (rad/m) and torque (N m).
+    TipDeflection,
+    RootSigma11Bottom,
+    RootSigma11Top,
+    Curvature,
+    Elongation,
+    AxialStrain,
+    LateralStrain,
+    TwistAngle,
+    TwistRate,
+    Torque,
 }
 
 impl Measure {
@@ -36,22 +50,60 @@ impl Measure {
         Measure::StiffnessEq14,
     ];
 
+    /// The load cases' measures, in `CaseValues::named`'s order.
+    pub const CASE: [Measure; 10] = [
+        Measure::TipDeflection,
+        Measure::RootSigma11Bottom,
+        Measure::RootSigma11Top,
+        Measure::Curvature,
+        Measure::Elongation,
+        Measure::AxialStrain,
+        Measure::LateralStrain,
+        Measure::TwistAngle,
+        Measure::TwistRate,
+        Measure::Torque,
+    ];
+
+    /// Three-point bending's measures, then the load cases'.
+    pub fn every() -> impl Iterator<Item = Measure> {
+        Measure::ALL.into_iter().chain(Measure::CASE)
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Measure::Deflection => "deflection",
             Measure::Sigma11Bottom => "sigma11_bottom",
             Measure::Sigma11Top => "sigma11_top",
             Measure::StiffnessEq14 => "stiffness_eq14",
+            Measure::TipDeflection => "tip_deflection",
+            Measure::RootSigma11Bottom => "root_sigma11_bottom",
+            Measure::RootSigma11Top => "root_sigma11_top",
+            Measure::Curvature => "curvature",
+            Measure::Elongation => "elongation",
+            Measure::AxialStrain => "axial_strain",
+            Measure::LateralStrain => "lateral_strain",
+            Measure::TwistAngle => "twist_angle",
+            Measure::TwistRate => "twist_rate",
+            Measure::Torque => "torque",
         }
     }
 
     pub fn parse(name: &str) -> Option<Measure> {
-        Measure::ALL.into_iter().find(|m| m.name() == name)
+        Measure::every().find(|m| m.name() == name)
     }
 
     /// The names, for error messages.
     pub fn names() -> String {
-        Measure::ALL.map(Measure::name).join(", ")
+        Measure::every()
+            .map(Measure::name)
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    /// A load case's measure in `v` (None for three-point bending's measures).
+    pub fn of_case(self, v: &crate::model::loadcase::CaseValues) -> Option<f64> {
+        let k = Measure::CASE.iter().position(|&m| m == self)?;
+        v.named()[k].1
     }
 }
 
@@ -72,6 +124,7 @@ impl PerMeasure {
             Measure::Sigma11Bottom => self.sigma11_bottom,
             Measure::Sigma11Top => self.sigma11_top,
             Measure::StiffnessEq14 => self.stiffness_eq14,
+            _ => None,
         }
     }
 

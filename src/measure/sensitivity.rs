@@ -39,6 +39,11 @@ pub struct Sensitivity {
     /// Per measure, D_m above: the bound per unit relative change of displacement.
     #[serde(default)]
     pub per_displacement: PerDisplacement,
+    /// S_m of the load case's measures that are linear in the displacements
+    /// (`loadcase::displacement_gradient`); None for the others (root sigma11, torque) and
+    /// where the case does not define the measure.
+    #[serde(default)]
+    pub case: crate::model::loadcase::CaseValues,
 }
 
 /// D_m per measure (None: the measure is zero, or its gradient has a rotation part).
@@ -53,6 +58,7 @@ impl Sensitivity {
             Sigma11Bottom => self.sigma11_bottom,
             Sigma11Top => self.sigma11_top,
             StiffnessEq14 => self.stiffness_eq14,
+            m => m.of_case(&self.case),
         }
     }
 
@@ -124,7 +130,23 @@ impl Sensitivity {
                 law::dot(du, du).sqrt() / b.rest_length_m
             })
             .fold(0.0f64, f64::max);
+        let mut case = crate::model::loadcase::CaseValues::default();
+        let mut values: Vec<Option<f64>> = Vec::new();
+        for m in super::Measure::CASE {
+            values.push(
+                super::loadcase::displacement_gradient(model, m).and_then(|force| {
+                    let value: f64 = force.iter().zip(&u).map(|(g, x)| law::dot(*g, *x)).sum();
+                    let g = Gradient {
+                        moment: vec![[0.0; 3]; force.len()],
+                        force,
+                    };
+                    bound(&g, value)
+                }),
+            );
+        }
+        case.set_named(&values);
         Sensitivity {
+            case,
             deflection: d,
             sigma11_bottom: bound(&gb, layers[0]),
             sigma11_top: bound(&gt, layers[nz - 1]),

@@ -9,7 +9,7 @@
 use crate::error::{Error, Result};
 use crate::model::lattice::Grid;
 use crate::model::spec::{LatticeSpec, LoadCase, Scene};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Largest |torque| a torsion scene may give (N m), the force limit's counterpart.
 pub const MAX_TORQUE_NM: f64 = 1e6;
@@ -416,7 +416,7 @@ fn pull_pins(g: &Grid, nx: usize, ny: usize, nz: usize) -> Vec<(usize, usize)> {
 /// One value per measure of the load cases (measured: `measure::loadcase`; expected:
 /// `theory::loadcase`); None where the case does not define it, and then absent from
 /// result.json.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct CaseValues {
     /// Mean downward displacement of the tip column's balls (m).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -451,6 +451,23 @@ pub struct CaseValues {
 }
 
 impl CaseValues {
+    /// Sets every measure from values in [`CaseValues::named`]'s order.
+    pub fn set_named(&mut self, v: &[Option<f64>]) {
+        let f = |k: usize| v.get(k).copied().flatten();
+        *self = CaseValues {
+            tip_deflection_m: f(0),
+            root_sigma11_bottom_pa: f(1),
+            root_sigma11_top_pa: f(2),
+            curvature_per_m: f(3),
+            elongation_m: f(4),
+            axial_strain_m_per_m: f(5),
+            lateral_strain_m_per_m: f(6),
+            twist_angle_rad: f(7),
+            twist_rate_rad_per_m: f(8),
+            torque_nm: f(9),
+        };
+    }
+
     /// (name in result.json, value) of every measure, in the struct's order.
     pub fn named(&self) -> [(&'static str, Option<f64>); 10] {
         [

@@ -193,6 +193,15 @@ impl LoadCase {
     pub fn is_three_point(&self) -> bool {
         matches!(self, LoadCase::ThreePoint)
     }
+
+    /// Whether the midspan deflection and sigma11 are among the case's measures (the bending
+    /// cases with midspan supports); Eq. 14's S is three-point bending's alone.
+    pub fn has_midspan_measures(&self) -> bool {
+        matches!(
+            self,
+            LoadCase::ThreePoint | LoadCase::FourPoint { .. } | LoadCase::Eccentric { .. }
+        )
+    }
 }
 
 /// A loading history at the load rows (the top-layer balls of the middle column(s)).
