@@ -309,6 +309,7 @@ impl Scene {
             offset_m: raw_load.offset_m.take(),
             load_spacing_m: raw_load.load_spacing_m.take(),
             torque_nm: raw_load.torque_nm.take(),
+            total_force_given: raw_load.total_force_n.is_some(),
         };
         let torsion = raw_case.case.as_deref() == Some("torsion");
         let mut load = validate_load(&c, raw_load, torsion)?;
@@ -330,8 +331,7 @@ impl Scene {
     }
 }
 
-/// `torsion`: the case is loaded by `load.torque_nm` (read by `model::loadcase`), so
-/// `load.total_force_n` is refused instead of required.
+/// `torsion`: the case is loaded by `load.torque_nm`, not `total_force_n` (`model::loadcase`).
 fn validate_load(c: &Check, l: RawLoad, torsion: bool) -> Result<Load> {
     let control = l.control.as_deref().unwrap_or("force");
     let only = |field: &str, given: bool, which: &str| -> Result<()> {
@@ -341,15 +341,7 @@ fn validate_load(c: &Check, l: RawLoad, torsion: bool) -> Result<Load> {
         Ok(())
     };
     let total_force_n = match control {
-        "force" if torsion => {
-            if l.total_force_n.is_some() {
-                return Err(c.err(
-                    "load.total_force_n",
-                    "does not apply to case = \"torsion\" (accepted: load.torque_nm = N_M)",
-                ));
-            }
-            0.0
-        }
+        "force" if torsion => 0.0, // loaded by torque_nm: model::loadcase checks both
         "force" => {
             only(
                 "load.rate_m_per_s",

@@ -480,3 +480,51 @@ fn every_case_loads_sum_as_documented() {
         .sum();
     assert!((t - 2e-4).abs() < 1e-15, "{t:e}");
 }
+
+#[test]
+fn displacement_gradients_reproduce_the_measures() {
+    // m = sum g . u for every displacement-linear case measure (the adjoint bound's gradient,
+    // `measure::loadcase::displacement_gradient`, against the measure's own formula); the
+    // bond-force-linear ones (root sigma11, torque) have none, nor the measures a case lacks.
+    use bbr_dem::measure::loadcase::displacement_gradient;
+    use bbr_dem::measure::Measure;
+    let loads = [
+        "case=\"four-point\"\ntotal_force_n=1e-2",
+        "case=\"eccentric\"\noffset_m=0.0005\ntotal_force_n=1e-2",
+        "case=\"cantilever\"\ntotal_force_n=1e-2",
+        "case=\"axial-pull\"\ntotal_force_n=1e-2",
+        "case=\"torsion\"\ntorque_nm=1e-5",
+    ];
+    for bond in [PARALLEL, CENTRAL] {
+        for load in loads {
+            let m = model(bond, 21, 3, 4, load);
+            let r = implicit::solve(&m).unwrap();
+            let meas = Measures::of(&m, &r);
+            for k in Measure::CASE {
+                let value = k.of_case(&meas.case);
+                match displacement_gradient(&m, k) {
+                    Some(g) => {
+                        let v =
+                            value.unwrap_or_else(|| panic!("{load}: {k} has a gradient, no value"));
+                        let dot: f64 = g
+                            .iter()
+                            .zip(&r.displacement_m)
+                            .map(|(a, b)| a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
+                            .sum();
+                        assert!(
+                            (dot - v).abs() <= 1e-12 * v.abs(),
+                            "{load} {k}: {dot:e} vs {v:e}"
+                        );
+                    }
+                    None => assert!(
+                        matches!(
+                            k,
+                            Measure::RootSigma11Bottom | Measure::RootSigma11Top | Measure::Torque
+                        ) || value.is_none(),
+                        "{load}: {k} has a value and no gradient"
+                    ),
+                }
+            }
+        }
+    }
+}

@@ -202,6 +202,7 @@ mod tests {
         TermSensitivity {
             term,
             relative: PerMeasure {
+                case: Default::default(),
                 deflection: Some(d),
                 sigma11_bottom: Some(s),
                 sigma11_top: Some(s),

@@ -114,6 +114,13 @@ pub struct PerMeasure {
     pub sigma11_bottom: Option<f64>,
     pub sigma11_top: Option<f64>,
     pub stiffness_eq14: Option<f64>,
+    /// The load case's measures (`Measure::CASE`); empty, and not written, for three-point
+    /// bending.
+    #[serde(
+        default,
+        skip_serializing_if = "crate::model::loadcase::CaseValues::is_empty"
+    )]
+    pub case: crate::model::loadcase::CaseValues,
 }
 
 impl PerMeasure {
@@ -124,7 +131,7 @@ impl PerMeasure {
             Measure::Sigma11Bottom => self.sigma11_bottom,
             Measure::Sigma11Top => self.sigma11_top,
             Measure::StiffnessEq14 => self.stiffness_eq14,
-            _ => None,
+            m => m.of_case(&self.case),
         }
     }
 

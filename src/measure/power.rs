@@ -215,6 +215,7 @@ pub fn sensitivities_factored(model: &Model, factored: &Factored) -> Vec<TermSen
         out.push(TermSensitivity {
             term,
             relative: PerMeasure {
+                case: Default::default(),
                 deflection: rel[0],
                 sigma11_bottom: rel[1],
                 sigma11_top: rel[2],

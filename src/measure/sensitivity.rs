@@ -153,6 +153,7 @@ impl Sensitivity {
             stiffness_eq14: d,
             strain_size,
             per_displacement: PerDisplacement {
+                case: Default::default(),
                 deflection: dd,
                 sigma11_bottom: per_displacement(&gb, layers[0]),
                 sigma11_top: per_displacement(&gt, layers[nz - 1]),

@@ -21,6 +21,8 @@ pub struct RawCase {
     pub offset_m: Option<f64>,
     pub load_spacing_m: Option<f64>,
     pub torque_nm: Option<f64>,
+    /// Whether `load.total_force_n` was given (torsion refuses it).
+    pub total_force_given: bool,
 }
 
 /// Reads `[load] case` and its keys against the lattice; `history`: the scene has a loading
@@ -113,6 +115,12 @@ pub fn parse(file: &str, raw: RawCase, lattice: &LatticeSpec, history: bool) -> 
                 "lattice.ny",
                 "a section of ny >= 2 by nz >= 2 balls",
             )?;
+            if raw.total_force_given {
+                return Err(err(
+                    "load.total_force_n",
+                    "does not apply to case = \"torsion\" (accepted: load.torque_nm = N_M)".into(),
+                ));
+            }
             let t = raw.torque_nm.ok_or_else(|| {
                 err(
                     "load.torque_nm",
@@ -451,6 +459,11 @@ pub struct CaseValues {
 }
 
 impl CaseValues {
+    /// No measure has a value.
+    pub fn is_empty(&self) -> bool {
+        self.named().iter().all(|(_, v)| v.is_none())
+    }
+
     /// Sets every measure from values in [`CaseValues::named`]'s order.
     pub fn set_named(&mut self, v: &[Option<f64>]) {
         let f = |k: usize| v.get(k).copied().flatten();

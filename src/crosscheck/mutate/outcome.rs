@@ -107,11 +107,14 @@ fn observed(base: &CaseReport, run: &CaseReport, engine: &str) -> Changes {
         (Some(x), Some(y)) if x != 0.0 => Some((y - x) / x),
         _ => None,
     };
+    let mut case = crate::model::loadcase::CaseValues::default();
+    case.set_named(&Measure::CASE.map(rel));
     Changes {
         deflection: rel(Measure::Deflection),
         sigma11_bottom: rel(Measure::Sigma11Bottom),
         sigma11_top: rel(Measure::Sigma11Top),
         stiffness_eq14: rel(Measure::StiffnessEq14),
+        case,
     }
 }
 

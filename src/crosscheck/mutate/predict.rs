@@ -9,6 +9,7 @@ use super::plant::Family;
 use super::Fault;
 use crate::measure::power::{with_term_scaled, Term};
 use crate::measure::{Measure, Measures, PerMeasure};
+use crate::model::loadcase::CaseValues;
 use crate::model::{law, Model};
 use crate::solver::implicit::solve_with;
 use serde::{Deserialize, Serialize};
@@ -23,22 +24,37 @@ pub const MARGIN: f64 = 0.1;
 /// Relative changes of the four measures.
 pub type Changes = PerMeasure;
 
-fn between(base: &[f64; 4], moved: &[f64; 4]) -> Changes {
-    let rel = |k: usize| (base[k] != 0.0).then(|| (moved[k] - base[k]) / base[k]);
+fn between(base: &Read, moved: &Read) -> Changes {
+    let rel = |k: usize| (base.0[k] != 0.0).then(|| (moved.0[k] - base.0[k]) / base.0[k]);
+    let (b, m) = (base.1.named(), moved.1.named());
+    let mut case = CaseValues::default();
+    let changes: Vec<Option<f64>> = (0..b.len())
+        .map(|k| match (b[k].1, m[k].1) {
+            (Some(x), Some(y)) if x != 0.0 => Some((y - x) / x),
+            _ => None,
+        })
+        .collect();
+    case.set_named(&changes);
     Changes {
         deflection: rel(0),
         sigma11_bottom: rel(1),
         sigma11_top: rel(2),
         stiffness_eq14: rel(3),
+        case,
     }
 }
 
 fn largest(c: &Changes) -> f64 {
     c.values()
         .iter()
+        .chain(c.case.named().iter().map(|(_, v)| v))
         .flatten()
         .fold(0.0f64, |a, v| a.max(v.abs()))
 }
+
+/// The four midspan measures (0 where the load case does not define them: no change is read
+/// off them) and the load case's own.
+type Read = ([f64; 4], CaseValues);
 
 /// What a fault should do, before the verdicts are read.
 #[derive(Debug, Clone, PartialEq)]
@@ -55,18 +71,27 @@ pub enum Effect {
 
 /// The four measures of a small-strain solve of `solved`, read on the case's `model` as bbr-dem
 /// reads `family`'s answer (bond forces the code's own, or recomputed from the displacements).
-fn measures(model: &Model, solved: &Model, family: Family) -> crate::Result<[f64; 4]> {
+fn measures(model: &Model, solved: &Model, family: Family) -> crate::Result<Read> {
     let mut r = solve_with(solved, false)?;
     if family.forces_from_displacements() {
         r.bond_forces = law::bond_forces(model, &r.displacement_m, r.rotation_rad.as_deref());
     }
     let x = Measures::of(model, &r);
-    Ok([
-        x.deflection_m,
-        x.sigma11_bottom_pa,
-        x.sigma11_top_pa,
-        x.stiffness_eq14_pa,
-    ])
+    let lc = model.load_case;
+    let mid = |v: f64| if lc.has_midspan_measures() { v } else { 0.0 };
+    Ok((
+        [
+            mid(x.deflection_m),
+            mid(x.sigma11_bottom_pa),
+            mid(x.sigma11_top_pa),
+            if lc.is_three_point() {
+                x.stiffness_eq14_pa
+            } else {
+                0.0
+            },
+        ],
+        x.case,
+    ))
 }
 
 /// What `fault`, planted in `family`'s files, should do on the case's `model`.
@@ -126,6 +151,18 @@ pub fn effect(fault: &Fault, family: Family, model: &Model) -> crate::Result<Eff
                     sigma11_bottom: forces,
                     sigma11_top: forces,
                     stiffness_eq14: Some(1.0 / (1.0 + relative) - 1.0),
+                    // Every case measure scales with the displacements; root sigma11 and the
+                    // torque with the bond forces.
+                    case: {
+                        let mut c = CaseValues::default();
+                        c.set_named(&Measure::CASE.map(|m| match m {
+                            Measure::RootSigma11Bottom
+                            | Measure::RootSigma11Top
+                            | Measure::Torque => forces,
+                            _ => Some(*relative),
+                        }));
+                        c
+                    },
                 },
                 target,
             ));
