@@ -528,3 +528,24 @@ fn displacement_gradients_reproduce_the_measures() {
         }
     }
 }
+
+#[test]
+fn the_load_cases_suite_reads() {
+    // compare/load_cases.toml: five cases, each of another load case than three-point, with the
+    // case measures' names accepted as tolerance keys.
+    use bbr_dem::crosscheck::suite::Suite;
+    use bbr_dem::measure::Measure;
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let suite = Suite::load(&root.join("compare/load_cases.toml")).unwrap();
+    assert_eq!(suite.cases.len(), 5);
+    let torsion = suite
+        .cases
+        .iter()
+        .find(|c| c.id == "torsion_parallel_full")
+        .unwrap();
+    assert_eq!(torsion.tolerance.get(&Measure::Torque), Some(&1e-6));
+    for c in &suite.cases {
+        let m = bbr_dem::crosscheck::case_model(c).unwrap();
+        assert!(!m.load_case.is_three_point(), "{}", c.id);
+    }
+}
