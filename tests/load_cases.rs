@@ -549,3 +549,24 @@ fn the_load_cases_suite_reads() {
         assert!(!m.load_case.is_three_point(), "{}", c.id);
     }
 }
+
+#[test]
+fn a_load_scale_scales_the_couple_and_its_theory() {
+    // Linear regime: the torsion beam at 1e-3 of its couple twists 1e-3 as far, and its theory
+    // (which reads the torque from the case) follows.
+    let m = model(PARALLEL, 21, 3, 3, "case=\"torsion\"\ntorque_nm=1e-5");
+    let s = m.with_load_scale(1e-3);
+    let (t, ts) = (CaseTheory::of(&m).unwrap(), CaseTheory::of(&s).unwrap());
+    let (a, b) = (
+        t.expected.twist_angle_rad.unwrap(),
+        ts.expected.twist_angle_rad.unwrap(),
+    );
+    assert!((b / a - 1e-3).abs() < 1e-15, "{a:e} {b:e}");
+    let (_, meas, _) = solve(&s);
+    check(
+        "scaled torsion: torque vs scaled couple",
+        meas.case.torque_nm,
+        Some(1e-8),
+        1e-9,
+    );
+}

@@ -33,20 +33,19 @@ fn check(case_id: &str, own: &[&str]) {
         })
         .collect();
     assert!(failed.is_empty(), "{case_id} FAILs:\n{}", failed.join("\n"));
-    for m in own {
-        for engine in &case.engines {
+    // Every outside code of the case is held to its reference on each of the case's measures
+    // (native-newton on the parallel bond only sizes the path term: shown, not held).
+    let outside = case
+        .engines
+        .iter()
+        .filter(|e| bbr_dem::engine::capabilities(e).is_some_and(|c| c.external));
+    for engine in outside {
+        for m in own {
             let held = cr
                 .rows
                 .iter()
                 .any(|r| &r.a == engine && r.measure == *m && r.verdict == Verdict::Pass);
-            let is_reference = cr
-                .rows
-                .iter()
-                .any(|r| &r.b == engine && r.verdict == Verdict::Pass);
-            assert!(
-                held || is_reference,
-                "{case_id}: {engine} has no passing {m} row"
-            );
+            assert!(held, "{case_id}: {engine} has no passing {m} row");
         }
     }
 }

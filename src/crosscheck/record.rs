@@ -55,8 +55,8 @@ pub struct RunRecord {
     /// native engines; None when the run did not happen or the engine reported none.
     #[serde(default)]
     pub provenance: Option<Provenance>,
-    /// The load case's own measures (none for three-point bending).
-    #[serde(default)]
+    /// The load case's own measures (none for three-point bending, and then not written).
+    #[serde(default, skip_serializing_if = "CaseValues::is_empty")]
     pub case_measures: CaseValues,
 }
 

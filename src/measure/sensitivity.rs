@@ -42,7 +42,10 @@ pub struct Sensitivity {
     /// S_m of the load case's measures that are linear in the displacements
     /// (`loadcase::displacement_gradient`); None for the others (root sigma11, torque) and
     /// where the case does not define the measure.
-    #[serde(default)]
+    #[serde(
+        default,
+        skip_serializing_if = "crate::model::loadcase::CaseValues::is_empty"
+    )]
     pub case: crate::model::loadcase::CaseValues,
 }
 

@@ -143,37 +143,42 @@ pub fn parse(file: &str, raw: RawCase, lattice: &LatticeSpec, history: bool) -> 
                 "lattice.ny",
                 "ny >= 2 (a width to be off the middle of)",
             )?;
-            let offsets: Vec<f64> = (0..ny).map(|iy| row_offset_m(iy, ny, d)).collect();
-            let e = raw.offset_m.ok_or_else(|| {
-                err(
-                    "load.offset_m",
-                    "case = \"eccentric\" needs it (accepted: a row's offset from mid-width, \
-                     (iy - (ny - 1)/2) d)"
-                        .into(),
-                )
-            })?;
-            let row = offsets
-                .iter()
-                .position(|o| e.is_finite() && (o - e).abs() <= 1e-6 * d)
-                .ok_or_else(|| {
-                    err(
-                        "load.offset_m",
-                        format!(
-                            "{e} is not a row's offset from mid-width (accepted: (iy - (ny - 1)/2) \
-                             d = {} m)",
-                            offsets
-                                .iter()
-                                .map(|o| format!("{o:e}"))
-                                .collect::<Vec<_>>()
-                                .join(", ")
-                        ),
-                    )
-                })?;
-            LoadCase::Eccentric {
-                offset_m: offsets[row],
-                row,
-            }
+            eccentric(file, raw.offset_m, ny, d)?
         }
+    })
+}
+
+/// The eccentric case's row: `offset_m` must be a row's offset from mid-width.
+fn eccentric(file: &str, offset_m: Option<f64>, ny: usize, d: f64) -> Result<LoadCase> {
+    let err = |field: &str, msg: String| Error::input(file, field, msg);
+    let offsets: Vec<f64> = (0..ny).map(|iy| row_offset_m(iy, ny, d)).collect();
+    let e = offset_m.ok_or_else(|| {
+        err(
+            "load.offset_m",
+            "case = \"eccentric\" needs it (accepted: a row's offset from mid-width, \
+             (iy - (ny - 1)/2) d)"
+                .into(),
+        )
+    })?;
+    let row = offsets
+        .iter()
+        .position(|o| e.is_finite() && (o - e).abs() <= 1e-6 * d)
+        .ok_or_else(|| {
+            err(
+                "load.offset_m",
+                format!(
+                    "{e} is not a row's offset from mid-width (accepted: (iy - (ny - 1)/2) d = {} m)",
+                    offsets
+                        .iter()
+                        .map(|o| format!("{o:e}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            )
+        })?;
+    Ok(LoadCase::Eccentric {
+        offset_m: offsets[row],
+        row,
     })
 }
 
@@ -353,26 +358,7 @@ pub fn setup(scene: &Scene, simple: impl FnOnce() -> SimpleSupports) -> Option<S
         }
         LoadCase::Torsion { torque_nm } => {
             let (fixed, supports) = clamp(0);
-            let tip = column(nx - 1);
-            let arm = |b: usize| {
-                let [_, iy, iz] = g.index(b);
-                (row_offset_m(iy, ny, d), layer_offset_m(iz, nz, d))
-            };
-            let s: f64 = tip
-                .iter()
-                .map(|&b| {
-                    let (y, z) = arm(b);
-                    y * y + z * z
-                })
-                .sum();
-            let loads: Vec<(usize, [f64; 3])> = tip
-                .iter()
-                .filter_map(|&b| {
-                    let (y, z) = arm(b);
-                    let f = [0.0, -torque_nm * z / s, torque_nm * y / s];
-                    (f != [0.0; 3]).then_some((b, f))
-                })
-                .collect();
+            let loads = couple(&g, &column(nx - 1), torque_nm, spec);
             let total_load_n = loads
                 .iter()
                 .map(|(_, f)| (f[1] * f[1] + f[2] * f[2]).sqrt())
@@ -395,6 +381,33 @@ pub fn setup(scene: &Scene, simple: impl FnOnce() -> SimpleSupports) -> Option<S
         }
     };
     Some(setup)
+}
+
+/// A couple `torque_nm` about +x on the balls `tip` of one column: f = T (0, -z', y') / sum(y'^2
+/// + z'^2) per ball, offsets from the section's centre (no net force, moment exactly T); balls at
+/// the centre carry nothing and are left out.
+fn couple(g: &Grid, tip: &[usize], torque_nm: f64, spec: &LatticeSpec) -> Vec<(usize, [f64; 3])> {
+    let arm = |b: usize| {
+        let [_, iy, iz] = g.index(b);
+        (
+            row_offset_m(iy, spec.ny, spec.spacing_m),
+            layer_offset_m(iz, spec.nz, spec.spacing_m),
+        )
+    };
+    let s: f64 = tip
+        .iter()
+        .map(|&b| {
+            let (y, z) = arm(b);
+            y * y + z * z
+        })
+        .sum();
+    tip.iter()
+        .filter_map(|&b| {
+            let (y, z) = arm(b);
+            let f = [0.0, -torque_nm * z / s, torque_nm * y / s];
+            (f != [0.0; 3]).then_some((b, f))
+        })
+        .collect()
 }
 
 /// The pins of the axial pull (the held column takes u_x): u_y and u_z at ball (0,0,0), and

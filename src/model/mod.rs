@@ -280,6 +280,10 @@ impl Model {
             }
         }
         m.total_load_n *= s;
+        // The torsion case's couple is its load: its theory reads the torque from the case.
+        if let LoadCase::Torsion { torque_nm } = &mut m.load_case {
+            *torque_nm *= s;
+        }
         m
     }
 
