@@ -257,7 +257,7 @@ fn quarter_columns(nx: usize) -> [usize; 2] {
 pub fn setup(scene: &Scene, simple: impl FnOnce() -> SimpleSupports) -> Option<Setup> {
     let spec = &scene.lattice;
     let g = Grid::of(spec);
-    let (nx, ny, nz, d) = (spec.nx, spec.ny, spec.nz, spec.spacing_m);
+    let (nx, ny, nz) = (spec.nx, spec.ny, spec.nz);
     let p = scene.load.total_force_n;
     let column = |ix: usize| -> Vec<usize> {
         (0..ny)
@@ -383,9 +383,10 @@ pub fn setup(scene: &Scene, simple: impl FnOnce() -> SimpleSupports) -> Option<S
     Some(setup)
 }
 
-/// A couple `torque_nm` about +x on the balls `tip` of one column: f = T (0, -z', y') / sum(y'^2
-/// + z'^2) per ball, offsets from the section's centre (no net force, moment exactly T); balls at
-/// the centre carry nothing and are left out.
+/// A couple `torque_nm` about +x on the balls `tip` of one column: per ball
+/// f = T (0, -z', y') / S with S = sum(y'^2 + z'^2) over them, (y', z') the offsets from the
+/// section's centre (no net force, moment exactly T); balls at the centre carry nothing and are
+/// left out.
 fn couple(g: &Grid, tip: &[usize], torque_nm: f64, spec: &LatticeSpec) -> Vec<(usize, [f64; 3])> {
     let arm = |b: usize| {
         let [_, iy, iz] = g.index(b);

@@ -57,6 +57,9 @@ fn largest(c: &Changes) -> f64 {
 type Read = ([f64; 4], CaseValues);
 
 /// What a fault should do, before the verdicts are read.
+// Changes carries the load case's measures too (248 bytes); an Effect is made once per fault,
+// case and engine, so its size costs nothing worth a box.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Effect {
     /// The measures move by these changes; `target` the particles the fault picks (if any).
