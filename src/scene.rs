@@ -116,6 +116,10 @@ struct RawLoad {
     rate_m_per_s: Option<f64>,
     final_displacement_m: Option<f64>,
     steps: Option<i64>,
+    case: Option<String>,
+    offset_m: Option<f64>,
+    load_spacing_m: Option<f64>,
+    torque_nm: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -299,7 +303,18 @@ impl Scene {
         )?;
         let material = validate_material(&c, raw_material)?;
         let bond = validate_bond(&c, c.required(raw.bond, "bond", "a [bond] table")?)?;
-        let load = validate_load(&c, c.required(raw.load, "load", "a [load] table")?)?;
+        let mut raw_load = c.required(raw.load, "load", "a [load] table")?;
+        let raw_case = crate::model::loadcase::RawCase {
+            case: raw_load.case.take(),
+            offset_m: raw_load.offset_m.take(),
+            load_spacing_m: raw_load.load_spacing_m.take(),
+            torque_nm: raw_load.torque_nm.take(),
+            total_force_given: raw_load.total_force_n.is_some(),
+        };
+        let torsion = raw_case.case.as_deref() == Some("torsion");
+        let mut load = validate_load(&c, raw_load, torsion)?;
+        load.case =
+            crate::model::loadcase::parse(file, raw_case, &lattice, load.history.is_some())?;
         let strength = match raw.strength {
             Some(s) => Some(validate_strength(&c, s, &bond)?),
             None => None,
@@ -316,7 +331,8 @@ impl Scene {
     }
 }
 
-fn validate_load(c: &Check, l: RawLoad) -> Result<Load> {
+/// `torsion`: the case is loaded by `load.torque_nm`, not `total_force_n` (`model::loadcase`).
+fn validate_load(c: &Check, l: RawLoad, torsion: bool) -> Result<Load> {
     let control = l.control.as_deref().unwrap_or("force");
     let only = |field: &str, given: bool, which: &str| -> Result<()> {
         if given {
@@ -325,6 +341,7 @@ fn validate_load(c: &Check, l: RawLoad) -> Result<Load> {
         Ok(())
     };
     let total_force_n = match control {
+        "force" if torsion => 0.0, // loaded by torque_nm: model::loadcase checks both
         "force" => {
             only(
                 "load.rate_m_per_s",
@@ -405,6 +422,7 @@ fn validate_load(c: &Check, l: RawLoad) -> Result<Load> {
     Ok(Load {
         total_force_n,
         history,
+        case: LoadCase::ThreePoint,
     })
 }
 

@@ -284,14 +284,12 @@ fn parse_case(
         full_model: rc.full_model.unwrap_or(false),
         warm_from: rc.warm_from,
     };
-    let bond_model = crate::model::spec::Scene::load(&case.scene)
-        .map(|s| match s.bond {
-            crate::model::spec::BondSpec::ParallelBond { .. } => {
-                crate::model::BondModel::ParallelBond
-            }
-            crate::model::spec::BondSpec::Central { .. } => crate::model::BondModel::Central,
-        })
+    let scene = crate::model::spec::Scene::load(&case.scene)
         .map_err(|e| c.err(&at("scene"), e.to_string()))?;
+    let bond_model = match scene.bond {
+        crate::model::spec::BondSpec::ParallelBond { .. } => crate::model::BondModel::ParallelBond,
+        crate::model::spec::BondSpec::Central { .. } => crate::model::BondModel::Central,
+    };
     if let Some((field, why)) = compares_nothing(&case, bond_model) {
         return Err(c.err(&at(&field), why));
     }

@@ -3,6 +3,7 @@
 //! per-ball stress for the field output; `sensitivity`: how far a residual can move each measure;
 //! `power`: how far an error in a stiffness family or the load would move each measure.
 
+pub mod loadcase;
 pub mod power;
 pub mod sensitivity;
 
@@ -25,6 +26,20 @@ pub enum Measure {
     Sigma11Top,
     /// S of Eq. 14 from the deflection (Pa).
     StiffnessEq14,
+    /// The load cases' own measures (docs/LOAD_CASES.md, `loadcase`), held where the case
+    /// defines them: the cantilever's tip deflection (m) and root sigma11 (Pa), the four-point
+    /// curvature (1/m), the axial pull's elongation (m), axial and lateral strain, the twist
+    /// angle (rad), twist rate (rad/m) and torque (N m).
+    TipDeflection,
+    RootSigma11Bottom,
+    RootSigma11Top,
+    Curvature,
+    Elongation,
+    AxialStrain,
+    LateralStrain,
+    TwistAngle,
+    TwistRate,
+    Torque,
 }
 
 impl Measure {
@@ -35,22 +50,60 @@ impl Measure {
         Measure::StiffnessEq14,
     ];
 
+    /// The load cases' measures, in `CaseValues::named`'s order.
+    pub const CASE: [Measure; 10] = [
+        Measure::TipDeflection,
+        Measure::RootSigma11Bottom,
+        Measure::RootSigma11Top,
+        Measure::Curvature,
+        Measure::Elongation,
+        Measure::AxialStrain,
+        Measure::LateralStrain,
+        Measure::TwistAngle,
+        Measure::TwistRate,
+        Measure::Torque,
+    ];
+
+    /// Three-point bending's measures, then the load cases'.
+    pub fn every() -> impl Iterator<Item = Measure> {
+        Measure::ALL.into_iter().chain(Measure::CASE)
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Measure::Deflection => "deflection",
             Measure::Sigma11Bottom => "sigma11_bottom",
             Measure::Sigma11Top => "sigma11_top",
             Measure::StiffnessEq14 => "stiffness_eq14",
+            Measure::TipDeflection => "tip_deflection",
+            Measure::RootSigma11Bottom => "root_sigma11_bottom",
+            Measure::RootSigma11Top => "root_sigma11_top",
+            Measure::Curvature => "curvature",
+            Measure::Elongation => "elongation",
+            Measure::AxialStrain => "axial_strain",
+            Measure::LateralStrain => "lateral_strain",
+            Measure::TwistAngle => "twist_angle",
+            Measure::TwistRate => "twist_rate",
+            Measure::Torque => "torque",
         }
     }
 
     pub fn parse(name: &str) -> Option<Measure> {
-        Measure::ALL.into_iter().find(|m| m.name() == name)
+        Measure::every().find(|m| m.name() == name)
     }
 
     /// The names, for error messages.
     pub fn names() -> String {
-        Measure::ALL.map(Measure::name).join(", ")
+        Measure::every()
+            .map(Measure::name)
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    /// A load case's measure in `v` (None for three-point bending's measures).
+    pub fn of_case(self, v: &crate::model::loadcase::CaseValues) -> Option<f64> {
+        let k = Measure::CASE.iter().position(|&m| m == self)?;
+        v.named()[k].1
     }
 }
 
@@ -61,6 +114,13 @@ pub struct PerMeasure {
     pub sigma11_bottom: Option<f64>,
     pub sigma11_top: Option<f64>,
     pub stiffness_eq14: Option<f64>,
+    /// The load case's measures (`Measure::CASE`); empty, and not written, for three-point
+    /// bending.
+    #[serde(
+        default,
+        skip_serializing_if = "crate::model::loadcase::CaseValues::is_empty"
+    )]
+    pub case: crate::model::loadcase::CaseValues,
 }
 
 impl PerMeasure {
@@ -71,6 +131,7 @@ impl PerMeasure {
             Measure::Sigma11Bottom => self.sigma11_bottom,
             Measure::Sigma11Top => self.sigma11_top,
             Measure::StiffnessEq14 => self.stiffness_eq14,
+            m => m.of_case(&self.case),
         }
     }
 
@@ -103,6 +164,8 @@ pub struct Measures {
     pub deflection_profile: Vec<(f64, f64)>,
     /// Layer heights above the beam's mid-plane (m), matching `sigma11_layers_pa`.
     pub layer_z_m: Vec<f64>,
+    /// The load case's own measures (`loadcase`; all None for three-point bending).
+    pub case: loadcase::CaseMeasures,
 }
 
 impl Measures {
@@ -149,6 +212,7 @@ impl Measures {
             reaction_right_n: right,
             deflection_profile,
             layer_z_m,
+            case: loadcase::CaseMeasures::of(model, result),
         }
     }
 }
@@ -167,11 +231,20 @@ pub fn midspan_deflection_m(model: &Model, displacement_m: &[[f64; 3]]) -> f64 {
 /// sigma11 per layer at midspan: x-force the left part exerts across the plane through each layer's
 /// bonds, over the layer's area ny d^2 (tension positive).
 pub fn sigma11_layers(model: &Model, forces: &[BondForce]) -> Vec<f64> {
+    sigma11_layers_of(model, &model.groups.section, forces)
+}
+
+/// sigma11 per layer across the planes of `section` (as [`sigma11_layers`] at midspan).
+pub fn sigma11_layers_of(
+    model: &Model,
+    section: &[crate::model::SectionBond],
+    forces: &[BondForce],
+) -> Vec<f64> {
     let nz = model.lattice.nz;
     let d = model.lattice.spacing_m;
     let area = model.lattice.ny as f64 * d * d;
     let mut layer = vec![0.0; nz];
-    for s in &model.groups.section {
+    for s in section {
         let b = &model.bonds[s.bond];
         // The force on the left ball points right (+x) when the bond is in tension.
         let f_left_x = if s.left == b.i {
