@@ -8,6 +8,7 @@
 #![cfg(feature = "crosscheck")]
 
 use bbr_dem::crosscheck::{self, compare, record::RunRecord, suite::Suite, CaseReport};
+use bbr_dem::measure::Measure;
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::{Arc, Mutex, OnceLock};
@@ -98,6 +99,20 @@ fn check_engine(case_id: &str, engine: &str) {
         own.iter().any(|r| r.verdict == compare::Verdict::Pass) || is_reference,
         "{case_id}: {engine} was held to no tolerance and is nobody's reference"
     );
+    // An engine held to a reference is held on each of its load case's own measures too (a case
+    // whose own measures were never compared would pass on the others alone).
+    let held = own.iter().any(|r| r.verdict == compare::Verdict::Pass);
+    let rec = cr.records.iter().find(|r| r.engine == engine);
+    if let (true, Some(rec)) = (held, rec) {
+        for m in Measure::CASE.iter().filter(|m| rec.measure(**m).is_some()) {
+            assert!(
+                own.iter()
+                    .any(|r| r.measure == m.name() && r.verdict == compare::Verdict::Pass),
+                "{case_id}: {engine} has no passing {} row",
+                m.name()
+            );
+        }
+    }
 }
 
 /// The case as a whole: what `bbr-dem crosscheck` would say of it.

@@ -530,13 +530,19 @@ fn displacement_gradients_reproduce_the_measures() {
 }
 
 #[test]
-fn the_load_cases_suite_reads() {
-    // compare/load_cases.toml: five cases, each of another load case than three-point, with the
-    // case measures' names accepted as tolerance keys.
+fn the_quick_suite_holds_one_case_per_load_case() {
+    // compare/quick.toml: five cases of another load case than three-point, one per case, with
+    // the case measures' names accepted as tolerance keys.
     use bbr_dem::crosscheck::suite::Suite;
     use bbr_dem::measure::Measure;
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let suite = Suite::load(&root.join("compare/load_cases.toml")).unwrap();
+    let mut suite = Suite::load(&root.join("compare/quick.toml")).unwrap();
+    suite.cases.retain(|c| {
+        !bbr_dem::crosscheck::case_model(c)
+            .unwrap()
+            .load_case
+            .is_three_point()
+    });
     assert_eq!(suite.cases.len(), 5);
     let torsion = suite
         .cases
