@@ -144,11 +144,18 @@ def main(run_dir):
             name=w["name"] + "_bond", wallName=w["name"], normalK=w["stiffness_n_per_m"],
             shearK=0.0, particleTag=w["tag"], tagMask=w["tag"], scaling=False))
 
-    sim.createInteractionGroup(LinDampingPrms(
-        name="damping", viscosity=settings["viscosity_per_s"], maxIterations=100))
-    if not central:
-        sim.createInteractionGroup(RotDampingPrms(
-            name="rot_damping", viscosity=settings["viscosity_per_s"], maxIterations=100))
+    def add_damping():
+        sim.createInteractionGroup(LinDampingPrms(
+            name="damping", viscosity=settings["viscosity_per_s"], maxIterations=100))
+        if not central:
+            sim.createInteractionGroup(RotDampingPrms(
+                name="rot_damping", viscosity=settings["viscosity_per_s"], maxIterations=100))
+
+    # A kinetic start (settings.json's kinetic_start) runs undamped to the first peak of the
+    # kinetic energy and turns the damping on there, after setting every velocity to zero.
+    kinetic = settings.get("kinetic_start", False)
+    if not kinetic:
+        add_damping()
 
     load = settings["load"]
     say("phase", name="setup", particles=len(particles), bonds=len(bonds),
@@ -271,6 +278,11 @@ def main(run_dir):
             sim, balls, settings["dt_s"], visc, abs(load_n) / math.sqrt(len(load_ids))))
         say("phase", name="warm-start", start_residual=fmt(status["start_residual"] or float("nan")),
             elapsed_s="%.3f" % (time.time() - START))
+    if kinetic:
+        steps = kinetic_phase(sim, settings, balls, central, steps, Vec3)
+        add_damping()
+        status["kinetic_reset_step"] = steps
+        say("phase", name="kinetic-reset", step=steps, elapsed_s="%.3f" % (time.time() - START))
     while steps < max_steps:
         n = min(check_interval, max_steps - steps)
         for _ in range(n):
@@ -326,6 +338,57 @@ def main(run_dir):
     with open(tmp, "w") as f:
         json.dump(status, f)
     os.replace(tmp, os.path.join(run_dir, "status.json"))
+
+
+def kinetic_energy(sim, central):
+    """Total kinetic energy of the balls (J), rotations included (ESyS's sphere, I = 0.4 m r^2)."""
+    e = 0.0
+    for p in sim.getParticleList():
+        m = p.getMass()
+        v = p.getLinearVelocity()
+        e += m * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        if not central:
+            r = p.getRadius()
+            w = p.getAngularVelocity()
+            e += 0.4 * m * r * r * (w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    return 0.5 * e
+
+
+def kinetic_phase(sim, settings, balls, central, steps, Vec3):
+    """Runs undamped from rest, reading the kinetic energy every kinetic_interval steps, to its
+    first peak (the vertex of the parabola through the last three readings, stepped to when it
+    falls within the next interval; or the first reading below the one before), sets every
+    velocity to zero there and returns the step count. Under the step load the beam starts in
+    its first mode's static shape times (1 - cos omega_1 t): at the energy's peak that mode is at
+    its static answer, and stopping every ball there leaves what the higher modes carried.
+    Gives up the search (and stops the balls) after kinetic_max_steps."""
+    h = settings["kinetic_interval"]
+    limit = steps + settings["kinetic_max_steps"]
+    readings = []
+    while steps < limit:
+        for _ in range(h):
+            sim.runTimeStep()
+        steps += h
+        readings.append(kinetic_energy(sim, central))
+        if len(readings) >= 2 and readings[-1] < readings[-2]:
+            break
+        if len(readings) >= 3:
+            k0, k1, k2 = readings[-3:]
+            curve = k0 - 2.0 * k1 + k2
+            if curve < 0.0:
+                # Vertex of the parabola through (-h, k0), (0, k1), (h, k2), from the last one.
+                ahead = h * (k0 - k2) / (2.0 * curve) - h
+                if 0.0 <= ahead <= h:
+                    for _ in range(int(round(ahead))):
+                        sim.runTimeStep()
+                    steps += int(round(ahead))
+                    break
+    zero = Vec3(0.0, 0.0, 0.0)
+    for k in range(len(balls)):
+        sim.setParticleVelocity(k, zero)
+        if not central:
+            sim.setParticleAngularVelocity(k, zero)
+    return steps
 
 
 HELD_BITS = ((1, 2), (2, 0), (4, 1))  # (tag bit, component): z-support, x-pin, y-pin

@@ -59,9 +59,16 @@ fn three_balls_are_tagged_walled_and_grouped_as_derived_by_hand() {
     assert!(
         (plan.viscosity_per_s - 2.0 * plan.decay_rate_per_s).abs() <= 1e-12 * plan.viscosity_per_s
     );
-    // The time step leaves the wall spring inside the stability bound: 2 / omega_max >= dt.
-    let m0 = m.particles[0].mass_kg;
-    assert!(plan.dt_s <= 0.9 * 2.0 / (10.0 * st.kn_n_per_m / m0).sqrt());
+    // The time step leaves each wall spring inside the stability bound, on the mass ESyS gives
+    // its ball (a walled ball may be made heavier, never lighter): 2 / omega_max >= dt.
+    for (p, &tag) in c.tags.iter().enumerate() {
+        let mass = plan.ball_mass_kg[p];
+        assert!(mass >= m.particles[p].mass_kg);
+        if tag & 7 != 0 {
+            assert!(plan.dt_s <= 0.9 * 2.0 / (10.0 * st.kn_n_per_m / mass).sqrt());
+        }
+    }
+    assert_eq!(d.ball_mass_kg, plan.ball_mass_kg);
     assert_eq!(d.workers, 2);
 }
 

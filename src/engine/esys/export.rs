@@ -41,6 +41,15 @@ pub struct DriverSettings {
     pub dt_s: f64,
     pub viscosity_per_s: f64,
     pub decay_rate_per_s: f64,
+    /// Run undamped to the first peak of the kinetic energy, read every `kinetic_interval`
+    /// steps, stop every ball there and turn the damping on (the driver's `kinetic_phase`); it
+    /// gives up the search after `kinetic_max_steps`.
+    #[serde(default)]
+    pub kinetic_start: bool,
+    #[serde(default)]
+    pub kinetic_interval: u64,
+    #[serde(default)]
+    pub kinetic_max_steps: u64,
     pub tolerance: f64,
     pub max_steps: u64,
     pub check_interval: u64,
@@ -61,6 +70,9 @@ pub struct DriverSettings {
     /// bonds and walls are made on the undeformed geometry, the balls moved after one step there.
     #[serde(default)]
     pub warm_start: bool,
+    /// The mass balls.csv gives each ball (kg), [`Plan::ball_mass_kg`]; empty: the physical one.
+    #[serde(skip)]
+    pub ball_mass_kg: Vec<f64>,
 }
 
 /// The driver's settings for `model` as `carry` maps it.
@@ -134,6 +146,9 @@ pub fn driver_settings(
         dt_s: plan.dt_s,
         viscosity_per_s: plan.viscosity_per_s,
         decay_rate_per_s: plan.decay_rate_per_s,
+        kinetic_start: settings.kinetic_start,
+        kinetic_interval: settings.kinetic_interval,
+        kinetic_max_steps: 4 * plan.quarter_period_steps,
         tolerance: settings.tolerance,
         max_steps: plan.max_steps,
         check_interval: settings.check_interval,
@@ -151,6 +166,7 @@ pub fn driver_settings(
         support_left_ids: support_rows(model).left,
         support_right_ids: support_rows(model).right,
         warm_start: false,
+        ball_mass_kg: plan.ball_mass_kg.clone(),
     }
 }
 
@@ -175,6 +191,8 @@ pub fn export_from(
     external::clear_outputs(dir, OUTPUT_FILES)?;
     let driver = &DriverSettings {
         warm_start: start.is_some(),
+        // From a warm start the balls begin near their equilibrium: no first mode to catch.
+        kinetic_start: driver.kinetic_start && start.is_none(),
         ..driver.clone()
     };
     if let Some(u) = start {
@@ -191,7 +209,9 @@ pub fn export_from(
         let [x, y, z] = p.position_m;
         s += &format!(
             "{id},{x:?},{y:?},{z:?},{:?},{:?},{}\n",
-            p.radius_m, p.mass_kg, carry.tags[id]
+            p.radius_m,
+            driver.ball_mass_kg.get(id).copied().unwrap_or(p.mass_kg),
+            carry.tags[id]
         );
     }
     write_file(&dir.join("balls.csv"), s.as_bytes())?;

@@ -36,7 +36,6 @@
 use super::external::{self, Answer, DriverExits, Launch, Network, OutsideCode};
 use super::{Capabilities, Engine, RunOptions};
 use crate::error::{Error, Result};
-use crate::model::modes::bound::max_frequency_bound_rad_s;
 use crate::model::modes::first::lowest_bending_omega;
 use crate::model::{Bond, BondModel, Model};
 use crate::result::{Kinematics, ParallelLaw, RunResult, Stop};
@@ -83,9 +82,12 @@ pub const SETTING_KEYS: &[&str] = &[
     "tolerance",
     "max_steps",
     "damping_ratio",
+    "kinetic_start",
+    "kinetic_interval",
     "dt_safety",
     "check_interval",
     "wall_stiffness_factor",
+    "wall_ball_mass_scaling",
     "load_wall_distance_m",
 ];
 

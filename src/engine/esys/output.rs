@@ -54,6 +54,9 @@ pub struct Status {
     pub setup_time_s: f64,
     pub relax_time_s: f64,
     pub wall_time_s: f64,
+    /// With a kinetic start: the step at which every ball was stopped and the damping turned on.
+    #[serde(default)]
+    pub kinetic_reset_step: Option<u64>,
     /// Set with outcome verlet-exceeded (m).
     #[serde(default)]
     pub largest_displacement_m: Option<f64>,

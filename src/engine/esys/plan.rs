@@ -43,8 +43,15 @@ pub struct Plan {
     pub first_mode_method: String,
     /// The two-shape Ritz estimate of it (`model::modes::first`), an upper bound, for comparison.
     pub ritz_first_mode_rad_s: f64,
-    /// Bound of the highest mode with the wall springs on (rad/s).
+    /// Gershgorin bound of the highest mode of what ESyS integrates (rad/s): the bonds, the
+    /// wall springs on the DOFs they hold, and the masses below.
     pub omega_max_rad_s: f64,
+    /// Largest factor a walled ball's mass (and inertia) is given over its physical one
+    /// ([`Settings::wall_ball_mass_scaling`]; 1: none).
+    pub wall_ball_mass_factor: f64,
+    /// The mass each ball is given in ESyS (kg); the physical mass except on walled balls.
+    #[serde(skip)]
+    pub ball_mass_kg: Vec<f64>,
     pub dt_s: f64,
     /// Viscous damping c (1/s) of translations and rotations alike.
     pub viscosity_per_s: f64,
@@ -54,7 +61,11 @@ pub struct Plan {
     pub wall_stiffness_n_per_m: f64,
     pub wall_stiffness_factor: f64,
     pub wall_stiffness_choice: String,
-    /// Steps to bring the first mode's error down by the tolerance, at its decay rate.
+    /// A quarter of the first mode's undamped period in steps: where the kinetic start's energy
+    /// peaks from rest.
+    pub quarter_period_steps: u64,
+    /// Steps to bring the first mode's error down by the tolerance, at its decay rate (plus
+    /// the quarter period of a kinetic start).
     pub estimated_steps: u64,
     pub max_steps: u64,
     /// Wall time estimate per step (s), from [`STEP_OVERHEAD_S`] and [`BOND_STEP_S`].
@@ -63,10 +74,135 @@ pub struct Plan {
     pub time_limit_s: f64,
 }
 
+/// Squared Gershgorin bound (1/s^2), per DOF, of what ESyS integrates: the bonds' small-strain
+/// stiffness on M^-1/2 K M^-1/2 with the masses `mass` (inertia scaled with them, as ESyS's
+/// RotSphere has I = 0.4 m r^2), over the DOFs the model leaves free and those a wall holds
+/// (free in ESyS: `walled[p][axis]`), each walled DOF with its wall spring `wall` on the
+/// diagonal. Held DOFs that no wall holds (rotations held by symmetry) are left out.
+fn esys_row_bounds(model: &Model, mass: &[f64], walled: &[[bool; 3]], wall: f64) -> Vec<f64> {
+    let ndof = model.dofs_per_particle();
+    let free = |p: usize, a: usize| !model.fixed[p][a] || (a < 3 && walled[p][a]);
+    let scale = |p: usize| mass[p] / model.particles[p].mass_kg;
+    let inertia = |p: usize, a: usize| {
+        if a < 3 {
+            mass[p]
+        } else {
+            model.particles[p].inertia_kg_m2 * scale(p)
+        }
+    };
+    let mut row = vec![0.0f64; model.particles.len() * ndof];
+    for b in &model.bonds {
+        let k = crate::model::law::bond_stiffness_matrix(model, b, ndof);
+        let dof = |local: usize| {
+            if local < ndof {
+                (b.i, local)
+            } else {
+                (b.j, local - ndof)
+            }
+        };
+        for r in 0..2 * ndof {
+            let (pr, ar) = dof(r);
+            if !free(pr, ar) {
+                continue;
+            }
+            for c in 0..2 * ndof {
+                let (pc, ac) = dof(c);
+                if free(pc, ac) {
+                    row[pr * ndof + ar] +=
+                        k[r][c].abs() / (inertia(pr, ar) * inertia(pc, ac)).sqrt();
+                }
+            }
+        }
+    }
+    for (p, w) in walled.iter().enumerate() {
+        for a in 0..3 {
+            if w[a] {
+                row[p * ndof + a] += wall / mass[p];
+            }
+        }
+    }
+    row
+}
+
 impl Plan {
     pub fn of(model: &Model, settings: &Settings, opts: &RunOptions) -> Result<Plan> {
-        let mass: Vec<f64> = model.particles.iter().map(|p| p.mass_kg).collect();
-        let inertia: Vec<f64> = model.particles.iter().map(|p| p.inertia_kg_m2).collect();
+        let carried = carry(model).map_err(|m| engine_error(m, None))?;
+        Plan::of_carried(model, &carried, settings, opts)
+    }
+
+    /// [`Plan::of`] with what ESyS carries of `model` (its walls' tags) already known.
+    pub fn of_carried(
+        model: &Model,
+        carried: &Carry,
+        settings: &Settings,
+        opts: &RunOptions,
+    ) -> Result<Plan> {
+        let walled: Vec<[bool; 3]> = carried
+            .tags
+            .iter()
+            .map(|t| [t & TAG_X != 0, t & TAG_Y != 0, t & TAG_Z != 0])
+            .collect();
+        let kn_max = model
+            .bonds
+            .iter()
+            .map(|b| b.stiffness.kn_n_per_m)
+            .fold(0.0, f64::max);
+        let (wall_stiffness_factor, wall_stiffness_choice) = match settings.wall_stiffness_factor {
+            Some(f) => (f, "set".to_string()),
+            None if one_ball_per_support(model) => (
+                SINGLE_BALL_WALL_FACTOR,
+                "each support is one ball: its settlement is a rigid motion, removed exactly"
+                    .to_string(),
+            ),
+            None => (
+                WALL_FACTOR,
+                "a support of several balls settles unevenly (~1/K): the stiff default".to_string(),
+            ),
+        };
+        let wall = wall_stiffness_factor * kn_max;
+        let physical: Vec<f64> = model.particles.iter().map(|p| p.mass_kg).collect();
+        let ndof = model.dofs_per_particle();
+        // Gershgorin on ESyS's system: a wall spring adds to its ball's diagonal only. The
+        // bonds' highest row sets the bulk; a walled ball whose row, wall included, exceeds it
+        // is made heavier by the excess (its diagonal falls as 1/s, its couplings as 1/sqrt(s)),
+        // squared where one pass leaves it above; omega_max is the bound on the final masses.
+        let bulk = esys_row_bounds(model, &physical, &walled, 0.0)
+            .into_iter()
+            .fold(0.0, f64::max);
+        let mut mass = physical.clone();
+        if settings.wall_ball_mass_scaling && bulk > 0.0 {
+            for pass in 0..4 {
+                let rows = esys_row_bounds(model, &mass, &walled, wall);
+                let mut changed = false;
+                for p in 0..model.particles.len() {
+                    let high = rows[p * ndof..(p + 1) * ndof]
+                        .iter()
+                        .cloned()
+                        .fold(0.0, f64::max);
+                    if walled[p].iter().any(|&w| w) && high > bulk * (1.0 + 1e-9) {
+                        let excess = high / bulk;
+                        mass[p] *= if pass == 0 { excess } else { excess * excess };
+                        changed = true;
+                    }
+                }
+                if !changed {
+                    break;
+                }
+            }
+        }
+        let inertia: Vec<f64> = model
+            .particles
+            .iter()
+            .zip(&mass)
+            .map(|(p, m)| p.inertia_kg_m2 * m / p.mass_kg)
+            .collect();
+        let omega_max = esys_row_bounds(model, &mass, &walled, wall)
+            .into_iter()
+            .fold(0.0, f64::max)
+            .sqrt();
+        let wall_ball_mass_factor = (0..model.particles.len())
+            .map(|p| mass[p] / physical[p])
+            .fold(1.0, f64::max);
         let ritz = lowest_bending_omega(model, &mass, &inertia).ok_or_else(|| {
             engine_error("cannot estimate the first bending mode (no supports)", None)
         })?;
@@ -92,27 +228,6 @@ impl Plan {
                     format!("Ritz bound (inverse iteration failed: {e})"),
                 ),
             };
-        let kn_max = model
-            .bonds
-            .iter()
-            .map(|b| b.stiffness.kn_n_per_m)
-            .fold(0.0, f64::max);
-        let (wall_stiffness_factor, wall_stiffness_choice) = match settings.wall_stiffness_factor {
-            Some(f) => (f, "set".to_string()),
-            None if one_ball_per_support(model) => (
-                SINGLE_BALL_WALL_FACTOR,
-                "each support is one ball: its settlement is a rigid motion, removed exactly"
-                    .to_string(),
-            ),
-            None => (
-                WALL_FACTOR,
-                "a support of several balls settles unevenly (~1/K): the stiff default".to_string(),
-            ),
-        };
-        let wall = wall_stiffness_factor * kn_max;
-        let m_min = mass.iter().cloned().fold(f64::INFINITY, f64::min);
-        // Gershgorin: a wall spring adds to its ball's diagonal only.
-        let omega_max = (max_frequency_bound_rad_s(model).powi(2) + wall / m_min).sqrt();
         let dt_s = settings.dt_safety * 2.0 / omega_max;
         let zeta = settings.damping_ratio;
         let viscosity_per_s = 2.0 * zeta * omega1;
@@ -122,7 +237,13 @@ impl Plan {
         } else {
             zeta * omega1
         };
-        let estimated_steps = ((1.0 / settings.tolerance).ln() / (rate * dt_s)).ceil() as u64;
+        let quarter_period_steps = (std::f64::consts::FRAC_PI_2 / (omega1 * dt_s)).ceil() as u64;
+        let estimated_steps = ((1.0 / settings.tolerance).ln() / (rate * dt_s)).ceil() as u64
+            + if settings.kinetic_start {
+                quarter_period_steps
+            } else {
+                0
+            };
         let max_steps = if settings.max_steps > 0 {
             settings.max_steps
         } else {
@@ -139,12 +260,15 @@ impl Plan {
             first_mode_method,
             ritz_first_mode_rad_s: ritz,
             omega_max_rad_s: omega_max,
+            wall_ball_mass_factor,
+            ball_mass_kg: mass,
             dt_s,
             viscosity_per_s,
             decay_rate_per_s: rate,
             wall_stiffness_n_per_m: wall,
             wall_stiffness_factor,
             wall_stiffness_choice,
+            quarter_period_steps,
             estimated_steps,
             max_steps,
             step_cost_s,

@@ -72,7 +72,7 @@ impl OutsideCode for Esys {
                  orientation once its bonds exist (accepted: a cold start, or the central lattice)",
             ));
         }
-        let plan = Plan::of(model, &settings, opts)?;
+        let plan = Plan::of_carried(model, &carry, &settings, opts)?;
         let workers = opts.mpi_ranks.max(1);
         let driver = driver_settings(model, &carry, &settings, &plan, workers);
         let mut argv = external::mpirun_argv(&mpirun, workers + 1);
@@ -206,16 +206,23 @@ impl OutsideCode for Esys {
                 "rx and rz of the plane row (every ball in one plane y = const, no y load)"
             ),
             "us_per_step": (st.steps > 0).then(|| st.relax_time_s * 1e6 / st.steps as f64),
+            "kinetic_reset_step": st.kinetic_reset_step,
         });
         let criterion = format!(
             "distance to rest <= {:e}: largest change of a displacement over five e-folding \
              times of the first mode's estimated decay / largest displacement, checked every {} \
-             steps, under viscous damping {:.3e} 1/s = {} x critical (ESyS; its force residual \
-             {}){}",
+             steps, under viscous damping {:.3e} 1/s = {} x critical{} (ESyS; its force \
+             residual {}){}",
             settings.tolerance,
             settings.check_interval,
             plan.viscosity_per_s,
             settings.damping_ratio,
+            st.kinetic_reset_step
+                .map(|k| format!(
+                    ", turned on at step {k}, the first peak of the kinetic energy from rest \
+                     (kinetic start: every ball stopped there)"
+                ))
+                .unwrap_or_default(),
             st.force_residual
                 .map(|r| format!("{r:.2e}"))
                 .unwrap_or_else(|| "not reported".into()),

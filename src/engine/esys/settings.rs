@@ -19,6 +19,14 @@ pub struct Settings {
     /// walls at 10 kn, steps to a distance to rest of 1e-6: 24,501 at 1.0, 23,001 at 0.8, on the
     /// true omega_1; measured.)
     pub damping_ratio: f64,
+    /// Start undamped and turn the damping on at the first peak of the kinetic energy, every
+    /// velocity set to zero there (the driver's `kinetic_phase`): the first mode, which carries
+    /// nearly all of the static answer from rest, is at its static value then. Measured in
+    /// docs/ENGINES.md (ESyS table).
+    pub kinetic_start: bool,
+    /// Steps between two readings of the kinetic energy in the kinetic start (each reads every
+    /// ball back to the master).
+    pub kinetic_interval: u64,
     /// Time step as a fraction of 2 / omega_max (walls included).
     pub dt_safety: f64,
     /// Steps between two residual checks (each reads every ball back to the master).
@@ -33,6 +41,11 @@ pub struct Settings {
     /// 100 1.2e-7 (the reaction's spread across the width, ~1/K).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub wall_stiffness_factor: Option<f64>,
+    /// Give each ball a support or pin wall holds the mass (and moment of inertia) that brings
+    /// its Gershgorin row, wall spring included, down to the unwalled balls' highest: m (1 + K /
+    /// (m omega_bulk^2)). A static answer does not depend on the masses; the wall's K / m no
+    /// longer shortens the time step (measured below, docs/ENGINES.md).
+    pub wall_ball_mass_scaling: bool,
     /// Distance (m) the load wall is kept from the loaded balls (its spring: load / distance).
     pub load_wall_distance_m: f64,
 }
@@ -43,9 +56,12 @@ impl Default for Settings {
             tolerance: 1e-6,
             max_steps: 0,
             damping_ratio: 1.0,
+            kinetic_start: true,
+            kinetic_interval: 50,
             dt_safety: 0.9,
             check_interval: 500,
             wall_stiffness_factor: None,
+            wall_ball_mass_scaling: true,
             load_wall_distance_m: 1000.0,
         }
     }
@@ -61,12 +77,15 @@ impl Settings {
             tolerance: s.real("tolerance", d.tolerance, 1e-15, 1e-1)?,
             max_steps: s.integer("max_steps", d.max_steps, 0, 1_000_000_000)?,
             damping_ratio: s.real("damping_ratio", d.damping_ratio, 0.05, 10.0)?,
+            kinetic_start: s.flag("kinetic_start", d.kinetic_start)?,
+            kinetic_interval: s.integer("kinetic_interval", d.kinetic_interval, 1, 1_000_000)?,
             dt_safety: s.real("dt_safety", d.dt_safety, 1e-3, 1.0)?,
             check_interval: s.integer("check_interval", d.check_interval, 1, 1_000_000)?,
             wall_stiffness_factor: match s.get("wall_stiffness_factor") {
                 Some(_) => Some(s.real("wall_stiffness_factor", 100.0, 1.0, 1e6)?),
                 None => None,
             },
+            wall_ball_mass_scaling: s.flag("wall_ball_mass_scaling", d.wall_ball_mass_scaling)?,
             load_wall_distance_m: s.real(
                 "load_wall_distance_m",
                 d.load_wall_distance_m,
