@@ -278,12 +278,20 @@ def main(run_dir):
             sim, balls, settings["dt_s"], visc, abs(load_n) / math.sqrt(len(load_ids))))
         say("phase", name="warm-start", start_residual=fmt(status["start_residual"] or float("nan")),
             elapsed_s="%.3f" % (time.time() - START))
+    disp = None
     if kinetic:
-        steps = kinetic_phase(sim, settings, balls, central, steps, Vec3)
-        add_damping()
-        status["kinetic_reset_step"] = steps
-        say("phase", name="kinetic-reset", step=steps, elapsed_s="%.3f" % (time.time() - START))
-    while steps < max_steps:
+        steps, moved = kinetic_phase(sim, settings, balls, central, steps, Vec3)
+        if moved is None:
+            add_damping()
+            status["kinetic_reset_step"] = steps
+            say("phase", name="kinetic-reset", step=steps,
+                elapsed_s="%.3f" % (time.time() - START))
+        else:
+            # As the checks below: stop before ESyS's rebuild drops the bonded walls.
+            disp, force_res = state()
+            status["largest_displacement_m"] = moved
+            outcome = "verlet-exceeded"
+    while disp is None or outcome == "not-converged" and steps < max_steps:
         n = min(check_interval, max_steps - steps)
         for _ in range(n):
             sim.runTimeStep()
@@ -341,9 +349,13 @@ def main(run_dir):
 
 
 def kinetic_energy(sim, central):
-    """Total kinetic energy of the balls (J), rotations included (ESyS's sphere, I = 0.4 m r^2)."""
+    """Total kinetic energy of the balls (J), rotations included (ESyS's sphere, I = 0.4 m r^2),
+    and the largest distance a ball has moved from its initial position (m)."""
     e = 0.0
+    moved = 0.0
     for p in sim.getParticleList():
+        u = p.getPosn() - p.getInitialPosn()
+        moved = max(moved, math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]))
         m = p.getMass()
         v = p.getLinearVelocity()
         e += m * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
@@ -351,7 +363,7 @@ def kinetic_energy(sim, central):
             r = p.getRadius()
             w = p.getAngularVelocity()
             e += 0.4 * m * r * r * (w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
-    return 0.5 * e
+    return 0.5 * e, moved
 
 
 def kinetic_phase(sim, settings, balls, central, steps, Vec3):
@@ -361,15 +373,20 @@ def kinetic_phase(sim, settings, balls, central, steps, Vec3):
     velocity to zero there and returns the step count. Under the step load the beam starts in
     its first mode's static shape times (1 - cos omega_1 t): at the energy's peak that mode is at
     its static answer, and stopping every ball there leaves what the higher modes carried.
-    Gives up the search (and stops the balls) after kinetic_max_steps."""
+    Gives up the search (and stops the balls) after kinetic_max_steps. Returns the step count
+    and, when a ball moved past VERLET_SHARE of the Verlet distance, how far (else None)."""
     h = settings["kinetic_interval"]
-    limit = steps + settings["kinetic_max_steps"]
+    limit = min(steps + settings["kinetic_max_steps"], settings["max_steps"])
     readings = []
     while steps < limit:
-        for _ in range(h):
+        n = min(h, limit - steps)
+        for _ in range(n):
             sim.runTimeStep()
-        steps += h
-        readings.append(kinetic_energy(sim, central))
+        steps += n
+        e, moved = kinetic_energy(sim, central)
+        if moved > VERLET_SHARE * settings["verlet_distance_m"]:
+            return steps, moved
+        readings.append(e)
         if len(readings) >= 2 and readings[-1] < readings[-2]:
             break
         if len(readings) >= 3:
@@ -388,7 +405,7 @@ def kinetic_phase(sim, settings, balls, central, steps, Vec3):
         sim.setParticleVelocity(k, zero)
         if not central:
             sim.setParticleAngularVelocity(k, zero)
-    return steps
+    return steps, None
 
 
 HELD_BITS = ((1, 2), (2, 0), (4, 1))  # (tag bit, component): z-support, x-pin, y-pin

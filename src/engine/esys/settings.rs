@@ -22,12 +22,16 @@ pub struct Settings {
     /// Start undamped and turn the damping on at the first peak of the kinetic energy, every
     /// velocity set to zero there (the driver's `kinetic_phase`): the first mode, which carries
     /// nearly all of the static answer from rest, is at its static value then. Measured in
-    /// docs/ENGINES.md (ESyS table).
+    /// docs/ENGINES.md, "ESyS's steps": 40 x 5 x 4 row 10,501 steps without it, 9,166 with it
+    /// (reset at step 666); 20 x 3 x 3 central beam 3,001 and 2,670; each as close to its
+    /// reference as without. Resetting at every later peak (kinetic damping throughout) was
+    /// measured to diverge on the paper row: ESyS's undamped motion is not stable there.
     pub kinetic_start: bool,
     /// Steps between two readings of the kinetic energy in the kinetic start (each reads every
     /// ball back to the master).
     pub kinetic_interval: u64,
-    /// Time step as a fraction of 2 / omega_max (walls included).
+    /// Time step as a fraction of 2 / omega_max (the Gershgorin bound of each row, its wall
+    /// included: [`Plan::omega_max_rad_s`]).
     pub dt_safety: f64,
     /// Steps between two residual checks (each reads every ball back to the master).
     pub check_interval: u64,
@@ -44,7 +48,10 @@ pub struct Settings {
     /// Give each ball a support or pin wall holds the mass (and moment of inertia) that brings
     /// its Gershgorin row, wall spring included, down to the unwalled balls' highest: m (1 + K /
     /// (m omega_bulk^2)). A static answer does not depend on the masses; the wall's K / m no
-    /// longer shortens the time step (measured below, docs/ENGINES.md).
+    /// longer shortens the time step. Measured (docs/ENGINES.md, "ESyS's steps"): on the plane
+    /// rows no walled row is the highest (nothing changes); on the 3-D 20 x 3 x 3 central beam
+    /// (walls at 100 kn) the supports are made up to 5.9 times heavier, dt is 2.32 times longer
+    /// and the steps 6,501 -> 3,001, deflection +1.16e-7 -> +1.17e-7 off native-newton.
     pub wall_ball_mass_scaling: bool,
     /// Distance (m) the load wall is kept from the loaded balls (its spring: load / distance).
     pub load_wall_distance_m: f64,
