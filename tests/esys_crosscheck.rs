@@ -124,6 +124,10 @@ fn relative(a: &Measures, b: &Measures) -> [f64; 3] {
     ]
 }
 
+/// Held to the exact answer of ESyS's own law (native-esys-law, as the suites hold it), with the
+/// total law's (native-newton) shown: the two laws differ by -6.4e-8 / -6.7e-6 / +7.6e-6 here
+/// (docs/ENGINES.md), most of 1e-5, and ESyS's own floor on its law spans +-4.5e-6 in sigma11
+/// top (measured: +2.1e-6 at the old time step, -4.5e-6 at the step of each row's own bound).
 #[test]
 fn parallel_bond_40x5x4_at_full_load_matches_the_geometrically_exact_static_solve() {
     let model = small_parallel(1.0);
@@ -135,13 +139,22 @@ fn parallel_bond_40x5x4_at_full_load_matches_the_geometrically_exact_static_solv
         &model,
         &bbr_dem::engine::run(&Esys::default(), &model, &opts).unwrap(),
     );
-    let newton = bbr_dem::engine::by_name("native-newton").unwrap();
-    let exact = Measures::of(
-        &model,
-        &bbr_dem::engine::run(newton.as_ref(), &model, &RunOptions::default()).unwrap(),
+    let exact_of = |name: &str| {
+        let engine = bbr_dem::engine::by_name(name).unwrap();
+        Measures::of(
+            &model,
+            &bbr_dem::engine::run(engine.as_ref(), &model, &RunOptions::default()).unwrap(),
+        )
+    };
+    let own = exact_of("native-esys-law");
+    let total = exact_of("native-newton");
+    eprintln!(
+        "40x5x4 at 0.1 N (deflection, sigma11 bottom, top) vs native-esys-law: {:?}; vs \
+         native-newton: {:?}",
+        relative(&esys, &own),
+        relative(&esys, &total)
     );
-    let errs = relative(&esys, &exact);
-    eprintln!("40x5x4 at 0.1 N vs native-newton (deflection, sigma11 bottom, top): {errs:?}");
+    let errs = relative(&esys, &own);
     for e in errs {
         assert!(e.abs() <= 1e-5, "{errs:?}");
     }

@@ -5,11 +5,10 @@
 //! distinct bond stiffness, walls for supports, pins and the load), and
 //! `esys_scripts/bbr_esys_driver.py` runs it under `mpirun -np (W+1) esysparticle` (rank 0 the
 //! master, W workers: `--mpi W`), always in the loopback-only network of `engine::external`.
-//! It runs the beam undamped from rest to the first peak of its kinetic energy, stops every ball
-//! there (the first mode is at its static answer then: the kinetic start), relaxes it from there
-//! with viscous damping tuned to the first bending mode until the distance to rest meets the
-//! tolerance, and writes every ball's displacement and rotation (docs/ENGINES.md, "ESyS's
-//! steps"). ESyS's own
+//! It relaxes the beam with viscous damping tuned to the first bending mode until the distance
+//! to rest meets the tolerance (`--set kinetic_start=true`: first undamped from rest to the first
+//! peak of the kinetic energy, every ball stopped there, docs/ENGINES.md "ESyS's steps"), and
+//! writes every ball's displacement and rotation. ESyS's own
 //! accelerations do not make a force residual that falls (it stalls near 1e-4 at any time step,
 //! measured), so the stop is the largest change of a displacement over five e-folding times of
 //! the first mode's estimated decay, over the largest displacement and over the share of the

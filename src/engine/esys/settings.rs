@@ -23,9 +23,13 @@ pub struct Settings {
     /// velocity set to zero there (the driver's `kinetic_phase`): the first mode, which carries
     /// nearly all of the static answer from rest, is at its static value then. Measured in
     /// docs/ENGINES.md, "ESyS's steps": 40 x 5 x 4 row 10,501 steps without it, 9,166 with it
-    /// (reset at step 666); 20 x 3 x 3 central beam 3,001 and 2,670; each as close to its
-    /// reference as without. Resetting at every later peak (kinetic damping throughout) was
-    /// measured to diverge on the paper row: ESyS's undamped motion is not stable there.
+    /// (reset at step 666); 20 x 3 x 3 central beam 3,001 and 2,670; paper row 61,951 (90,001
+    /// before issue 28); each as close to its reference as without. Resetting at every later
+    /// peak (kinetic damping throughout) was measured to diverge on the paper row: ESyS's
+    /// undamped motion is not stable there. Off by default: with it the R = 1 mm row's right
+    /// reaction read -3.2e-4 off P/2, past tests/esys_crosscheck.rs's 3e-4 (without it -1.6e-4;
+    /// with it at stops of 5e-7 and 2e-7 -1.6e-4 / +1.7e-4 and -2.6e-4 / -2.2e-5: ESyS's floor
+    /// on a reaction read by the total law, not its convergence).
     pub kinetic_start: bool,
     /// Steps between two readings of the kinetic energy in the kinetic start (each reads every
     /// ball back to the master).
@@ -63,7 +67,7 @@ impl Default for Settings {
             tolerance: 1e-6,
             max_steps: 0,
             damping_ratio: 1.0,
-            kinetic_start: true,
+            kinetic_start: false,
             kinetic_interval: 50,
             dt_safety: 0.9,
             check_interval: 500,
