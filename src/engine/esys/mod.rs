@@ -6,7 +6,9 @@
 //! `esys_scripts/bbr_esys_driver.py` runs it under `mpirun -np (W+1) esysparticle` (rank 0 the
 //! master, W workers: `--mpi W`), always in the loopback-only network of `engine::external`.
 //! It relaxes the beam with viscous damping tuned to the first bending mode until the distance
-//! to rest meets the tolerance, and writes every ball's displacement and rotation. ESyS's own
+//! to rest meets the tolerance (`--set kinetic_start=true`: first undamped from rest to the first
+//! peak of the kinetic energy, every ball stopped there, docs/ENGINES.md "ESyS's steps"), and
+//! writes every ball's displacement and rotation. ESyS's own
 //! accelerations do not make a force residual that falls (it stalls near 1e-4 at any time step,
 //! measured), so the stop is the largest change of a displacement over five e-folding times of
 //! the first mode's estimated decay, over the largest displacement and over the share of the
@@ -36,7 +38,6 @@
 use super::external::{self, Answer, DriverExits, Launch, Network, OutsideCode};
 use super::{Capabilities, Engine, RunOptions};
 use crate::error::{Error, Result};
-use crate::model::modes::bound::max_frequency_bound_rad_s;
 use crate::model::modes::first::lowest_bending_omega;
 use crate::model::{Bond, BondModel, Model};
 use crate::result::{Kinematics, ParallelLaw, RunResult, Stop};
@@ -83,9 +84,12 @@ pub const SETTING_KEYS: &[&str] = &[
     "tolerance",
     "max_steps",
     "damping_ratio",
+    "kinetic_start",
+    "kinetic_interval",
     "dt_safety",
     "check_interval",
     "wall_stiffness_factor",
+    "wall_ball_mass_scaling",
     "load_wall_distance_m",
 ];
 
