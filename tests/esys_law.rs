@@ -205,13 +205,15 @@ mod against_esys {
     #[test]
     fn esys_meets_the_static_answer_of_its_own_law() {
         // The 31 x 2 x 5 beam at 0.37 N: the laws' gap (2.7e-6 / 6.4e-5 / 7.9e-5) stands far
-        // above ESyS's floor; ESyS is within 1e-7 of its own law in every measure (measured 9e-9
-        // / 6e-8 / 5e-8), 30 times closer than to native-newton at the least (measured 300 to
-        // 1,500 times).
+        // above ESyS's floor; ESyS is within 2e-7 of its own law in every measure, 30 times
+        // closer than to native-newton at the least. Measured: 9e-9 / 6e-8 / 5.3e-8 at the time
+        // step of the largest wall's K / m added to every row, -1.03e-7 in sigma11 top at the
+        // longer step of each wall on its own row (src/engine/esys/plan.rs): the stop (distance
+        // to rest 1e-6) is the same, its floor in sigma11 is not.
         let g = gaps(&issue_beam(0.37), "31x2x5 at 0.37 N");
         within_convergence(&g, "31x2x5");
         for k in 0..3 {
-            assert!(g.esys[k].abs() < 1e-7, "measure {k}: {:e}", g.esys[k]);
+            assert!(g.esys[k].abs() < 2e-7, "measure {k}: {:e}", g.esys[k]);
             assert!(
                 30.0 * g.esys[k].abs() < g.newton[k].abs(),
                 "measure {k}: esys {:e}, native-newton {:e}",
