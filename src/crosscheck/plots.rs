@@ -217,7 +217,14 @@ pub fn time_error_series(c: &CaseReport) -> Vec<Series> {
             continue;
         };
         let per_step = wall / steps.max(1) as f64;
-        let at = |step: u64| step as f64 * per_step;
+        // A run of no step (a warm start at its own answer) ends at its wall time too.
+        let at = |step: u64| {
+            if steps == 0 {
+                wall
+            } else {
+                step as f64 * per_step
+            }
+        };
         match history_end(r) {
             HistoryEnd::Empty => out.push(Series {
                 engine: r.engine.clone(),

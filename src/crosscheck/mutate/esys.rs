@@ -191,9 +191,16 @@ pub fn before(fault: &Fault, dir: &Path, log: &mut Log) -> Result<(), Skip> {
         }
         Fault::EarlyStop => {
             let t = scale_json(&mut settings, "tolerance", LOOSEN).map_err(e)?;
+            // The stop reads the distance to rest over a window of five e-folding times of the
+            // first mode's decay, whatever its tolerance: the window shrunk to a step or two
+            // too, so that it stops at its first checks.
+            // and it checks every step (a small row is at rest by its first check of 500).
+            let r = scale_json(&mut settings, "decay_rate_per_s", LOOSEN).map_err(e)?;
+            settings["check_interval"] = serde_json::json!(1);
             log.notes.push(format!(
-                "settings.json: tolerance x {LOOSEN:e} (now {t:e}): the driver stops early and \
-                 says converged"
+                "settings.json: tolerance x {LOOSEN:e} (now {t:e}), the decay rate its window is \
+                 read over x {LOOSEN:e} (now {r:e} /s), a check every step: the driver stops \
+                 early and says converged"
             ));
             write_json(&settings_path, &settings).map_err(e)
         }
