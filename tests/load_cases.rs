@@ -576,3 +576,49 @@ fn a_load_scale_scales_the_couple_and_its_theory() {
         1e-9,
     );
 }
+
+#[test]
+fn the_reports_summary_shows_a_load_cases_own_measures_against_the_reference() {
+    // A suite of the axial pull on native-newton and native-explicit: the summary of report.md
+    // has the case's elongation and strains, each engine's against native-newton's, and none
+    // of the measures the case does not define.
+    use bbr_dem::crosscheck::{self, suite::Suite, CrosscheckOptions};
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("compare");
+    let text = "name = \"pull\"\n[[case]]\nid = \"pull\"\nscene = \"scenes/cases/axial_pull_central.toml\"\n\
+                engines = [\"native-newton\", \"native-explicit\"]\nregime = \"full\"\n";
+    let suite = Suite::from_toml(text, "pull.toml", &root).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r");
+    let opts = CrosscheckOptions {
+        out: out.clone(),
+        final_out: out.clone(),
+        jobs: 1,
+        shard: None,
+        keep: false,
+        progress: false,
+    };
+    let rep = crosscheck::run_suite(&suite, &opts).unwrap();
+    assert!(rep.passed);
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let summary = &md[..md.find("| engine | model run").unwrap_or(md.len())];
+    for name in [
+        "elongation_m",
+        "axial_strain_m_per_m",
+        "lateral_strain_m_per_m",
+    ] {
+        let row = summary
+            .lines()
+            .find(|l| l.starts_with(&format!("| {name} |")))
+            .unwrap_or_else(|| panic!("no {name} row in the summary:\n{summary}"));
+        // The row after it: native-newton is the reference, native-explicit a signed difference.
+        let next = summary.lines().skip_while(|l| *l != row).nth(1).unwrap();
+        let cells: Vec<&str> = next.split('|').map(str::trim).collect();
+        assert_eq!(cells[2], "reference", "{next}");
+        let d: f64 = cells[3].parse().unwrap_or_else(|_| panic!("{next}"));
+        // native-explicit stops at 1e-8 on this hyperelastic lattice: far inside 1e-6.
+        assert!(d.abs() < 1e-6, "{next}");
+    }
+    for absent in ["tip_deflection_m", "twist_angle_rad", "torque_nm"] {
+        assert!(!summary.contains(absent), "{absent}:\n{summary}");
+    }
+}

@@ -99,8 +99,8 @@ pub fn engine_verdict(c: &CaseReport, r: &RunRecord) -> Cell {
     }
 }
 
-/// The case at a glance: one column per engine; its deflection and sigma11 with their
-/// difference to the reference run, its verdict over every row it is in, steps, residual and
+/// The case at a glance: one column per engine; its deflection and sigma11 (and its load case's
+/// own measures) with their difference to the reference run, its verdict over every row it is in, steps, residual and
 /// wall time. Returns the reference's name with the table; None when no engine has a record.
 pub fn summary(c: &CaseReport) -> Option<(String, Table)> {
     if c.records.is_empty() {
@@ -121,6 +121,19 @@ pub fn summary(c: &CaseReport) -> Option<(String, Table)> {
         ("sigma11 top (Pa)", Measure::Sigma11Top, 6),
     ] {
         rows.push(line(label, &|r| sci(r.measure(measure), digits).into()));
+        rows.push(line("  vs reference", &|r| {
+            relative_to_reference(r, reference, measure)
+                .map_or_else(|| "-".into(), |(text, _)| text.into())
+        }));
+    }
+    // The load case's own measures, those some engine has (none for three-point bending), by
+    // their result.json names (units in them).
+    let names = crate::model::loadcase::CaseValues::default().named();
+    for (k, &measure) in Measure::CASE.iter().enumerate() {
+        if c.records.iter().all(|r| r.measure(measure).is_none()) {
+            continue;
+        }
+        rows.push(line(names[k].0, &|r| sci(r.measure(measure), 6).into()));
         rows.push(line("  vs reference", &|r| {
             relative_to_reference(r, reference, measure)
                 .map_or_else(|| "-".into(), |(text, _)| text.into())

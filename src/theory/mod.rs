@@ -153,23 +153,21 @@ impl Theory {
 /// axis bond across it turns by kappa d under curvature kappa and carries KB kappa d, so the
 /// section's moment gains kappa * sum(KB d).
 pub fn bond_bending_rigidity_nm2(model: &Model) -> f64 {
-    model
-        .groups
-        .section
-        .iter()
-        .filter(|s| model.bonds[s.bond].kind == crate::model::lattice::BondKind::Axis)
-        .map(|s| {
-            let b = &model.bonds[s.bond];
-            let weight: f64 = s.shares.iter().map(|(_, w)| w).sum();
-            weight * b.stiffness.kb_nm_per_rad * b.rest_length_m
-        })
-        .sum()
+    section_axis_sum(model, |k| k.kb_nm_per_rad)
 }
 
 /// Twisting rigidity of the bonds' twisting springs at the midspan section: each axis bond
 /// across it turns by phi d about its axis under a twist rate phi and carries KT phi d, so the
 /// section's torque gains phi * sum(KT d) (N m^2).
 pub fn twisting_rigidity_nm2(model: &Model) -> f64 {
+    section_axis_sum(model, |k| k.kt_nm_per_rad)
+}
+
+/// sum over the axis bonds across the midspan section of (their share of it) x `spring` x d.
+fn section_axis_sum(
+    model: &Model,
+    spring: impl Fn(&crate::model::stiffness::BondStiffness) -> f64,
+) -> f64 {
     model
         .groups
         .section
@@ -178,7 +176,7 @@ pub fn twisting_rigidity_nm2(model: &Model) -> f64 {
         .map(|s| {
             let b = &model.bonds[s.bond];
             let weight: f64 = s.shares.iter().map(|(_, w)| w).sum();
-            weight * b.stiffness.kt_nm_per_rad * b.rest_length_m
+            weight * spring(&b.stiffness) * b.rest_length_m
         })
         .sum()
 }
