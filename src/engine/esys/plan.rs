@@ -90,30 +90,7 @@ fn esys_row_bounds(model: &Model, mass: &[f64], walled: &[[bool; 3]], wall: f64)
             model.particles[p].inertia_kg_m2 * scale(p)
         }
     };
-    let mut row = vec![0.0f64; model.particles.len() * ndof];
-    for b in &model.bonds {
-        let k = crate::model::law::bond_stiffness_matrix(model, b, ndof);
-        let dof = |local: usize| {
-            if local < ndof {
-                (b.i, local)
-            } else {
-                (b.j, local - ndof)
-            }
-        };
-        for r in 0..2 * ndof {
-            let (pr, ar) = dof(r);
-            if !free(pr, ar) {
-                continue;
-            }
-            for c in 0..2 * ndof {
-                let (pc, ac) = dof(c);
-                if free(pc, ac) {
-                    row[pr * ndof + ar] +=
-                        k[r][c].abs() / (inertia(pr, ar) * inertia(pc, ac)).sqrt();
-                }
-            }
-        }
-    }
+    let mut row = crate::model::modes::bound::gershgorin_rows(model, free, inertia);
     for (p, w) in walled.iter().enumerate() {
         for a in 0..3 {
             if w[a] {

@@ -219,8 +219,6 @@ pub fn scaled_masses(
 /// the physical masses' bound, which YADE's time step is set from (`bound` is the explicit
 /// solver's, on M^-1 K with the masses in use).
 pub fn max_frequency_bound_rad_s(model: &Model) -> f64 {
-    let ndof = model.dofs_per_particle();
-    let mut row_sum = vec![0.0f64; model.particles.len() * ndof];
     let inertia = |p: usize, a: usize| {
         if a < 3 {
             model.particles[p].mass_kg
@@ -228,6 +226,22 @@ pub fn max_frequency_bound_rad_s(model: &Model) -> f64 {
             model.particles[p].inertia_kg_m2
         }
     };
+    gershgorin_rows(model, |p, a| !model.fixed[p][a], inertia)
+        .into_iter()
+        .fold(0.0, f64::max)
+        .sqrt()
+}
+
+/// Per DOF (particle-major, `dofs_per_particle` each), the Gershgorin row sum of the bonds'
+/// M^-1/2 K M^-1/2 over the DOFs where `free(particle, axis)`, with `inertia(particle, axis)`
+/// the mass or moment of inertia of each: sum_c |K_rc| / sqrt(m_r m_c). Held rows are 0.
+pub fn gershgorin_rows(
+    model: &Model,
+    free: impl Fn(usize, usize) -> bool,
+    inertia: impl Fn(usize, usize) -> f64,
+) -> Vec<f64> {
+    let ndof = model.dofs_per_particle();
+    let mut row_sum = vec![0.0f64; model.particles.len() * ndof];
     for b in &model.bonds {
         let k = bond_stiffness_matrix(model, b, ndof);
         let dof = |local: usize| -> (usize, usize) {
@@ -239,18 +253,18 @@ pub fn max_frequency_bound_rad_s(model: &Model) -> f64 {
         };
         for r in 0..2 * ndof {
             let (pr, ar) = dof(r);
-            if model.fixed[pr][ar] {
+            if !free(pr, ar) {
                 continue;
             }
             let mr = inertia(pr, ar);
             for c in 0..2 * ndof {
                 let (pc, ac) = dof(c);
-                if model.fixed[pc][ac] {
+                if !free(pc, ac) {
                     continue;
                 }
                 row_sum[pr * ndof + ar] += k[r][c].abs() / (mr * inertia(pc, ac)).sqrt();
             }
         }
     }
-    row_sum.iter().cloned().fold(0.0, f64::max).sqrt()
+    row_sum
 }
