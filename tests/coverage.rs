@@ -28,12 +28,16 @@ const GROUPS: &[Group] = &[
         engines: &["yade", "esys"],
         terms: &["normal", "shear", "bending"],
     },
-    // Three-point bending twists no bond: the eccentric and torsion beams load KT. ESyS runs
-    // neither (it holds no rotation, and on the eccentric beam misses its own criterion within
-    // its step limit: compare/quick.toml), so KT is covered on YADE only.
+    // Three-point bending twists no bond: the eccentric and torsion beams load KT. ESyS holds no
+    // rotation (no torsion beam), and its stop bounds the twist of the 21-ball eccentric beam
+    // only to 6e-4: the short eccentric beam is where it sees KT (compare/quick.toml).
     Group {
-        cases: &["eccentric_parallel_full", "torsion_parallel_full"],
-        engines: &["yade"],
+        cases: &[
+            "eccentric_parallel_full",
+            "eccentric_short_parallel_full",
+            "torsion_parallel_full",
+        ],
+        engines: &["yade", "esys"],
         terms: &["twisting"],
     },
 ];

@@ -531,8 +531,9 @@ fn displacement_gradients_reproduce_the_measures() {
 
 #[test]
 fn the_quick_suite_holds_one_case_per_load_case() {
-    // compare/quick.toml: five cases of another load case than three-point, one per case, with
-    // the case measures' names accepted as tolerance keys.
+    // compare/quick.toml: every load case other than three-point has a case (the eccentric
+    // one two: the 21-ball beam and ESyS's short one), with the case measures' names accepted
+    // as tolerance keys.
     use bbr_dem::crosscheck::suite::Suite;
     use bbr_dem::measure::Measure;
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -543,7 +544,14 @@ fn the_quick_suite_holds_one_case_per_load_case() {
             .load_case
             .is_three_point()
     });
-    assert_eq!(suite.cases.len(), 5);
+    let mut kinds: Vec<std::mem::Discriminant<_>> = Vec::new();
+    for c in &suite.cases {
+        let k = std::mem::discriminant(&bbr_dem::crosscheck::case_model(c).unwrap().load_case);
+        if !kinds.contains(&k) {
+            kinds.push(k);
+        }
+    }
+    assert_eq!((kinds.len(), suite.cases.len()), (5, 6));
     let torsion = suite
         .cases
         .iter()
@@ -620,5 +628,56 @@ fn the_reports_summary_shows_a_load_cases_own_measures_against_the_reference() {
     }
     for absent in ["tip_deflection_m", "twist_angle_rad", "torque_nm"] {
         assert!(!summary.contains(absent), "{absent}:\n{summary}");
+    }
+}
+
+/// The case profile the report plots (`measure::loadcase::CaseProfile`): the section rotation
+/// along a torsion beam rises by T / GJ_d per metre in the interior (the discrete Saint-Venant
+/// value), and the axial displacement along a pulled beam by P / EA_d; the bending cases have
+/// none.
+#[test]
+fn the_plotted_profiles_follow_the_periodic_column() {
+    use bbr_dem::measure::loadcase::CaseProfile;
+    let slope = |p: &CaseProfile, a: usize, b: usize| {
+        (p.points[b].1 - p.points[a].1) / (p.points[b].0 - p.points[a].0)
+    };
+    let (nx, ny, nz) = (41, 4, 4);
+    let interior = |m: &Model| saint_venant_decay(10.0 * m.lattice.spacing_m, m);
+    let m = model(PARALLEL, nx, ny, nz, "case=\"torsion\"\ntorque_nm=1e-4");
+    let r = implicit::solve(&m).unwrap();
+    let p = CaseProfile::of(&m, &r.displacement_m).unwrap();
+    assert_eq!(p.points.len(), nx);
+    assert!(p.quantity.contains("rotation about x"), "{}", p.quantity);
+    let gj = periodic_column(&m, Imposed::Twist).stiffness;
+    check(
+        "torsion profile: interior slope vs T / GJ_d",
+        Some(slope(&p, 10, 30)),
+        Some(1e-4 / gj),
+        interior(&m),
+    );
+    let m = model(
+        CENTRAL,
+        nx,
+        ny,
+        nz,
+        "case=\"axial-pull\"\ntotal_force_n=0.01",
+    );
+    let r = implicit::solve(&m).unwrap();
+    let p = CaseProfile::of(&m, &r.displacement_m).unwrap();
+    assert!(p.quantity.contains("axial displacement"), "{}", p.quantity);
+    let ea = periodic_column(&m, Imposed::Axial).stiffness;
+    check(
+        "axial pull profile: interior slope vs P / EA_d",
+        Some(slope(&p, 10, 30)),
+        Some(0.01 / ea),
+        interior(&m),
+    );
+    for case in [
+        "case=\"four-point\"\ntotal_force_n=0.01",
+        "case=\"cantilever\"\ntotal_force_n=0.01",
+    ] {
+        let m = model(PARALLEL, 21, 3, 3, case);
+        let r = implicit::solve(&m).unwrap();
+        assert!(CaseProfile::of(&m, &r.displacement_m).is_none(), "{case}");
     }
 }

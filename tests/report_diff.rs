@@ -216,3 +216,72 @@ fn the_command_exits_non_zero_on_drift_only_when_asked() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("two report.json files"));
 }
+
+/// A load case's own measures are diffed too: a torsion beam's twist moved by a known amount
+/// is its change and drift above a tenth of its tolerance, and the markdown names it.
+#[test]
+fn a_load_cases_own_measure_is_diffed_and_drifts() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("twist.toml"),
+        "name = \"twist\"\n[lattice]\nnx = 11\nny = 3\nnz = 3\nspacing_m = 0.001\n\
+         [material]\nyoungs_modulus_pa = 192.8e6\n[bond]\nmodel = \"parallel-bond\"\n\
+         alpha = 1.0\n[load]\ncase = \"torsion\"\ntorque_nm = 1e-5\n",
+    )
+    .unwrap();
+    let suite = Suite::from_toml(
+        "name = \"twist\"\n[[case]]\nid = \"t\"\nscene = \"twist.toml\"\n\
+         engines = [\"native-explicit\", \"native-implicit\"]\nregime = \"linear\"\n\
+         load_scale = 1e-3\ntolerance = { twist_angle = 1e-5, twist_rate = 1e-5, torque = 1e-6 }\n",
+        "twist_suite.toml",
+        dir.path(),
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let old = crosscheck::run_suite(
+        &suite,
+        &CrosscheckOptions {
+            out: out.clone(),
+            final_out: out,
+            jobs: 1,
+            shard: None,
+            keep: false,
+            progress: false,
+        },
+    )
+    .unwrap();
+    let mut new = old.clone();
+    let r = new.cases[0]
+        .records
+        .iter_mut()
+        .find(|r| r.engine == "native-explicit")
+        .unwrap();
+    let twist = r.case_measures.twist_angle_rad.unwrap();
+    r.case_measures.twist_angle_rad = Some(twist * (1.0 + 4e-6));
+    let d = diff::diff(&old, &new).unwrap();
+    let e = d
+        .entries
+        .iter()
+        .find(|e| e.case == "t" && e.engine == "native-explicit")
+        .unwrap();
+    let names: Vec<&str> = e.measures.iter().map(|m| m.measure.as_str()).collect();
+    for want in ["twist_angle", "twist_rate", "torque"] {
+        assert!(names.contains(&want), "{names:?}");
+    }
+    let m = e
+        .measures
+        .iter()
+        .find(|m| m.measure == "twist_angle")
+        .unwrap();
+    assert!((m.relative_change.unwrap() - 4e-6).abs() < 1e-12, "{m:?}");
+    assert_eq!(m.tolerance, Some(1e-5));
+    assert!(m.drift && e.drift && d.has_drift());
+    for m in e.measures.iter().filter(|m| m.measure != "twist_angle") {
+        assert!(!m.drift, "{m:?}");
+    }
+    let md = diff::markdown(&d);
+    assert!(
+        md.contains("| twist_angle |") && md.contains("twist_angle +4.000e-6"),
+        "{md}"
+    );
+}

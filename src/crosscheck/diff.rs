@@ -10,6 +10,7 @@ use super::record::{RunRecord, RunStatus};
 use super::suite::MEASURES;
 use super::{CaseReport, Report};
 use crate::error::{Error, Result};
+use crate::measure::Measure;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 
@@ -202,8 +203,14 @@ pub fn diff(old: &Report, new: &Report) -> Result<Diff> {
                 .cloned()
         };
         let (o, n) = (find(oc), find(nc));
+        // Three-point bending's measures always; a load case's own where either run has them.
+        let has = |m: Measure| {
+            o.as_ref().and_then(|r| r.measure(m)).is_some()
+                || n.as_ref().and_then(|r| r.measure(m)).is_some()
+        };
         let measures: Vec<MeasureChange> = MEASURES
             .into_iter()
+            .chain(Measure::CASE.into_iter().filter(|&m| has(m)))
             .map(|m| {
                 let (ov, nv) = (
                     o.as_ref().and_then(|r| r.measure(m)),
@@ -378,8 +385,8 @@ pub fn markdown(d: &Diff) -> String {
     }
     s.push_str("## Every case and engine\n\n| case | engine | status | ");
     s.push_str(&MEASURES.map(|m| m.name()).join(" | "));
-    s.push_str(" | steps | wall new/old | provenance changed |\n|");
-    s.push_str(&"---|".repeat(MEASURES.len() + 6));
+    s.push_str(" | load case measures | steps | wall new/old | provenance changed |\n|");
+    s.push_str(&"---|".repeat(MEASURES.len() + 7));
     s.push('\n');
     for e in &d.entries {
         let st = if e.old_status == e.new_status {
@@ -388,10 +395,27 @@ pub fn markdown(d: &Diff) -> String {
             format!("{} -> {}", status(e.old_status), status(e.new_status))
         };
         let mut line = format!("| {} | {} | {st} |", cell(&e.case), cell(&e.engine));
-        for m in &e.measures {
-            let flag = if m.drift { " **drift**" } else { "" };
-            let _ = write!(line, " {}{flag} |", rel(m.relative_change));
+        let flag = |m: &MeasureChange| if m.drift { " **drift**" } else { "" };
+        let (bending, case): (Vec<&MeasureChange>, Vec<&MeasureChange>) = e
+            .measures
+            .iter()
+            .partition(|m| MEASURES.iter().any(|b| b.name() == m.measure));
+        for m in bending {
+            let _ = write!(line, " {}{} |", rel(m.relative_change), flag(m));
         }
+        let case: Vec<String> = case
+            .iter()
+            .map(|m| format!("{} {}{}", m.measure, rel(m.relative_change), flag(m)))
+            .collect();
+        let _ = write!(
+            line,
+            " {} |",
+            if case.is_empty() {
+                "-".to_string()
+            } else {
+                case.join("; ")
+            }
+        );
         let steps = |x: Option<u64>| x.map_or("-".to_string(), |n| n.to_string());
         let _ = writeln!(
             s,

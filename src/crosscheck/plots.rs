@@ -1,6 +1,7 @@
 //! The SVG plots of one case of the agreement report: deflection along the span, each engine's
-//! difference to the reference along the span (log scale), sigma11 through the depth with the
-//! linear Eq. 8 profile, and time against error.
+//! difference to the reference along the span (log scale), a load case's own quantity along the
+//! span (the twist, the axial displacement) and its difference likewise, sigma11 through the
+//! depth with the linear Eq. 8 profile, and time against error.
 
 use super::compare::reference_record;
 use super::record::{RunRecord, RunStatus};
@@ -25,8 +26,9 @@ pub fn write_plots(dir: &Path, c: &CaseReport) -> Result<()> {
     Ok(())
 }
 
-/// The case's charts by name ("deflection", "deflection_difference", "sigma11",
-/// "time_error"); a chart with nothing to draw is left out, and all are when no engine ran.
+/// The case's charts by name ("deflection", "deflection_difference", "case_profile",
+/// "case_profile_difference", "sigma11", "time_error"); a chart with nothing to draw is left
+/// out, and all are when no engine ran.
 pub fn charts(c: &CaseReport) -> Vec<(&'static str, Chart)> {
     let ran: Vec<&RunRecord> = c
         .records
@@ -89,6 +91,10 @@ pub fn charts(c: &CaseReport) -> Vec<(&'static str, Chart)> {
         }
     }
 
+    if let Some(charts) = case_profile_charts(id, &ran, reference) {
+        out.extend(charts);
+    }
+
     let mut sig = Chart::new(
         &format!("{id}: sigma11 through the depth at midspan"),
         "sigma11 (kPa)",
@@ -134,6 +140,63 @@ pub fn charts(c: &CaseReport) -> Vec<(&'static str, Chart)> {
         out.push(("time_error", te));
     }
     out
+}
+
+/// The load case's own quantity along the span (`measure::loadcase::CaseProfile`: the twist,
+/// the axial displacement) of every engine that ran, and each one's difference to the
+/// reference's along the span over the reference's largest value (log scale); None when no run
+/// has a profile.
+fn case_profile_charts(
+    id: &str,
+    ran: &[&RunRecord],
+    reference: Option<&RunRecord>,
+) -> Option<Vec<(&'static str, Chart)>> {
+    let quantity = ran
+        .iter()
+        .find_map(|r| r.case_profile.as_ref())?
+        .quantity
+        .clone();
+    let mut along = Chart::new(
+        &format!("{id}: {quantity} along the span"),
+        "x (mm)",
+        &quantity,
+    );
+    for (k, r) in ran.iter().enumerate() {
+        let Some(p) = &r.case_profile else { continue };
+        let pts = p.points.iter().map(|&(x, v)| (x * 1e3, v)).collect();
+        along = along.series(
+            &r.engine,
+            pts,
+            if k == 0 { Mark::Line } else { Mark::Points },
+        );
+    }
+    let mut out = vec![("case_profile", along)];
+    let reference_profile = reference.and_then(|r| r.case_profile.as_ref().map(|p| (r, p)));
+    if let Some((reference, rp)) = reference_profile {
+        let largest = rp.points.iter().map(|p| p.1.abs()).fold(0.0, f64::max);
+        let mut diff = Chart::new(
+            &format!("{id}: {quantity}, difference to {}", reference.engine),
+            "x (mm)",
+            &format!("|q(x) - q_{0}(x)| / max |q_{0}|", reference.engine),
+        )
+        .log_y();
+        let mut any = false;
+        for r in ran.iter().filter(|r| r.engine != reference.engine) {
+            let Some(p) = &r.case_profile else { continue };
+            let pts: Vec<(f64, f64)> = profile_difference(&p.points, &rp.points, Some(largest))
+                .into_iter()
+                .map(|(x, e)| (x * 1e3, e.max(LOG_FLOOR)))
+                .collect();
+            if !pts.is_empty() {
+                diff = diff.series(&r.engine, pts, Mark::LineAndPoints);
+                any = true;
+            }
+        }
+        if any {
+            out.push(("case_profile_difference", diff));
+        }
+    }
+    Some(out)
 }
 
 /// Largest relative gap between a history's last point and its run's measured deflection for

@@ -32,6 +32,9 @@ pub struct RunRecord {
     pub sigma11_layers_pa: Vec<f64>,
     pub layer_z_m: Vec<f64>,
     pub deflection_profile: Vec<(f64, f64)>,
+    /// The load case's own quantity along the span (twist, axial displacement), where it has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub case_profile: Option<crate::measure::loadcase::CaseProfile>,
     pub converged: Option<bool>,
     pub steps: Option<u64>,
     pub residual: Option<f64>,
@@ -102,6 +105,7 @@ impl RunRecord {
             sigma11_layers_pa: Vec::new(),
             layer_z_m: Vec::new(),
             deflection_profile: Vec::new(),
+            case_profile: None,
             converged: None,
             steps: None,
             residual: None,
@@ -147,6 +151,7 @@ impl RunRecord {
             sigma11_layers_pa: m.sigma11_layers_pa,
             layer_z_m: m.layer_z_m,
             deflection_profile: m.deflection_profile,
+            case_profile: m.case_profile,
             converged: Some(result.convergence.converged),
             steps,
             residual: result.convergence.residual,

@@ -4,7 +4,7 @@
 //! plot inline: html.rs).
 
 use super::compare::Verdict;
-use super::plots::{plot_file, write_plots};
+use super::plots::{charts, plot_file, write_plots};
 use super::summary::{
     case_line, engine_rows, history_notes, power, power_lines, power_sensitivities,
     provenance_lines, runs, start_lines, summary, theory_rows, verdict_word, Cell, Table,
@@ -187,16 +187,14 @@ fn case_markdown(s: &mut String, c: &CaseReport) {
     for note in history_notes(c) {
         let _ = writeln!(s, "\nNote: {note}.");
     }
-    let id = &c.case.id;
-    let _ = writeln!(
-        s,
-        "\n![deflection along the span]({}) ![difference to the reference along the span]({}) \
-         ![sigma11 through the depth]({}) ![time against error]({})\n",
-        plot_file(id, "deflection"),
-        plot_file(id, "deflection_difference"),
-        plot_file(id, "sigma11"),
-        plot_file(id, "time_error"),
-    );
+    // The plots write_plots writes for the case, by their titles.
+    let images: Vec<String> = charts(c)
+        .iter()
+        .map(|(what, chart)| format!("![{}]({})", chart.title, plot_file(&c.case.id, what)))
+        .collect();
+    if !images.is_empty() {
+        let _ = writeln!(s, "\n{}\n", images.join(" "));
+    }
 }
 
 fn write_rows_csv(path: &Path, rep: &Report) -> Result<()> {

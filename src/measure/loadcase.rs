@@ -75,6 +75,45 @@ impl CaseValues {
     }
 }
 
+/// A load case's own quantity along the span, per column: the section's rotation about x where
+/// the case twists the beam (torsion, eccentric), the mean axial displacement where it pulls it;
+/// the bending cases have the deflection profile of three-point bending instead.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CaseProfile {
+    /// What is plotted, with its unit: "section rotation about x (rad)" or "mean axial
+    /// displacement u_x (m)".
+    pub quantity: String,
+    /// (x of the column's centre in m, the quantity), column 0 first.
+    pub points: Vec<(f64, f64)>,
+}
+
+impl CaseProfile {
+    /// The profile of one run (None for the bending cases).
+    pub fn of(model: &Model, u: &[[f64; 3]]) -> Option<CaseProfile> {
+        let g = &model.case_groups;
+        let d = model.lattice.spacing_m;
+        let x = |ix: usize| (ix as f64 + 0.5) * d;
+        let columns = 0..model.lattice.nx;
+        if g.twist_columns.is_some() || g.twist_rate_columns.is_some() {
+            Some(CaseProfile {
+                quantity: "section rotation about x (rad)".into(),
+                points: columns
+                    .map(|c| (x(c), section_rotation_x(model, u, c)))
+                    .collect(),
+            })
+        } else if g.elongation_columns.is_some() {
+            Some(CaseProfile {
+                quantity: "mean axial displacement u_x (m)".into(),
+                points: columns
+                    .map(|c| (x(c), column_mean(model, u, c, 0, |_| true)))
+                    .collect(),
+            })
+        } else {
+            None
+        }
+    }
+}
+
 /// Mean of displacement component `a` over the balls of column `ix` whose row passes `rows`.
 fn column_mean(
     model: &Model,

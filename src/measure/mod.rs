@@ -166,6 +166,10 @@ pub struct Measures {
     pub layer_z_m: Vec<f64>,
     /// The load case's own measures (`loadcase`; all None for three-point bending).
     pub case: loadcase::CaseMeasures,
+    /// The load case's own quantity along the span (twist or axial displacement; None for the
+    /// bending cases).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub case_profile: Option<loadcase::CaseProfile>,
 }
 
 impl Measures {
@@ -213,6 +217,7 @@ impl Measures {
             deflection_profile,
             layer_z_m,
             case: loadcase::CaseMeasures::of(model, result),
+            case_profile: loadcase::CaseProfile::of(model, u),
         }
     }
 }

@@ -12,13 +12,16 @@
 //! (dm/dp) / m: a relative error e in the term moves the measure by about e (dm/dp) / m.
 //! The load enters linearly: every measure moves with it by 1, except S of Eq. 14, which divides
 //! the nominal load by the deflection and so moves by -1; a stiffness family moves S of Eq. 14
-//! by minus what it moves the deflection.
+//! by minus what it moves the deflection. A load case's measures that are linear in the
+//! displacements alone (tip deflection, curvature, elongation, strains, twist) have a gradient
+//! free of the stiffness: dm/dp = -z . K_F u; root sigma11 and the torque have none here.
 
 use super::sensitivity::{deflection_gradient, sigma11_gradient, Gradient};
-use super::PerMeasure;
+use super::{Measure, PerMeasure};
 use crate::error::Result;
 use crate::model::lattice::BondKind;
 use crate::model::law::{self, bond_stiffness_matrix, BondForce};
+use crate::model::loadcase::CaseValues;
 use crate::model::stiffness::BondStiffness;
 use crate::model::{Bond, BondModel, Model};
 use crate::solver::implicit::{load_forces, Factored};
@@ -187,6 +190,20 @@ pub fn sensitivities_factored(model: &Model, factored: &Factored) -> Vec<TermSen
         u: &u,
         rot: rot.as_deref(),
     };
+    // The load case's measures linear in the displacements alone (`loadcase::
+    // displacement_gradient`): their gradient has no stiffness in it, so dm/dp = -z . K_F u.
+    let case: Vec<Option<(f64, Adjoint)>> = Measure::CASE
+        .iter()
+        .map(|&m| {
+            let force = super::loadcase::displacement_gradient(model, m)?;
+            let value: f64 = force.iter().zip(&u).map(|(g, x)| law::dot(*g, *x)).sum();
+            let g = Gradient {
+                moment: vec![[0.0; 3]; force.len()],
+                force,
+            };
+            (value != 0.0 && value.is_finite()).then(|| (value, adjoint(&g)))
+        })
+        .collect();
     let mut out = Vec::new();
     for &term in Term::of_model(model.bond_model) {
         let rel: Vec<Option<f64>> = measures
@@ -212,10 +229,27 @@ pub fn sensitivities_factored(model: &Model, factored: &Factored) -> Vec<TermSen
         } else {
             rel[0].map(|d| -d)
         };
+        let mut case_rel = CaseValues::default();
+        case_rel.set_named(
+            &case
+                .iter()
+                .map(|c| {
+                    let (value, (z, zr)) = c.as_ref()?;
+                    if term == Term::Load {
+                        return Some(1.0);
+                    }
+                    let adj = State {
+                        u: z,
+                        rot: zr.as_deref(),
+                    };
+                    Some(-energy_product(model, term, &adj, &state) / value)
+                })
+                .collect::<Vec<_>>(),
+        );
         out.push(TermSensitivity {
             term,
             relative: PerMeasure {
-                case: Default::default(),
+                case: case_rel,
                 deflection: rel[0],
                 sigma11_bottom: rel[1],
                 sigma11_top: rel[2],
@@ -225,6 +259,10 @@ pub fn sensitivities_factored(model: &Model, factored: &Factored) -> Vec<TermSen
     }
     out
 }
+
+/// An adjoint solve's answer: z for the displacements, and for the rotations where the model has
+/// them.
+type Adjoint = (Vec<[f64; 3]>, Option<Vec<[f64; 3]>>);
 
 /// Displacements and rotations (None for 3-DOF models) of every particle.
 struct State<'a> {
@@ -357,6 +395,51 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    /// The load cases' measures: each sensitivity against the central difference of the exact
+    /// solve's case measures (read as every engine's are) with the term scaled by 1 -+ h.
+    #[test]
+    fn case_sensitivities_are_the_derivatives_of_the_exact_solve() {
+        let load = |case: &str| {
+            format!(
+                "[lattice]\nnx = 11\nny = 3\nnz = 3\nspacing_m = 0.001\n[material]\n\
+                 youngs_modulus_pa = 1e8\n[bond]\nmodel = \"parallel-bond\"\nalpha = 1.0\n\
+                 [load]\n{case}\n"
+            )
+        };
+        for text in [
+            load("case = \"eccentric\"\noffset_m = 0.001\ntotal_force_n = 0.01"),
+            load("case = \"torsion\"\ntorque_nm = 1e-5"),
+            load("case = \"cantilever\"\ntotal_force_n = 0.01"),
+            load("case = \"four-point\"\nload_spacing_m = 0.004\ntotal_force_n = 0.01"),
+        ] {
+            let m = Model::from_scene(&Scene::from_toml(&text, "test").unwrap()).unwrap();
+            let case = |solved: &Model| {
+                let r = solve_with(solved, false).unwrap();
+                CaseValues::of(&m, &r).named().map(|(_, v)| v)
+            };
+            let base = case(&m);
+            let h = 1e-4;
+            let mut checked = 0;
+            for s in sensitivities(&m).unwrap() {
+                let up = case(&with_term_scaled(&m, s.term, 1.0 + h));
+                let down = case(&with_term_scaled(&m, s.term, 1.0 - h));
+                for (k, name) in Measure::CASE.iter().enumerate() {
+                    let Some(a) = name.of_case(&s.relative.case) else {
+                        continue;
+                    };
+                    let fd = (up[k].unwrap() - down[k].unwrap()) / (2.0 * h) / base[k].unwrap();
+                    assert!(
+                        (a - fd).abs() <= 1e-6 * fd.abs().max(1e-3),
+                        "{text}: {:?} {name}: adjoint {a:e}, finite difference {fd:e}",
+                        s.term
+                    );
+                    checked += 1;
+                }
+            }
+            assert!(checked >= 5, "{text}: only {checked} sensitivities");
         }
     }
 

@@ -16,7 +16,8 @@
 //! |dm| = |g_u . du| <= |g_u|_1 max |du_i|, so
 //!   |dm| / |m| <= D_m r,  D_m = |g_u|_1 max |u_i| / |m|,
 //! for a measure whose gradient has no rotation part (the deflection; sigma11 of a layer, whose
-//! section bonds run along x so that their x force is their normal force); None otherwise.
+//! section bonds run along x so that their x force is their normal force; the load cases'
+//! section kinematics: tip deflection, curvature, elongation, strains, twist); None otherwise.
 
 use crate::error::Result;
 use crate::model::law::{self, bond_stiffness_matrix};
@@ -134,20 +135,24 @@ impl Sensitivity {
             })
             .fold(0.0f64, f64::max);
         let mut case = crate::model::loadcase::CaseValues::default();
-        let mut values: Vec<Option<f64>> = Vec::new();
+        let mut case_per_displacement = crate::model::loadcase::CaseValues::default();
+        let (mut values, mut per_u): (Vec<Option<f64>>, Vec<Option<f64>>) = (vec![], vec![]);
         for m in super::Measure::CASE {
-            values.push(
-                super::loadcase::displacement_gradient(model, m).and_then(|force| {
+            let (s, dm) = super::loadcase::displacement_gradient(model, m)
+                .map(|force| {
                     let value: f64 = force.iter().zip(&u).map(|(g, x)| law::dot(*g, *x)).sum();
                     let g = Gradient {
                         moment: vec![[0.0; 3]; force.len()],
                         force,
                     };
-                    bound(&g, value)
-                }),
-            );
+                    (bound(&g, value), per_displacement(&g, value))
+                })
+                .unwrap_or((None, None));
+            values.push(s);
+            per_u.push(dm);
         }
         case.set_named(&values);
+        case_per_displacement.set_named(&per_u);
         Sensitivity {
             case,
             deflection: d,
@@ -156,7 +161,7 @@ impl Sensitivity {
             stiffness_eq14: d,
             strain_size,
             per_displacement: PerDisplacement {
-                case: Default::default(),
+                case: case_per_displacement,
                 deflection: dd,
                 sigma11_bottom: per_displacement(&gb, layers[0]),
                 sigma11_top: per_displacement(&gt, layers[nz - 1]),
