@@ -242,6 +242,21 @@ fn parser_reads_displacements_and_checks_the_load() {
         e.contains("2.5e-3 m") && e.contains("Verlet distance"),
         "{e}"
     );
+    // Stopped before its first window: no distance to rest, and it says so (not "diverged").
+    write_output(dir.path(), &m, -1.0, ROWS);
+    let mut st: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    st["outcome"] = "not-converged".into();
+    st["converged"] = false.into();
+    st["residual"] = serde_json::Value::Null;
+    std::fs::write(&path, st.to_string()).unwrap();
+    let e = esys::read_output(&m, dir.path()).unwrap_err().to_string();
+    assert!(
+        e.contains("before its distance to rest could be measured")
+            && e.contains("max_steps")
+            && !e.contains("diverged"),
+        "{e}"
+    );
     // A non-finite value names the ball.
     write_output(dir.path(), &m, -1.0, &ROWS.replace("-2e-6", "nan"));
     let e = esys::read_output(&m, dir.path()).unwrap_err().to_string();

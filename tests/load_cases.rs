@@ -681,3 +681,47 @@ fn the_plotted_profiles_follow_the_periodic_column() {
         assert!(CaseProfile::of(&m, &r.displacement_m).is_none(), "{case}");
     }
 }
+
+/// The periodic column's GJ_d of the parallel bond against a hand bound: the section turning
+/// rigidly (u_y = -phi x z', u_z = phi x y', theta_x = phi x, no warping, no other rotation)
+/// twists each axial bond by phi d and shears it by phi d r (r its distance from the axis),
+/// and strains no bond within a section, so its energy per length gives
+///   GJ_rigid = d sum over a column's axial bonds of (KT + KS r^2);
+/// the true field (warping and ball rotations free) has less energy: GJ_d <= GJ_rigid, with
+/// equality where nothing can relax (one chain of balls: GJ_d = d KT).
+#[test]
+fn the_parallel_bonds_gj_is_under_the_rigid_section_bound() {
+    for (ny, nz) in [(1, 1), (2, 2), (3, 3), (4, 6), (5, 3), (9, 2)] {
+        // The periodic column reads the bonds alone, not the load.
+        let m = model(
+            PARALLEL,
+            9,
+            ny,
+            nz,
+            "case=\"axial-pull\"\ntotal_force_n=0.01",
+        );
+        let gj = periodic_column(&m, Imposed::Twist).stiffness;
+        let d = m.lattice.spacing_m;
+        let c = 3;
+        let mut rigid = 0.0;
+        for b in &m.bonds {
+            let (pi, pj) = (&m.particles[b.i], &m.particles[b.j]);
+            if b.kind == BondKind::Axis && pi.grid[0] == c && pj.grid[0] == c + 1 {
+                let y = bbr_dem::model::loadcase::row_offset_m(pi.grid[1], ny, d);
+                let z = bbr_dem::model::loadcase::layer_offset_m(pi.grid[2], nz, d);
+                let s = &b.stiffness;
+                rigid += d * (s.kt_nm_per_rad + s.ks_n_per_m * (y * y + z * z));
+            }
+        }
+        let ratio = gj / rigid;
+        println!("{ny} x {nz}: GJ_d {gj:.6e} rigid-section bound {rigid:.6e} ratio {ratio:.6}");
+        if ny * nz == 1 {
+            assert!((ratio - 1.0).abs() < 1e-9, "{ny} x {nz}: {ratio}");
+        } else {
+            // Strictly under: the balls' rotations about y and z take the axial bonds' shear
+            // (turning with it, they leave the bond unsheared) and pass it to the section's own
+            // bonds' twisting springs (measured 0.07-0.41 of the bound).
+            assert!(ratio < 1.0 - 1e-3 && ratio > 0.0, "{ny} x {nz}: {ratio}");
+        }
+    }
+}

@@ -121,6 +121,17 @@ pub fn read_output(model: &Model, dir: &Path) -> Result<Output> {
             None,
         ));
     }
+    let finite_history = status.history.iter().all(|(_, d)| d.is_some_and(f64::is_finite));
+    if status.outcome == Outcome::NotConverged && status.residual.is_none() && finite_history {
+        // The driver writes no distance to rest until one window of its history exists.
+        return Err(engine_error(
+            format!(
+                "the run stopped after {} steps, before its distance to rest could be measured                  (that needs one window of five e-folding times of the first mode's decay,                  bbr_esys_driver.py): raise --set max_steps",
+                status.steps
+            ),
+            None,
+        ));
+    }
     if status.outcome == Outcome::NonFinite || !status.residual.is_some_and(f64::is_finite) {
         return Err(engine_error(
             format!(
