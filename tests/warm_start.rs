@@ -429,3 +429,63 @@ mod outside {
         warm_and_cold("esys", &scene("small_central_20x3x3.toml"), 0.7);
     }
 }
+
+/// An axial pull has no midspan deflection to watch (it is round-off there): the decks' stop
+/// rule watches the loaded column's mean u_x instead, added back from a warm start by hand, and
+/// its group is the loaded balls; three-point bending keeps the midspan -u_z.
+#[test]
+fn the_decks_watch_the_loaded_column_along_the_pull() {
+    let m = Model::from_scene(
+        &Scene::from_toml(
+            "[lattice]\nnx = 9\nny = 2\nnz = 3\nspacing_m = 0.001\n[material]\n\
+             youngs_modulus_pa = 1e8\n[bond]\nmodel = \"central\"\n[load]\n\
+             case = \"axial-pull\"\ntotal_force_n = 0.01\n",
+            "pull",
+        )
+        .unwrap(),
+    )
+    .unwrap();
+    let w = labelled(&m);
+    // The loaded balls are the last column's, pulled along +x: mean u_x = p x 1e-9 over them.
+    let loaded: Vec<usize> = m.loads.iter().map(|(p, _)| *p).collect();
+    assert!(loaded
+        .iter()
+        .all(|&p| m.particles[p].grid[0] == m.lattice.nx - 1));
+    let by_hand = loaded.iter().map(|&p| p as f64 * 1e-9).sum::<f64>() / loaded.len() as f64;
+    assert!((w.watched_m(&m) - by_hand).abs() <= 1e-15 * by_hand);
+    let opts = RunOptions::default();
+    let mut plan = Plan::of(&m, &Settings::for_engine("lammps", &opts).unwrap()).unwrap();
+    plan.start_deflection_m = by_hand;
+    let deck = liggghts::deck(&m, &plan, &Types::of(&m)).unwrap();
+    assert!(
+        deck.contains("reduce ave c_bbr_displacement[1]\n"),
+        "{deck}"
+    );
+    let line = deck
+        .lines()
+        .find(|l| l.starts_with("variable        deflection equal"))
+        .unwrap();
+    let offset: f64 = line
+        .split("equal c_bbr_uz+(")
+        .nth(1)
+        .unwrap()
+        .trim_end_matches(')')
+        .parse()
+        .unwrap();
+    assert_eq!(offset, by_hand, "{line}");
+    let groups = family::groups_file(&Types::of(&m), false);
+    let types = Types::of(&m);
+    let watched: Vec<usize> = (0..m.particles.len())
+        .filter(|&p| types.atom_kinds[types.atom_type[p]].deflection)
+        .collect();
+    let mut want = loaded.clone();
+    want.sort();
+    assert_eq!(watched, want, "{groups}");
+    // Three-point bending: the midspan deflection, as before.
+    let m = central(7, 2, 3);
+    let plan = Plan::of(&m, &Settings::for_engine("lammps", &opts).unwrap()).unwrap();
+    let deck = liggghts::deck(&m, &plan, &Types::of(&m)).unwrap();
+    assert!(
+        deck.contains("reduce ave c_bbr_displacement[3]\n") && deck.contains("equal -c_bbr_uz+(")
+    );
+}

@@ -70,6 +70,11 @@ impl WarmStart {
         -g.iter().map(|&p| self.displacement_m[p][2]).sum::<f64>() / g.len() as f64
     }
 
+    /// The start's value of the displacement a stop rule watches (`model::loadcase::Watch`).
+    pub fn watched_m(&self, model: &Model) -> f64 {
+        crate::model::loadcase::Watch::of(model).value_m(&self.displacement_m)
+    }
+
     /// How far a run moved from this start: max over balls of |u_final - u_start| over the
     /// largest |u_final|; None when the final state has no displacement to compare with.
     pub fn moved_from_start(&self, final_m: &[[f64; 3]]) -> Option<f64> {

@@ -511,3 +511,62 @@ impl CaseValues {
         ]
     }
 }
+
+/// The one displacement a stepping engine's own stop rule watches (the LAMMPS family's decks):
+/// `sign` x the mean of component `axis` over `balls`. It is the midspan deflection (the
+/// deflection group, -u_z) where the case measures one; in a case that does not (the axial pull,
+/// torsion) that deflection is round-off, whose relative change never settles, so where every
+/// load points along one axis it is the loaded balls' mean displacement along the load instead.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Watch {
+    pub balls: Vec<usize>,
+    /// 0, 1, 2 for x, y, z.
+    pub axis: usize,
+    /// +1 or -1.
+    pub sign: f64,
+}
+
+impl Watch {
+    /// The watched displacement of `model` (see [`Watch`]).
+    pub fn of(model: &super::Model) -> Watch {
+        let midspan = Watch {
+            balls: model.groups.deflection.clone(),
+            axis: 2,
+            sign: -1.0,
+        };
+        if model.load_case.has_midspan_measures() || model.loads.is_empty() {
+            return midspan;
+        }
+        let f = model.loads[0].1;
+        let Some(axis) = (0..3).find(|&a| f[a] != 0.0) else {
+            return midspan;
+        };
+        let sign = f[axis].signum();
+        let along = model.loads.iter().all(|(_, g)| {
+            (0..3).all(|a| {
+                if a == axis {
+                    g[a] * sign > 0.0
+                } else {
+                    g[a] == 0.0
+                }
+            })
+        });
+        if !along {
+            return midspan;
+        }
+        Watch {
+            balls: model.loads.iter().map(|(p, _)| *p).collect(),
+            axis,
+            sign,
+        }
+    }
+
+    /// Its value for the displacements `u` (m); 0 without balls.
+    pub fn value_m(&self, u: &[[f64; 3]]) -> f64 {
+        if self.balls.is_empty() {
+            return 0.0;
+        }
+        self.sign * self.balls.iter().map(|&p| u[p][self.axis]).sum::<f64>()
+            / self.balls.len() as f64
+    }
+}

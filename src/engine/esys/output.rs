@@ -121,7 +121,10 @@ pub fn read_output(model: &Model, dir: &Path) -> Result<Output> {
             None,
         ));
     }
-    let finite_history = status.history.iter().all(|(_, d)| d.is_some_and(f64::is_finite));
+    let finite_history = status
+        .history
+        .iter()
+        .all(|(_, d)| d.is_some_and(f64::is_finite));
     if status.outcome == Outcome::NotConverged && status.residual.is_none() && finite_history {
         // The driver writes no distance to rest until one window of its history exists.
         return Err(engine_error(

@@ -88,6 +88,7 @@ pub fn deck(model: &Model, plan: &Plan, types: &Types) -> Result<String> {
             ),
         ),
     };
+    let watch = crate::model::loadcase::Watch::of(model);
     let values: Vec<(&str, String)> = vec![
         ("method", s.method.name().to_string()),
         ("deck_file", DECK_FILE.into()),
@@ -110,6 +111,12 @@ pub fn deck(model: &Model, plan: &Plan, types: &Types) -> Result<String> {
         (
             "start_deflection",
             num(plan.start_deflection_m / u.length_m),
+        ),
+        // The watched displacement (`model::loadcase::Watch`): component and sign.
+        ("watch_axis", (watch.axis + 1).to_string()),
+        (
+            "watch_sign",
+            if watch.sign < 0.0 { "-" } else { "" }.to_string(),
         ),
         ("method_setup", method_setup),
         ("advance", advance),

@@ -49,6 +49,7 @@ pub fn deck(model: &Model, plan: &Plan, types: &Types) -> Result<String> {
             ),
         ),
     };
+    let watch = crate::model::loadcase::Watch::of(model);
     let values: Vec<(&str, String)> = vec![
         ("method", s.method.name().to_string()),
         ("deck_file", DECK_FILE.into()),
@@ -65,6 +66,12 @@ pub fn deck(model: &Model, plan: &Plan, types: &Types) -> Result<String> {
         ("skin_m", num(SKIN_OVER_SPACING * d)),
         ("load_norm_n", num(plan.load_norm_n)),
         ("start_deflection_m", num(plan.start_deflection_m)),
+        // The watched displacement (`model::loadcase::Watch`): component and sign.
+        ("watch_axis", (watch.axis + 1).to_string()),
+        (
+            "watch_sign",
+            if watch.sign < 0.0 { "-" } else { "" }.to_string(),
+        ),
         ("method_setup", method_setup),
         ("advance", advance),
     ];

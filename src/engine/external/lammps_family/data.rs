@@ -46,7 +46,8 @@ pub struct AtomKind {
     /// External force (N).
     pub load_n: [f64; 3],
     pub mass_kg: f64,
-    /// Counted in the midspan deflection (the deck's stopping rule).
+    /// Counted in the displacement the deck's stopping rule watches (`model::loadcase::Watch`:
+    /// the midspan deflection, or the loaded balls along their load).
     pub deflection: bool,
 }
 
@@ -75,8 +76,12 @@ impl Types {
 
     /// [`Types::of`], written into the files in `units`.
     pub fn in_units(model: &Model, units: Units) -> Types {
+        // The deck's "deflection" group: the balls its stop rule watches.
         let in_deflection: std::collections::HashSet<usize> =
-            model.groups.deflection.iter().copied().collect();
+            crate::model::loadcase::Watch::of(model)
+                .balls
+                .into_iter()
+                .collect();
         let mut load = vec![[0.0; 3]; model.particles.len()];
         for &(p, f) in &model.loads {
             load[p] = law::add(load[p], f);

@@ -93,7 +93,7 @@ impl OutsideCode for Family {
         let units = (self.code.units)(model)?;
         let mut plan = Plan::of(model, &settings)?;
         if let Some(w) = &opts.warm_start {
-            plan = plan.started_at(w.deflection_m(model));
+            plan = plan.started_at(w.watched_m(model));
         }
         let start = opts.warm_start.as_ref().map(|w| w.displacement_m.clone());
         Ok(Launch {
