@@ -37,8 +37,9 @@ impl Method {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Settings {
     pub method: Method,
-    /// Stop when |change of the midspan deflection over one chunk| / deflection is below this
-    /// for two chunks in a row.
+    /// Stop when |change of the watched displacement over one chunk| / that displacement is
+    /// below this for two chunks in a row (`model::loadcase::Watch`: the midspan deflection,
+    /// or the loaded balls' mean displacement along their load).
     pub tolerance: f64,
     /// ... and fnorm / |load| is below this.
     pub residual_tolerance: f64,
