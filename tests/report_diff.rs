@@ -25,7 +25,12 @@ const SCENE: &str = "name = \"beam\"\n[lattice]\nnx = 11\nny = 2\nnz = 3\nspacin
 
 fn run(dir: &Path) -> Report {
     std::fs::write(dir.join("beam.toml"), SCENE).unwrap();
-    let suite = Suite::from_toml(SUITE, "drift.toml", dir).unwrap();
+    run_suite(dir, SUITE)
+}
+
+/// The suite `text` (its scenes written into `dir`) run into `dir`/out.
+fn run_suite(dir: &Path, text: &str) -> Report {
+    let suite = Suite::from_toml(text, "drift.toml", dir).unwrap();
     let out = dir.join("out");
     crosscheck::run_suite(
         &suite,
@@ -229,27 +234,12 @@ fn a_load_cases_own_measure_is_diffed_and_drifts() {
          alpha = 1.0\n[load]\ncase = \"torsion\"\ntorque_nm = 1e-5\n",
     )
     .unwrap();
-    let suite = Suite::from_toml(
+    let old = run_suite(
+        dir.path(),
         "name = \"twist\"\n[[case]]\nid = \"t\"\nscene = \"twist.toml\"\n\
          engines = [\"native-explicit\", \"native-implicit\"]\nregime = \"linear\"\n\
          load_scale = 1e-3\ntolerance = { twist_angle = 1e-5, twist_rate = 1e-5, torque = 1e-6 }\n",
-        "twist_suite.toml",
-        dir.path(),
-    )
-    .unwrap();
-    let out = dir.path().join("out");
-    let old = crosscheck::run_suite(
-        &suite,
-        &CrosscheckOptions {
-            out: out.clone(),
-            final_out: out,
-            jobs: 1,
-            shard: None,
-            keep: false,
-            progress: false,
-        },
-    )
-    .unwrap();
+    );
     let mut new = old.clone();
     let r = new.cases[0]
         .records

@@ -62,7 +62,7 @@ pub fn charts(c: &CaseReport) -> Vec<(&'static str, Chart)> {
     out.push(("deflection", defl));
 
     if let Some(reference) = reference {
-        let mut diff = Chart::new(
+        let diff = Chart::new(
             &format!("{id}: difference to {} along the span", reference.engine),
             "x (mm)",
             &format!(
@@ -71,22 +71,18 @@ pub fn charts(c: &CaseReport) -> Vec<(&'static str, Chart)> {
             ),
         )
         .log_y();
-        let mut any = false;
-        for r in ran.iter().filter(|r| r.engine != reference.engine) {
-            let pts: Vec<(f64, f64)> = profile_difference(
-                &r.deflection_profile,
-                &reference.deflection_profile,
-                reference.deflection_m,
-            )
-            .into_iter()
-            .map(|(x, e)| (x * 1e3, e.max(LOG_FLOOR)))
-            .collect();
-            if !pts.is_empty() {
-                diff = diff.series(&r.engine, pts, Mark::LineAndPoints);
-                any = true;
-            }
-        }
-        if any {
+        let curves = ran
+            .iter()
+            .filter(|r| r.engine != reference.engine)
+            .map(|r| {
+                let d = profile_difference(
+                    &r.deflection_profile,
+                    &reference.deflection_profile,
+                    reference.deflection_m,
+                );
+                (r.engine.as_str(), d)
+            });
+        if let Some(diff) = difference_chart(diff, curves) {
             out.push(("deflection_difference", diff));
         }
     }
@@ -174,29 +170,45 @@ fn case_profile_charts(
     let reference_profile = reference.and_then(|r| r.case_profile.as_ref().map(|p| (r, p)));
     if let Some((reference, rp)) = reference_profile {
         let largest = rp.points.iter().map(|p| p.1.abs()).fold(0.0, f64::max);
-        let mut diff = Chart::new(
+        let diff = Chart::new(
             &format!("{id}: {quantity}, difference to {}", reference.engine),
             "x (mm)",
             &format!("|q(x) - q_{0}(x)| / max |q_{0}|", reference.engine),
         )
         .log_y();
-        let mut any = false;
-        for r in ran.iter().filter(|r| r.engine != reference.engine) {
-            let Some(p) = &r.case_profile else { continue };
-            let pts: Vec<(f64, f64)> = profile_difference(&p.points, &rp.points, Some(largest))
-                .into_iter()
-                .map(|(x, e)| (x * 1e3, e.max(LOG_FLOOR)))
-                .collect();
-            if !pts.is_empty() {
-                diff = diff.series(&r.engine, pts, Mark::LineAndPoints);
-                any = true;
-            }
-        }
-        if any {
+        let curves = ran.iter().filter_map(|r| {
+            let p = r.case_profile.as_ref()?;
+            (r.engine != reference.engine).then(|| {
+                let d = profile_difference(&p.points, &rp.points, Some(largest));
+                (r.engine.as_str(), d)
+            })
+        });
+        if let Some(diff) = difference_chart(diff, curves) {
             out.push(("case_profile_difference", diff));
         }
     }
     Some(out)
+}
+
+/// `chart` with one curve per (engine, difference along the span in m): x in mm, the difference
+/// floored at the log axis' floor; None when no curve has a point.
+fn difference_chart<'a>(
+    chart: Chart,
+    curves: impl Iterator<Item = (&'a str, Vec<(f64, f64)>)>,
+) -> Option<Chart> {
+    let mut chart = chart;
+    let mut any = false;
+    for (engine, d) in curves {
+        let pts: Vec<(f64, f64)> = d
+            .into_iter()
+            .map(|(x, e)| (x * 1e3, e.max(LOG_FLOOR)))
+            .collect();
+        if !pts.is_empty() {
+            chart = chart.series(engine, pts, Mark::LineAndPoints);
+            any = true;
+        }
+    }
+    any.then_some(chart)
 }
 
 /// Largest relative gap between a history's last point and its run's measured deflection for
