@@ -181,7 +181,7 @@ fn the_decks_add_the_starts_deflection_back_and_print_the_start_residual() {
     // The deflection group's mean -u_z, by hand: u_z = -3p x 1e-9 on its balls.
     let g = &m.groups.deflection;
     let by_hand = g.iter().map(|&p| 3.0 * p as f64 * 1e-9).sum::<f64>() / g.len() as f64;
-    assert!((w.deflection_m(&m) - by_hand).abs() <= 1e-15 * by_hand);
+    assert!((w.watched_m(&m) - by_hand).abs() <= 1e-15 * by_hand);
     let opts = RunOptions::default();
     let mut plan = Plan::of(&m, &Settings::for_engine("lammps", &opts).unwrap()).unwrap();
     plan.start_deflection_m = by_hand;

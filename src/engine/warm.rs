@@ -60,17 +60,9 @@ impl WarmStart {
         largest(&self.displacement_m)
     }
 
-    /// The start's midspan deflection (m, downward positive): the mean -u_z of the model's
-    /// deflection group, as `measure` and every engine's history read it; 0 without a group.
-    pub fn deflection_m(&self, model: &Model) -> f64 {
-        let g = &model.groups.deflection;
-        if g.is_empty() {
-            return 0.0;
-        }
-        -g.iter().map(|&p| self.displacement_m[p][2]).sum::<f64>() / g.len() as f64
-    }
-
-    /// The start's value of the displacement a stop rule watches (`model::loadcase::Watch`).
+    /// The start's value of the displacement a stop rule watches (`model::loadcase::Watch`):
+    /// the midspan deflection (m, downward positive, the mean -u_z of the deflection group) where
+    /// the case measures one; 0 without a group.
     pub fn watched_m(&self, model: &Model) -> f64 {
         crate::model::loadcase::Watch::of(model).value_m(&self.displacement_m)
     }
